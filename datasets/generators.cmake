@@ -1,0 +1,1 @@
+# target_sources(vessel_datasets PRIVATE ...)

@@ -1,0 +1,1 @@
+# sources of this stage group: target_sources(vessel_prep PRIVATE ...)

@@ -1,0 +1,9 @@
+# vessel_runtime: the simulation library. Links only Eigen and vessel_common: never CGAL or OpenVDB.
+add_library(vessel_runtime STATIC)
+target_include_directories(vessel_runtime PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(vessel_runtime PUBLIC vessel_common Eigen3::Eigen PRIVATE vessel_warnings)
+if(VESSEL_VALIDATE)
+  target_compile_definitions(vessel_runtime PUBLIC VESSEL_VALIDATE=1)
+endif()
+include(models.cmake)     # Model, State, kernels, mass-spring models, MM-Model, integrators
+include(collision.cmake)  # spatial hashing, contact response

@@ -1,0 +1,1 @@
+# sources: target_sources(vessel_runtime PRIVATE ...)

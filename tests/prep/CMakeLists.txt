@@ -1,0 +1,4 @@
+include(mesh.cmake)
+include(centerline.cmake)
+include(tets.cmake)
+include(pipeline.cmake)

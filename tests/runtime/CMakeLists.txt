@@ -1,0 +1,2 @@
+include(models.cmake)
+include(collision.cmake)

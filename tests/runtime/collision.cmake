@@ -1,0 +1,1 @@
+# vessel_add_test(...)

@@ -1,0 +1,9 @@
+# Command-line programs. Each tool file owns its own block below.
+if(VESSEL_BUILD_PREP)
+  add_executable(vessel-prep vessel_prep_main.cpp)
+  target_link_libraries(vessel-prep PRIVATE vessel_prep vessel_common CLI11::CLI11 vessel_warnings)
+endif()
+add_executable(vessel-inspect vessel_inspect_main.cpp)
+target_link_libraries(vessel-inspect PRIVATE vessel_common CLI11::CLI11 vessel_warnings)
+include(datasets.cmake)   # vessel-datasets
+include(bench.cmake)      # vessel-bench
