@@ -1,1 +1,1 @@
-# sources of this stage group: target_sources(vessel_prep PRIVATE ...)
+# run_prep: the whole pipeline behind vessel-prep (added once every stage's header exists).

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Sets everything up and runs the main job: generate the paper's artificial vessel, prep it into a
+# package, inspect the package, and run its default scene with the speed/error report.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+export CMAKE_ARGS="${CMAKE_ARGS:--DVESSEL_BUILD_TESTS=OFF}"
+source tools/setup.sh
+BIN="${BUILD_DIR:-build}/tools"
+OUT="${OUT:-out}"
+mkdir -p "$OUT"
+"$BIN/vessel-datasets" write paper-artificial -o "$OUT/artificial.stl"
+"$BIN/vessel-prep" "$OUT/artificial.stl" -o "$OUT/artificial.vpkg" --report "$OUT/artificial-prep.json"
+"$BIN/vessel-inspect" "$OUT/artificial.vpkg" --export "$OUT/artificial-vtk" --svg "$OUT/artificial.svg"
+if [ -x "$BIN/vessel-bench" ]; then
+  "$BIN/vessel-bench" table1 --package "$OUT/artificial.vpkg" --json "$OUT/table1.json"
+fi
+echo "outputs in $OUT/"
