@@ -5,6 +5,7 @@ add_library(vessel_common STATIC
   atomic_file.cpp
   sha256.cpp
   vtk_export.cpp
+  mesh_write.cpp
 )
 target_include_directories(vessel_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(vessel_common

@@ -21,6 +21,7 @@ struct TrueCenterline {
   std::vector<TrueBranch> branches;
   MatrixX3d end_points;   // where the centerline ends: cap centres, mm (nend x 3)
   MatrixX3d junctions;    // junction positions, mm (njunction x 3)
+  MatrixX3d end_normals;  // outward normal of each end's cap plane, unit (nend x 3)
 };
 
 struct SyntheticVessel {
@@ -28,6 +29,10 @@ struct SyntheticVessel {
   SurfaceMesh surface;     // closed and outward-oriented if capped; open ends otherwise
   bool capped = true;
   TrueCenterline truth;
+  // Volume enclosed by the capped shape, mm^3: analytic for the swept tubes (integral of
+  // pi R(s)^2 ds), adaptive quadrature of the implicit shape for the Y-bifurcation. The same
+  // number for the open variant (the volume its capping should give back).
+  double volume = 0.0;
 };
 
 // Shared knobs. Resolution is chosen so that prep at its default voxel size resolves the tube.

@@ -82,7 +82,7 @@ class StageClock {
 double smallest_cap_radius(const std::vector<Cap>& caps) {
   double r = 0;
   for (const auto& c : caps)
-    if (c.radius_mm > 0 && (r == 0 || c.radius_mm < r)) r = c.radius_mm;
+    if (c.radius > 0 && (r == 0 || c.radius < r)) r = c.radius;
   return r;
 }
 
@@ -120,7 +120,7 @@ double default_tet_size(const CenterlineSection& c) {
 PrepResult run_prep(const std::string& input_path, const PrepOptions& options) {
   const auto start = Clock::now();
   const std::string ext = lower_extension(input_path);
-  const bool tet_input = ext == ".vtu" || ext == ".msh";
+  const bool tet_input = is_tet_mesh_path(input_path);
   StageClock clock(options, 8);
   nlohmann::json warnings = nlohmann::json::array();
   auto warn = [&](const std::string& w) {
@@ -133,7 +133,7 @@ PrepResult run_prep(const std::string& input_path, const PrepOptions& options) {
   SurfaceMesh input_surface;
   std::optional<TetMesh> user_tets;
   if (tet_input) {
-    TetMeshReadReport read_report;
+    ReadTetMeshReport read_report;
     user_tets = read_tet_mesh(input_path, &read_report);
     for (const auto& w : read_report.warnings) warn(w);
     BoundarySurface boundary = extract_boundary_surface(*user_tets, input_path);
@@ -158,7 +158,7 @@ PrepResult run_prep(const std::string& input_path, const PrepOptions& options) {
   std::vector<Cap> caps;
   SurfaceMesh closed = repaired.mesh;
   if (!repaired.report.boundary_loops.empty()) {
-    CapResult capped = cap_holes(repaired.mesh, {}, input_path);
+    CapResult capped = cap_holes(repaired.mesh, input_path);
     closed = capped.mesh;
     caps = capped.caps;
     warn("capped " + std::to_string(caps.size()) + " open end(s) flat");
@@ -265,7 +265,7 @@ PrepResult run_prep(const std::string& input_path, const PrepOptions& options) {
     caps_json.push_back({{"kind", c.kind == CapKind::inlet ? "inlet" : "outlet"},
                          {"centre", {c.centre.x(), c.centre.y(), c.centre.z()}},
                          {"normal", {c.normal.x(), c.normal.y(), c.normal.z()}},
-                         {"radius_mm", c.radius_mm}});
+                         {"radius_mm", c.radius}});
   p.metadata["caps"] = caps_json;
   p.surface = sim.surface;
   p.centerline = centerline;

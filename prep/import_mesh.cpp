@@ -1,0 +1,287 @@
+#include "prep/import_mesh.h"
+
+#include <assimp/Importer.hpp>
+#include <assimp/importerdesc.h>
+#include <assimp/postprocess.h>
+#include <assimp/scene.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "common/error.h"
+#include "prep/mesh_format.h"
+#include "prep/weld_vertices.h"
+
+namespace vessel::prep {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string lowercase(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
+  return s;
+}
+
+// The first bytes of the file, enough for any header we check.
+std::string read_head(const std::string& path, size_t max_bytes) {
+  std::ifstream in(path, std::ios::binary);
+  std::string head(max_bytes, '\0');
+  in.read(head.data(), static_cast<std::streamsize>(max_bytes));
+  head.resize(static_cast<size_t>(in.gcount()));
+  return head;
+}
+
+bool looks_like_text(const std::string& head) {
+  const size_t n = std::min<size_t>(head.size(), 512);
+  for (size_t i = 0; i < n; ++i) {
+    const unsigned char c = static_cast<unsigned char>(head[i]);
+    if (c == 0 || c > 127) return false;
+  }
+  return true;
+}
+
+// A header claiming more elements than the file has bytes for is refused here, before
+// assimp sizes its arrays from the header (a 100-byte file claiming 10^9 vertices would
+// otherwise make it allocate gigabytes or walk for a long time).
+void check_claimed_counts(const std::string& path, const std::string& extension, uint64_t size) {
+  const std::string head = read_head(path, 65536);
+  // `claim` reads e.g. "1000000000 vertex elements"
+  auto refuse = [&](const std::string& claim, uint64_t min_bytes) {
+    throw InputError(path, "header",
+                     "claims " + claim + ", which need at least " +
+                         std::to_string(min_bytes) + " bytes, but the file has only " +
+                         std::to_string(size) + " bytes (truncated or corrupt file)");
+  };
+
+  if (extension == ".stl") {
+    // Binary STL: 80-byte header, uint32 triangle count, 50 bytes per triangle. assimp takes
+    // a file as binary only when the size matches exactly; otherwise it tries ASCII, which
+    // would read a binary file whose header starts with "solid" as an empty text file.
+    const bool ascii = head.compare(0, 5, "solid") == 0 && looks_like_text(head);
+    if (!ascii && size >= 84) {
+      uint32_t count = 0;
+      std::memcpy(&count, head.data() + 80, 4);
+      const uint64_t expected = 84 + 50ull * count;
+      if (expected > size) refuse(std::to_string(count) + " triangles (binary STL)", expected);
+      if (expected != size)
+        throw InputError(path, "header",
+                         "binary STL claims " + std::to_string(count) + " triangles (" +
+                             std::to_string(expected) + " bytes) but the file has " +
+                             std::to_string(size) + " bytes");
+    }
+    return;
+  }
+
+  if (extension == ".off") {
+    // [C][N][4]OFF, then "nvertex nface nedge"; '#' starts a comment. ASCII only: each vertex
+    // takes at least "0 0 0\n" (6 bytes), each face at least "3 0 1 2\n" (8 bytes).
+    std::istringstream in(head);
+    std::string token;
+    std::vector<uint64_t> counts;
+    while (counts.size() < 2 && in >> token) {
+      if (token[0] == '#') {
+        std::string rest;
+        std::getline(in, rest);
+        continue;
+      }
+      if (counts.empty() && token.size() >= 3 && token.compare(token.size() - 3, 3, "OFF") == 0)
+        continue;
+      if (!std::all_of(token.begin(), token.end(), [](unsigned char c) { return std::isdigit(c); }))
+        return;  // not a header we understand: let assimp judge
+      if (token.size() > 18) token = "999999999999999999";
+      counts.push_back(std::stoull(token));
+    }
+    if (counts.size() == 2) {
+      const uint64_t need = counts[0] * 6 + counts[1] * 8;
+      if (need > size)
+        refuse(std::to_string(counts[0]) + " vertices and " + std::to_string(counts[1]) + " faces", need);
+    }
+    return;
+  }
+
+  if (extension == ".ply") {
+    // element <name> <count>, then its properties; binary scalars have known sizes and an
+    // ASCII value takes at least 2 bytes ("0 ").
+    std::istringstream in(head);
+    std::string line;
+    bool binary = false;
+    uint64_t need = 0;
+    struct Element { std::string name; uint64_t count; uint64_t bytes; };
+    std::vector<Element> elements;
+    auto scalar_size = [](const std::string& t) -> uint64_t {
+      if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+      if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+      if (t == "double" || t == "float64") return 8;
+      return 4;
+    };
+    while (std::getline(in, line)) {
+      std::istringstream words(line);
+      std::string keyword;
+      words >> keyword;
+      if (keyword == "format") {
+        std::string kind;
+        words >> kind;
+        binary = kind != "ascii";
+      } else if (keyword == "element") {
+        Element e{"", 0, 0};
+        std::string count;
+        words >> e.name >> count;
+        if (count.empty() || count.size() > 18 ||
+            !std::all_of(count.begin(), count.end(), [](unsigned char c) { return std::isdigit(c); }))
+          return;
+        e.count = std::stoull(count);
+        elements.push_back(e);
+      } else if (keyword == "property" && !elements.empty()) {
+        std::string type;
+        words >> type;
+        // a list costs at least its count field (an empty list)
+        if (type == "list") words >> type;
+        elements.back().bytes += binary ? scalar_size(type) : 2;
+      } else if (keyword == "end_header") {
+        for (const Element& e : elements) {
+          need += e.count * std::max<uint64_t>(e.bytes, 1);
+          if (need > size) refuse(std::to_string(e.count) + " " + e.name + " elements", need);
+        }
+        return;
+      }
+    }
+  }
+}
+
+std::string importer_name(Assimp::Importer& importer, const std::string& extension) {
+  const int index = importer.GetImporterIndex(extension.c_str());
+  if (index >= 0) {
+    const aiImporterDesc* desc = importer.GetImporterInfo(static_cast<size_t>(index));
+    if (desc && desc->mName) return desc->mName;
+  }
+  return extension.empty() ? std::string("unknown") : extension;
+}
+
+struct Soup {
+  std::vector<double> corners;  // corner positions, mm (ncorner x 3)
+  ImportReport report;
+  Eigen::Index first_bad_corner = -1;
+  Vector3d bad_value = Vector3d::Zero();
+  int64_t bad_corners = 0;
+};
+
+void gather(const aiScene& scene, const aiNode& node, const aiMatrix4x4& parent, Soup& soup) {
+  const aiMatrix4x4 transform = parent * node.mTransformation;
+  const bool moved = !transform.IsIdentity();
+  for (unsigned m = 0; m < node.mNumMeshes; ++m) {
+    if (node.mMeshes[m] >= scene.mNumMeshes) continue;
+    const aiMesh& mesh = *scene.mMeshes[node.mMeshes[m]];
+    ++soup.report.meshes;
+    for (unsigned f = 0; f < mesh.mNumFaces; ++f) {
+      const aiFace& face = mesh.mFaces[f];
+      if (face.mNumIndices == 1) { ++soup.report.dropped_points; continue; }
+      if (face.mNumIndices == 2) { ++soup.report.dropped_lines; continue; }
+      if (face.mNumIndices != 3) continue;  // aiProcess_Triangulate leaves none
+      // aiProcess_ValidateDataStructure has refused out-of-range indices already.
+      for (int k = 0; k < 3; ++k) {
+        const aiVector3D& raw = mesh.mVertices[face.mIndices[k]];
+        // Checked before the transform, which would smear one NaN over all three coordinates.
+        if (!std::isfinite(raw.x) || !std::isfinite(raw.y) || !std::isfinite(raw.z)) {
+          if (soup.bad_corners++ == 0) {
+            soup.first_bad_corner = static_cast<Eigen::Index>(soup.corners.size() / 3);
+            soup.bad_value = Vector3d(raw.x, raw.y, raw.z);
+          }
+        }
+        const aiVector3D p = moved ? transform * raw : raw;
+        soup.corners.insert(soup.corners.end(), {double(p.x), double(p.y), double(p.z)});
+      }
+    }
+  }
+  for (unsigned c = 0; c < node.mNumChildren; ++c) gather(scene, *node.mChildren[c], transform, soup);
+}
+
+}  // namespace
+
+SurfaceMesh import_mesh(const std::string& path, ImportReport* report_out) {
+  std::error_code error;
+  const fs::file_status status = fs::status(path, error);
+  if (error || !fs::exists(status)) throw InputError(path, "", "file not found");
+  if (!fs::is_regular_file(status)) throw InputError(path, "", "not a regular file");
+  const uint64_t size = fs::file_size(path, error);
+  if (error) throw InputError(path, "", "cannot read the file size: " + error.message());
+  if (size == 0) throw InputError(path, "", "file is empty");
+  {
+    std::ifstream probe(path, std::ios::binary);
+    if (!probe) throw InputError(path, "", "cannot open the file for reading");
+  }
+
+  const std::string extension = lowercase(fs::path(path).extension().string());
+  check_claimed_counts(path, extension, size);
+
+  Assimp::Importer importer;
+  // No post-processing at first: assimp's validation calls a scene without meshes invalid,
+  // and we want to say "no triangles" for that. Then validate (it refuses indices out of
+  // range), and triangulate only if there are polygons, so that they can be counted.
+  const aiScene* scene = importer.ReadFile(path, 0);
+  auto assimp_error = [&importer]() {
+    std::string message = importer.GetErrorString();
+    while (!message.empty() && std::isspace(static_cast<unsigned char>(message.back()))) message.pop_back();
+    return message.empty() ? std::string("no reader accepted the file") : message;
+  };
+  if (!scene) throw InputError(path, "", "cannot read it as a mesh (assimp: " + assimp_error() + ")");
+  if (scene->mNumMeshes == 0)
+    throw InputError(path, "", "no triangles in the file (assimp found no mesh in it: is it a surface mesh?)");
+  scene = importer.ApplyPostProcessing(aiProcess_ValidateDataStructure);
+  if (!scene) throw InputError(path, "", "invalid mesh data (assimp: " + assimp_error() + ")");
+
+  // Count the polygons before assimp splits them.
+  ImportReport report;
+  report.format = importer_name(importer, extension);
+  for (unsigned m = 0; m < scene->mNumMeshes; ++m)
+    for (unsigned f = 0; f < scene->mMeshes[m]->mNumFaces; ++f)
+      if (scene->mMeshes[m]->mFaces[f].mNumIndices > 3) ++report.triangulated_polygons;
+  if (report.triangulated_polygons > 0) scene = importer.ApplyPostProcessing(aiProcess_Triangulate);
+  if (!scene) throw InputError(path, "", "cannot triangulate its polygons (assimp: " + assimp_error() + ")");
+
+  Soup soup;
+  soup.report = report;
+  if (scene->mRootNode) gather(*scene, *scene->mRootNode, aiMatrix4x4(), soup);
+  report = soup.report;
+  const Eigen::Index ncorner = static_cast<Eigen::Index>(soup.corners.size() / 3);
+
+  if (soup.bad_corners > 0)
+    throw InputError(path, "triangle " + std::to_string(soup.first_bad_corner / 3),
+                     "corner has a non-finite coordinate " + format_point(soup.bad_value) + " (" +
+                         std::to_string(soup.bad_corners) + " such corners in the file)");
+  if (ncorner == 0) {
+    std::string what = "no triangles in the file";
+    if (report.dropped_points + report.dropped_lines > 0)
+      what += " (only " + std::to_string(report.dropped_points) + " points and " +
+              std::to_string(report.dropped_lines) + " lines)";
+    throw InputError(path, "", what);
+  }
+
+  SurfaceMesh soup_mesh;
+  soup_mesh.vertices = Eigen::Map<const MatrixX3d>(soup.corners.data(), ncorner, 3);
+  soup_mesh.triangles.resize(ncorner / 3, 3);
+  for (Eigen::Index i = 0; i < ncorner; ++i) soup_mesh.triangles(i / 3, i % 3) = static_cast<int32_t>(i);
+  SurfaceMesh mesh = weld_vertices(soup_mesh);
+  // weld_vertices keeps unused vertices; here every corner is used by its triangle.
+
+  report.corners = ncorner;
+  report.triangles = mesh.triangles.rows();
+  report.vertices = mesh.vertices.rows();
+  if (report.triangulated_polygons > 0)
+    report.warnings.push_back("triangulated " + std::to_string(report.triangulated_polygons) +
+                              " polygons of more than 3 corners");
+  if (report.dropped_points > 0)
+    report.warnings.push_back("dropped " + std::to_string(report.dropped_points) + " point primitives");
+  if (report.dropped_lines > 0)
+    report.warnings.push_back("dropped " + std::to_string(report.dropped_lines) + " line primitives");
+  if (report.meshes > 1)
+    report.warnings.push_back("merged " + std::to_string(report.meshes) + " meshes of the scene into one surface");
+  if (report_out) *report_out = std::move(report);
+  return mesh;
+}
+
+}  // namespace vessel::prep

@@ -1,0 +1,52 @@
+// The adaptive multi-resolution spatial hash (paper section 3.1, after Eitz and Lixu 2007):
+// every tet gets its own power-of-two cell size, its "level", and is hashed into the cells its
+// bounding box overlaps at that level; a vertex looks itself up at every level in use.
+//
+// Level rule. The paper asks for "an optimal cell size ... when a tetrahedron is mapped into
+// less than eight cells and more than four cells". With power-of-two cells the count of a box
+// depends on where the box sits relative to the grid, and no level can always give 5..7 cells:
+// a box around a point where grid planes of every level meet (e.g. the origin) covers 8 cells at
+// every level, and a box covering 8 cells at one level may cover only 1 or 2 at the next coarser.
+// The nearest achievable rule, which we use: take the FINEST level at which the box covers fewer
+// than eight cells. Cell counts never grow with the level (each cell's parent covers it), so at
+// that level the count is the largest one below eight: whenever any power-of-two level maps the
+// box into 5..7 cells, this level does. When the finest level below eight gives 4 or fewer, no
+// level satisfies the paper's window. The search runs over levels l0-3 .. l0+1, where 2^l0 is
+// the smallest power of two >= the box's largest extent; if none of them gives fewer than eight
+// (a box straddling a plane shared by all those levels), l0 is used (at most 2 cells per axis,
+// so at most 8 cells). Hence a tet is never mapped into more than 8 cells, which bounds the
+// table's entries by 8 x tets. The measured distribution of cells per tet is reported by
+// DetectStats::cells_per_tet and in the design notes.
+//
+// Cell of a point at level l: floor(x * 2^-l) per axis. The multiplication by a power of two is
+// exact, so the cell is exactly the mathematical one and every level nests in the next.
+#pragma once
+
+#include <cstdint>
+
+#include "runtime/collision/collision_world.h"
+
+namespace vessel::collision {
+
+constexpr int kMinLevel = -63;  // cells of 2^-63 mm .. 2^63 mm: level + 64 fits the key's 7 bits
+constexpr int kMaxLevel = 63;
+
+// One tet's block of cells at one level.
+struct TetGridBlock {
+  int level = 0;              // cell size 2^level mm
+  int64_t lowest[3] = {0, 0, 0};  // lowest cell index per axis
+  int64_t count[3] = {0, 0, 0};   // cells per axis
+  int64_t cells = 0;          // count[0] * count[1] * count[2]
+};
+
+// The level rule above, for a box [lo, hi] (mm). Pure. A box of zero extent (all four nodes
+// equal) gets cells == 0: it contains nothing and is not hashed.
+TetGridBlock adaptive_tet_block(const double* lo, const double* hi);
+
+// Stages of detect() for the hash methods (called by detect(); exposed for tests and tools).
+// hash_tets_adaptive maps every usable tet of an object with partners (and within the region of
+// interest) into the table; query_grid runs every query vertex's lookups and the narrow phase.
+void hash_tets_adaptive(const CollisionScene& scene, CollisionState& state);
+void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptive);
+
+}  // namespace vessel::collision

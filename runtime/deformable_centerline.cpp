@@ -1,0 +1,312 @@
+#include "runtime/deformable_centerline.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "runtime/kernels/angular_spring.h"
+#include "runtime/kernels/return_spring.h"
+#include "runtime/kernels/spring.h"
+
+namespace vessel::runtime {
+
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+
+inline Vec3 row(const MatrixX3d& m, Eigen::Index i) { return m.row(i).transpose(); }
+
+int32_t live_nodes(const CenterlineModel& model, const CenterlineState& state) {
+  return state.dal_active ? model.natom + model.nvirtual_capacity : model.natom;
+}
+
+bool all_finite(const Vec3& v) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); }
+
+}  // namespace
+
+Vec3 atom_tangent(const CenterlineModel& model, const MatrixX3d& positions, int32_t a) {
+  const Vec3 x = row(positions, a);
+  const int32_t prev = model.atom_axis(a, 0), next = model.atom_axis(a, 1);
+  const Vec3 fallback(model.rest_frame(a, 0), model.rest_frame(a, 1), model.rest_frame(a, 2));
+  Vec3 t = fallback;
+  if (prev >= 0 && next >= 0) t = row(positions, next) - row(positions, prev);
+  else if (next >= 0) t = row(positions, next) - x;
+  else if (prev >= 0) t = x - row(positions, prev);
+  const double len = t.norm();
+  return len > 1e-12 ? Vec3(t / len) : fallback;
+}
+
+void centerline_forces(const CenterlineModel& model, CenterlineState& state) {
+  const int32_t nlive = live_nodes(model, state);
+  for (int32_t i = 0; i < nlive; ++i) state.force.row(i).setZero();
+  const Vec3 zero = Vec3::Zero();
+
+  // Centerline springs, eq. (1) (damping is the mass-proportional d_i of eq. (1), applied by
+  // the integrator).
+  for (int32_t s = 0; s < model.nspring; ++s) {
+    const int32_t i = model.spring_atoms(s, 0), j = model.spring_atoms(s, 1);
+    const Vec3 f = kernels::spring_force(row(state.position, i), row(state.position, j), zero, zero,
+                                         model.spring_stiffness[s], 0.0, model.spring_rest_length[s]);
+    state.force.row(i) += f.transpose();
+    state.force.row(j) -= f.transpose();
+  }
+  // Angular springs.
+  for (int32_t g = 0; g < model.nangular; ++g) {
+    const int32_t a = model.angular_atoms(g, 0), b = model.angular_atoms(g, 1), c = model.angular_atoms(g, 2);
+    const kernels::AngularSpringForce f = kernels::angular_spring_force(
+        row(state.position, a), row(state.position, b), row(state.position, c),
+        model.angular_stiffness[g], model.angular_rest_angle[g]);
+    state.angular_phi[g] = f.phi;
+    state.force.row(a) += f.fa.transpose();
+    state.force.row(b) += f.fb.transpose();
+    state.force.row(c) += f.fc.transpose();
+  }
+  // Return springs and the global force.
+  for (int32_t a = 0; a < model.natom; ++a) {
+    if (model.return_stiffness[a] > 0) {
+      state.force.row(a) += kernels::return_spring_force(row(state.position, a), row(model.rest_position, a),
+                                                         model.return_stiffness[a]).transpose();
+    }
+    state.force.row(a) += state.external.row(a);
+  }
+  // DAL springs.
+  if (state.dal_active) {
+    for (int32_t s = 0; s < state.ndal_spring; ++s) {
+      const int32_t i = state.dal_spring_nodes(s, 0), j = state.dal_spring_nodes(s, 1);
+      const Vec3 f = kernels::spring_force(row(state.position, i), row(state.position, j), zero, zero,
+                                           model.dal_spring_stiffness, 0.0, state.dal_rest_length[s]);
+      state.force.row(i) += f.transpose();
+      state.force.row(j) -= f.transpose();
+    }
+  }
+}
+
+double centerline_stable_substep(const CenterlineModel& model, const CenterlineState& state) {
+  // Gershgorin bound on the largest eigenvalue of M⁻¹K, taken element by element so that no
+  // per-node scratch is needed: a node's row sum is at most (number of elements at the node) x
+  // (the largest row sum one element puts there), and that product over the element's lightest
+  // node bounds the node's Gershgorin disc. A spring's blocks are
+  // k [n nᵀ + (1 − l0/l)(I − n nᵀ)], of norm ≤ k max(1, |1 − l0/l|), twice in each of its rows.
+  auto spring_row = [](double k, double l0, double l) {
+    if (!(l > 1e-12)) return 2.0 * k;
+    return 2.0 * k * std::max(1.0, std::abs(1.0 - l0 / l));
+  };
+  auto valence = [&model](int32_t a) { return model.neighbour_offsets[a + 1] - model.neighbour_offsets[a]; };
+  // Each kind's worst node is bounded separately and the bounds are added (the maximum of a
+  // sum is at most the sum of the maxima).
+  double worst_spring = 0.0, worst_angular = 0.0, worst_return = 0.0, worst_dal = 0.0;
+  for (int32_t s = 0; s < model.nspring; ++s) {
+    const int32_t i = model.spring_atoms(s, 0), j = model.spring_atoms(s, 1);
+    const double l = (row(state.position, i) - row(state.position, j)).norm();
+    const double rowsum = spring_row(model.spring_stiffness[s], model.spring_rest_length[s], l);
+    worst_spring = std::max(worst_spring, rowsum * std::max(valence(i), valence(j)) *
+                                              std::max(model.inv_mass[i], model.inv_mass[j]));
+  }
+  for (int32_t g = 0; g < model.nangular; ++g) {
+    const int32_t a = model.angular_atoms(g, 0), b = model.angular_atoms(g, 1), c = model.angular_atoms(g, 2);
+    const double la = (row(state.position, a) - row(state.position, b)).norm();
+    const double lc = (row(state.position, c) - row(state.position, b)).norm();
+    const double rowsum = kernels::angular_spring_stiffness_bound(
+        model.angular_stiffness[g], la, lc, state.angular_phi[g], model.angular_rest_angle[g]);
+    // A node is the hub of v(v−1)/2 angular springs and an end of at most one per neighbour.
+    const int32_t vb = std::max({valence(a), valence(b), valence(c)});
+    const double count = double(vb * (vb - 1) / 2 + vb);
+    const double im = std::max({model.inv_mass[a], model.inv_mass[b], model.inv_mass[c]});
+    worst_angular = std::max(worst_angular, rowsum * count * im);
+  }
+  for (int32_t a = 0; a < model.natom; ++a)
+    worst_return = std::max(worst_return, model.return_stiffness[a] * model.inv_mass[a]);
+  if (state.dal_active) {
+    // A node carries at most 1 + 3 v DAL springs (vertical, line, two diagonals per neighbour).
+    for (int32_t s = 0; s < state.ndal_spring; ++s) {
+      const int32_t i = state.dal_spring_nodes(s, 0), j = state.dal_spring_nodes(s, 1);
+      const double l = (row(state.position, i) - row(state.position, j)).norm();
+      const double rowsum = spring_row(model.dal_spring_stiffness, state.dal_rest_length[s], l);
+      const int32_t ai = i < model.natom ? i : (i - model.natom) / 2;
+      const int32_t aj = j < model.natom ? j : (j - model.natom) / 2;
+      const int32_t v = std::max(valence(ai), valence(aj));
+      worst_dal = std::max(worst_dal, rowsum * (1 + 3 * v) *
+                                          std::max(state.node_inv_mass[i], state.node_inv_mass[j]));
+    }
+  }
+  const double worst = worst_spring + worst_angular + worst_return + worst_dal;
+  if (!(worst > 0)) return 1.0;
+  return model.options.substep_safety * 2.0 / std::sqrt(worst);
+}
+
+namespace {
+
+// Blow-up guard (STYLE.md section 7): a non-finite or runaway centerline goes back to rest.
+void guard_centerline(const CenterlineModel& model, CenterlineState& state) {
+  const int32_t nlive = live_nodes(model, state);
+  const double limit2 = model.blowup_distance_mm * model.blowup_distance_mm;
+  bool bad = false;
+  for (int32_t i = 0; i < nlive && !bad; ++i) {
+    const Vec3 x = row(state.position, i), v = row(state.velocity, i);
+    if (!all_finite(x) || !all_finite(v)) bad = true;
+    else if (i < model.natom && (x - row(model.rest_position, i)).squaredNorm() > limit2) bad = true;
+  }
+  if (!bad) return;
+  ++state.guard_resets;
+  release_dal(model, state);
+  for (int32_t a = 0; a < model.natom; ++a) {
+    state.position.row(a) = model.rest_position.row(a);
+    state.velocity.row(a).setZero();
+  }
+}
+
+}  // namespace
+
+int32_t advance_centerline(const CenterlineModel& model, CenterlineState& state, double dt) {
+  if (!(dt > 0) || !std::isfinite(dt)) return 0;
+  // The angles used by the bound are those of the last force evaluation: refresh them.
+  centerline_forces(model, state);
+  const double h_stable = centerline_stable_substep(model, state);
+  double nsub_real = std::ceil(dt / h_stable);
+  int32_t nsub = 1;
+  if (!(nsub_real <= double(model.options.max_substeps))) {
+    nsub = model.options.max_substeps;
+    ++state.clamped_steps;
+  } else {
+    nsub = std::max(1, int32_t(nsub_real));
+  }
+  const double h = dt / nsub;
+  const double damp = 1.0 / (1.0 + h * model.damping_per_s);
+  const int32_t nlive = live_nodes(model, state);
+  for (int32_t k = 0; k < nsub; ++k) {
+    if (k > 0) centerline_forces(model, state);
+    for (int32_t i = 0; i < nlive; ++i) {
+      const double im = state.node_inv_mass[i];
+      if (im == 0.0) continue;
+      state.velocity.row(i) = (state.velocity.row(i) + (h * im) * state.force.row(i)) * damp;
+      state.position.row(i) += h * state.velocity.row(i);
+    }
+  }
+  state.substeps += nsub;
+  state.last_substeps = nsub;
+  guard_centerline(model, state);
+  return nsub;
+}
+
+int32_t distribute_global_forces(const CenterlineModel& model, CenterlineState& state,
+                                 const MMForces& forces) {
+  for (int32_t a = 0; a < model.natom; ++a) state.external.row(a).setZero();
+  int32_t applied = 0;
+  for (int32_t f = 0; f < forces.count; ++f) {
+    const PointForce& pf = forces.forces[f];
+    if (pf.vertex < 0 || pf.vertex >= model.nvert || !all_finite(pf.force_mN)) continue;
+    const int32_t spoke = model.vertex_spoke[pf.vertex];
+    const int32_t hub = model.axis_atoms(model.spoke_axis[spoke], 0);
+    const Vec3 p = row(state.surface_base, pf.vertex);
+    // The three nearest candidates (insertion into a sorted triple).
+    int32_t best[3] = {-1, -1, -1};
+    double bestd[3] = {INFINITY, INFINITY, INFINITY};
+    for (int32_t c = model.load_candidate_offsets[hub]; c < model.load_candidate_offsets[hub + 1]; ++c) {
+      const int32_t a = model.load_candidates[c];
+      const double d = (row(state.position, a) - p).norm();
+      int32_t slot = 3;
+      while (slot > 0 && d < bestd[slot - 1]) --slot;
+      if (slot == 3) continue;
+      for (int32_t m = 2; m > slot; --m) { best[m] = best[m - 1]; bestd[m] = bestd[m - 1]; }
+      best[slot] = a;
+      bestd[slot] = d;
+    }
+    double wsum = 0.0, w[3] = {0, 0, 0};
+    for (int m = 0; m < 3; ++m) {
+      if (best[m] < 0) continue;
+      w[m] = 1.0 / std::max(bestd[m], 1e-6);
+      wsum += w[m];
+    }
+    if (!(wsum > 0)) continue;
+    for (int m = 0; m < 3; ++m) {
+      if (best[m] < 0) continue;
+      state.external.row(best[m]) += (w[m] / wsum) * pf.force_mN.transpose();
+    }
+    ++applied;
+  }
+  return applied;
+}
+
+void build_dal(const CenterlineModel& model, CenterlineState& state, const Vec3& direction) {
+  release_dal(model, state);
+  const double len = direction.norm();
+  if (!(len > 0) || !std::isfinite(len)) return;
+  const Vec3 f = direction / len;
+  state.dal_direction = f;
+  state.dal_active = true;
+  int32_t ns = 0;
+  auto add_spring = [&](int32_t i, int32_t j) {
+    state.dal_spring_nodes(ns, 0) = i;
+    state.dal_spring_nodes(ns, 1) = j;
+    state.dal_rest_length[ns] = (row(state.position, i) - row(state.position, j)).norm();
+    ++ns;
+  };
+  auto vnode = [&model](int32_t a, int side) { return model.natom + 2 * a + side; };
+  for (int32_t a = 0; a < model.natom; ++a) {
+    const Vec3 t = atom_tangent(model, state.position, a);
+    Vec3 e = f - f.dot(t) * t;
+    const double el = e.norm();
+    for (int side = 0; side < 2; ++side) state.node_inv_mass[vnode(a, side)] = 0.0;
+    if (el < 0.2) continue;  // force (nearly) along the centerline: no layer here
+    e /= el;
+    const double offset = model.options.dal_offset_radius_factor * model.radius[a];
+    for (int side = 0; side < 2; ++side) {
+      const int32_t v = vnode(a, side);
+      const double sign = side == 0 ? 1.0 : -1.0;
+      state.position.row(v) = state.position.row(a) + (sign * offset) * e.transpose();
+      state.velocity.row(v) = state.velocity.row(a);
+      state.force.row(v).setZero();
+      state.node_inv_mass[v] = model.inv_mass[a] / model.options.dal_mass_factor;
+      add_spring(a, v);
+    }
+  }
+  for (int32_t s = 0; s < model.nspring; ++s) {
+    const int32_t i = model.spring_atoms(s, 0), j = model.spring_atoms(s, 1);
+    for (int side = 0; side < 2; ++side) {
+      const int32_t vi = vnode(i, side), vj = vnode(j, side);
+      const bool has_i = state.node_inv_mass[vi] > 0, has_j = state.node_inv_mass[vj] > 0;
+      if (has_i && has_j) add_spring(vi, vj);
+      if (has_j) add_spring(i, vj);
+      if (has_i) add_spring(j, vi);
+    }
+  }
+  state.ndal_spring = ns;
+}
+
+void release_dal(const CenterlineModel& model, CenterlineState& state) {
+  state.dal_active = false;
+  state.ndal_spring = 0;
+  state.dal_direction.setZero();
+  for (int32_t v = model.natom; v < model.natom + model.nvirtual_capacity; ++v) {
+    state.node_inv_mass[v] = 0.0;
+    state.velocity.row(v).setZero();
+    state.force.row(v).setZero();
+  }
+}
+
+CenterlineEnergy centerline_energy(const CenterlineModel& model, const CenterlineState& state) {
+  CenterlineEnergy e;
+  const int32_t nlive = live_nodes(model, state);
+  for (int32_t i = 0; i < nlive; ++i) {
+    const double im = state.node_inv_mass[i];
+    if (im > 0) e.kinetic += 0.5 / im * state.velocity.row(i).squaredNorm();
+  }
+  for (int32_t s = 0; s < model.nspring; ++s)
+    e.spring += kernels::spring_energy(row(state.position, model.spring_atoms(s, 0)),
+                                       row(state.position, model.spring_atoms(s, 1)),
+                                       model.spring_stiffness[s], model.spring_rest_length[s]);
+  for (int32_t g = 0; g < model.nangular; ++g)
+    e.angular += kernels::angular_spring_energy(
+        row(state.position, model.angular_atoms(g, 0)), row(state.position, model.angular_atoms(g, 1)),
+        row(state.position, model.angular_atoms(g, 2)), model.angular_stiffness[g], model.angular_rest_angle[g]);
+  for (int32_t a = 0; a < model.natom; ++a)
+    e.ret += kernels::return_spring_energy(row(state.position, a), row(model.rest_position, a),
+                                           model.return_stiffness[a]);
+  if (state.dal_active)
+    for (int32_t s = 0; s < state.ndal_spring; ++s)
+      e.dal += kernels::spring_energy(row(state.position, state.dal_spring_nodes(s, 0)),
+                                      row(state.position, state.dal_spring_nodes(s, 1)),
+                                      model.dal_spring_stiffness, state.dal_rest_length[s]);
+  return e;
+}
+
+}  // namespace vessel::runtime

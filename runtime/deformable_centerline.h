@@ -1,0 +1,69 @@
+// The deformable centerline of the MM-Model (paper section 2.1): medial atoms as mass points
+// joined by springs (eq. (1)), angular springs (kernels/angular_spring.h), return springs
+// (kernels/return_spring.h) and dynamic assistant lines (DALs, Fig. 2(B)).
+//
+// Integrator: semi-implicit (symplectic) Euler with substeps and implicit mass damping,
+//   v ← (v + h M⁻¹ f(x)) / (1 + h d),   x ← x + h v,
+// with the substep h = safety · 2/ω̂ and ω̂² a Gershgorin bound on the largest eigenvalue of
+// M⁻¹K, recomputed from the current configuration at every call. The system is small (tens of
+// atoms, a few hundred springs with a DAL), so a force evaluation costs well under a
+// microsecond and substepping is cheaper than a linear solve; it is exact for the nonlinear
+// angular springs (no Hessian needed), deterministic, and stable for any caller dt because the
+// number of substeps follows dt (up to MMOptions::max_substeps). Measured figures are in
+// /work/notes/mm.md.
+//
+// None of these functions allocates or throws.
+#pragma once
+
+#include "runtime/mm_model.h"
+
+namespace vessel::runtime {
+
+// Total force on every live centerline node (springs, angular springs, return springs, DAL
+// springs, state.external) into state.force, mN.
+void centerline_forces(const CenterlineModel& model, CenterlineState& state);
+
+// The stable explicit substep at the current configuration, s (safety factor applied).
+double centerline_stable_substep(const CenterlineModel& model, const CenterlineState& state);
+
+// Advances the centerline by dt with as many substeps as stability needs. Returns the number
+// of substeps taken. Applies the blow-up guard afterwards.
+int32_t advance_centerline(const CenterlineModel& model, CenterlineState& state, double dt);
+
+// Spreads the step's point forces over the atoms into state.external (paper section 2.2: "the
+// force is directly transferred to the nearest three medial atoms"). Each force on surface node
+// C goes to the three atoms nearest to C's current position (searched among the atoms within
+// three springs of C's hub) with inverse-distance weights w_i = (1/d_i)/Σ(1/d_j), so the
+// total force is preserved. Forces naming a missing node or not finite are skipped; returns
+// how many were applied.
+int32_t distribute_global_forces(const CenterlineModel& model, CenterlineState& state,
+                                 const MMForces& forces);
+
+// Builds the DAL for a global force of unit direction `direction` (paper section 2.1): for
+// each atom a, two virtual atoms at x_a ± h_a ê_a, h_a = dal_offset_radius_factor · radius_a and
+// ê_a the force direction made normal to the local tangent, so both layers run parallel to the
+// centerline and perpendicular to the force. Springs (rest length = length at creation, so
+// building the DAL exerts no force): each virtual atom to its atom, and for every centerline
+// spring (i, j) and each side, the DAL line v_i–v_j and the diagonals i–v_j, j–v_i (a layered
+// truss, Fig. 2(B)). An atom whose tangent is within 11.5° of the force gets no virtual atoms.
+void build_dal(const CenterlineModel& model, CenterlineState& state,
+               const Eigen::Vector3d& direction);
+void release_dal(const CenterlineModel& model, CenterlineState& state);
+
+// Energies of the centerline system, mN·mm.
+struct CenterlineEnergy {
+  double kinetic = 0;
+  double spring = 0;   // centerline springs, eq. (1)
+  double angular = 0;  // angular springs
+  double ret = 0;      // return springs
+  double dal = 0;      // DAL springs
+  double potential() const { return spring + angular + ret + dal; }
+  double total() const { return kinetic + potential(); }
+};
+CenterlineEnergy centerline_energy(const CenterlineModel& model, const CenterlineState& state);
+
+// Unit tangent of atom a from its canonical axis neighbours (one-sided at ends), for any atom
+// positions (at least natom rows); the rest frame's tangent if they coincide.
+Eigen::Vector3d atom_tangent(const CenterlineModel& model, const MatrixX3d& positions, int32_t a);
+
+}  // namespace vessel::runtime

@@ -1,0 +1,376 @@
+// Implicit and semi-implicit Euler for mass-spring systems; see integrator.h for the scheme.
+// The hot loops use raw row pointers into the row-major (n x 3) arrays: no Eigen temporaries,
+// no allocation.
+#include "runtime/integrator.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "runtime/kernels/spring.h"
+#include "runtime/kernels/tet_volume.h"
+
+namespace vessel::runtime {
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+using Map3 = Eigen::Map<Vec3>;
+using CMap3 = Eigen::Map<const Vec3>;
+
+inline Map3 row3(MatrixX3d& m, Eigen::Index i) { return Map3(m.data() + 3 * i); }
+inline CMap3 row3(const MatrixX3d& m, Eigen::Index i) { return CMap3(m.data() + 3 * i); }
+
+// Σ a_i · b_i over all nodes (both n x 3, row-major, contiguous).
+inline double dot_all(const MatrixX3d& a, const MatrixX3d& b) {
+  const double* pa = a.data();
+  const double* pb = b.data();
+  const Eigen::Index n = a.size();
+  double s = 0.0;
+  for (Eigen::Index k = 0; k < n; ++k) s += pa[k] * pb[k];
+  return s;
+}
+
+inline void zero_held(const std::vector<uint8_t>& held, MatrixX3d& m) {
+  const Eigen::Index n = m.rows();
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (held[size_t(i)]) row3(m, i).setZero();
+}
+
+// z = P r with P the block-Jacobi preconditioner (inverse 3x3 diagonal blocks).
+void apply_preconditioner(const MatrixX9dRow& precond, const MatrixX3d& r, MatrixX3d& z) {
+  const Eigen::Index n = r.rows();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const double* p = precond.data() + 9 * i;
+    const double* ri = r.data() + 3 * i;
+    double* zi = z.data() + 3 * i;
+    zi[0] = p[0] * ri[0] + p[1] * ri[1] + p[2] * ri[2];
+    zi[1] = p[3] * ri[0] + p[4] * ri[1] + p[5] * ri[2];
+    zi[2] = p[6] * ri[0] + p[7] * ri[1] + p[8] * ri[2];
+  }
+}
+
+// out = A p with A = (1 + h alpha) M + h² K_anchor + Σ spring blocks + Σ tet blocks, from the
+// linearisation stored by linearize_and_rhs(). Held rows are zeroed.
+void apply_system(const MassSpringSystem& sys, const MassSpringState& st, double h,
+                  const MatrixX3d& p, MatrixX3d& out) {
+  const double mass_factor = 1.0 + h * sys.mass_damping;
+  const double h2 = h * h;
+  for (Eigen::Index i = 0; i < sys.nnode; ++i) {
+    const double diag = mass_factor * sys.mass[i] + h2 * sys.anchor_stiffness[i];
+    row3(out, i) = diag * row3(p, i);
+  }
+  const int32_t* ends = sys.spring_node.data();
+  const double* dir = st.spring_direction.data();
+  const double* c1 = st.spring_coef_nn.data();
+  const double* c2 = st.spring_coef_id.data();
+  const double* pp = p.data();
+  double* po = out.data();
+  for (int32_t s = 0; s < sys.nspring; ++s) {
+    const int32_t i = ends[2 * s], j = ends[2 * s + 1];
+    const double* n = dir + 3 * s;
+    const double q0 = pp[3 * i] - pp[3 * j];
+    const double q1 = pp[3 * i + 1] - pp[3 * j + 1];
+    const double q2 = pp[3 * i + 2] - pp[3 * j + 2];
+    const double a = c1[s] * (n[0] * q0 + n[1] * q1 + n[2] * q2);
+    const double b = c2[s];
+    const double y0 = a * n[0] + b * q0, y1 = a * n[1] + b * q1, y2 = a * n[2] + b * q2;
+    po[3 * i] += y0;
+    po[3 * i + 1] += y1;
+    po[3 * i + 2] += y2;
+    po[3 * j] -= y0;
+    po[3 * j + 1] -= y1;
+    po[3 * j + 2] -= y2;
+  }
+  const int32_t* tets = sys.tet_node.data();
+  for (int32_t t = 0; t < sys.ntet; ++t) {
+    const double* g = st.tet_gradient.data() + 12 * t;
+    const int32_t* v = tets + 4 * t;
+    double gp = 0.0;
+    for (int a = 0; a < 4; ++a)
+      gp += g[3 * a] * pp[3 * v[a]] + g[3 * a + 1] * pp[3 * v[a] + 1] + g[3 * a + 2] * pp[3 * v[a] + 2];
+    const double c = st.tet_coef[t] * gp;
+    for (int a = 0; a < 4; ++a) {
+      po[3 * v[a]] += c * g[3 * a];
+      po[3 * v[a] + 1] += c * g[3 * a + 1];
+      po[3 * v[a] + 2] += c * g[3 * a + 2];
+    }
+  }
+  zero_held(st.held, out);
+}
+
+// Forces at (x, v) into st.force; when h > 0 also the implicit-Euler linearisation and
+//   rhs = h f − h² K v   (K = −∂f/∂x, clamped as in kernels/spring.h)
+// and the diagonal blocks of the system matrix, inverted into st.precond.
+void forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, double h) {
+  const bool implicit = h > 0.0;
+  const double h2 = h * h;
+  const double alpha = sys.mass_damping;
+  const double* x = st.position.data();
+  const double* v = st.velocity.data();
+  const double* x0 = sys.rest_position.data();
+  double* f = st.force.data();
+  double* kv = st.product.data();    // K v accumulated here (reused CG buffer)
+  double* diag = st.precond.data();  // diagonal blocks, inverted at the end
+
+  for (Eigen::Index i = 0; i < sys.nnode; ++i) {
+    const double ka = sys.anchor_stiffness[i];
+    const double m = sys.mass[i];
+    for (int c = 0; c < 3; ++c) {
+      const Eigen::Index k = 3 * i + c;
+      f[k] = st.external.data()[k] - ka * (x[k] - x0[k]) - alpha * m * v[k];
+      kv[k] = ka * v[k];
+    }
+    if (implicit) {
+      double* d = diag + 9 * i;
+      const double dd = (1.0 + h * alpha) * m + h2 * ka;
+      d[0] = dd, d[1] = 0, d[2] = 0, d[3] = 0, d[4] = dd, d[5] = 0, d[6] = 0, d[7] = 0, d[8] = dd;
+    }
+  }
+
+  const int32_t* ends = sys.spring_node.data();
+  double* dir = st.spring_direction.data();
+  for (int32_t s = 0; s < sys.nspring; ++s) {
+    const int32_t i = ends[2 * s], j = ends[2 * s + 1];
+    const double d0 = x[3 * i] - x[3 * j], d1 = x[3 * i + 1] - x[3 * j + 1], d2 = x[3 * i + 2] - x[3 * j + 2];
+    const double length = std::sqrt(d0 * d0 + d1 * d1 + d2 * d2);
+    double* n = dir + 3 * s;
+    if (!(length > kernels::kDegenerateLengthMm)) {
+      // Coincident nodes: no direction, no force (kernels::spring_force); no stiffness either.
+      n[0] = n[1] = n[2] = 0.0;
+      if (implicit) st.spring_coef_nn[s] = st.spring_coef_id[s] = 0.0;
+      continue;
+    }
+    const double inv = 1.0 / length;
+    n[0] = d0 * inv, n[1] = d1 * inv, n[2] = d2 * inv;
+    const double k = sys.spring_stiffness[s];
+    const double damping = sys.spring_damping[s];
+    const double l0 = sys.spring_rest_length[s];
+    const double q0 = v[3 * i] - v[3 * j], q1 = v[3 * i + 1] - v[3 * j + 1], q2 = v[3 * i + 2] - v[3 * j + 2];
+    const double nq = n[0] * q0 + n[1] * q1 + n[2] * q2;
+    // Paper eq. (1) with the damper of Fig. 1(B): f_i = (−k (l − l0) − d (vi − vj)·n) n.
+    const double fs = -k * (length - l0) - damping * nq;
+    f[3 * i] += fs * n[0], f[3 * i + 1] += fs * n[1], f[3 * i + 2] += fs * n[2];
+    f[3 * j] -= fs * n[0], f[3 * j + 1] -= fs * n[1], f[3 * j + 2] -= fs * n[2];
+    if (!implicit) continue;
+    const double kt = std::max(0.0, k * (1.0 - l0 * inv));
+    // K v for this spring: (k − kt) n (n·q) + kt q, q = vi − vj.
+    const double a = (k - kt) * nq;
+    const double y0 = a * n[0] + kt * q0, y1 = a * n[1] + kt * q1, y2 = a * n[2] + kt * q2;
+    kv[3 * i] += y0, kv[3 * i + 1] += y1, kv[3 * i + 2] += y2;
+    kv[3 * j] -= y0, kv[3 * j + 1] -= y1, kv[3 * j + 2] -= y2;
+    // System block B = h d n nᵀ + h² (k n nᵀ + kt (I − n nᵀ)) = c1 n nᵀ + c2 I.
+    const double c1 = h * damping + h2 * (k - kt);
+    const double c2 = h2 * kt;
+    st.spring_coef_nn[s] = c1;
+    st.spring_coef_id[s] = c2;
+    for (const int32_t node : {i, j}) {
+      double* dblk = diag + 9 * node;
+      dblk[0] += c1 * n[0] * n[0] + c2, dblk[1] += c1 * n[0] * n[1], dblk[2] += c1 * n[0] * n[2];
+      dblk[3] += c1 * n[1] * n[0], dblk[4] += c1 * n[1] * n[1] + c2, dblk[5] += c1 * n[1] * n[2];
+      dblk[6] += c1 * n[2] * n[0], dblk[7] += c1 * n[2] * n[1], dblk[8] += c1 * n[2] * n[2] + c2;
+    }
+  }
+
+  const int32_t* tets = sys.tet_node.data();
+  Eigen::Matrix<double, 4, 3> g;
+  for (int32_t t = 0; t < sys.ntet; ++t) {
+    const int32_t* tv = tets + 4 * t;
+    const CMap3 p0(x + 3 * tv[0]), p1(x + 3 * tv[1]), p2(x + 3 * tv[2]), p3(x + 3 * tv[3]);
+    kernels::tet_volume_gradient(p0, p1, p2, p3, g);
+    const double volume = kernels::tet_volume(p0, p1, p2, p3);
+    const double v0 = sys.tet_rest_volume[t];
+    const double k = sys.tet_stiffness[t];
+    const double c = kernels::tet_volume_force_factor(volume, v0, k);
+    for (int a = 0; a < 4; ++a)
+      for (int cc = 0; cc < 3; ++cc) f[3 * tv[a] + cc] -= c * g(a, cc);
+    if (!implicit) continue;
+    const double s = kernels::tet_volume_stiffness_factor(v0, k);
+    double* gs = st.tet_gradient.data() + 12 * t;
+    double gv = 0.0;
+    for (int a = 0; a < 4; ++a)
+      for (int cc = 0; cc < 3; ++cc) {
+        gs[3 * a + cc] = g(a, cc);
+        gv += g(a, cc) * v[3 * tv[a] + cc];
+      }
+    st.tet_coef[t] = h2 * s;
+    for (int a = 0; a < 4; ++a) {
+      double* dblk = diag + 9 * tv[a];
+      for (int r = 0; r < 3; ++r) {
+        kv[3 * tv[a] + r] += s * gv * g(a, r);
+        for (int cc = 0; cc < 3; ++cc) dblk[3 * r + cc] += h2 * s * g(a, r) * g(a, cc);
+      }
+    }
+  }
+
+  if (!implicit) return;
+  double* rhs = st.rhs.data();
+  for (Eigen::Index k = 0; k < 3 * Eigen::Index(sys.nnode); ++k) rhs[k] = h * f[k] - h2 * kv[k];
+  // Invert the diagonal blocks (symmetric positive definite: mass plus PSD terms).
+  for (Eigen::Index i = 0; i < sys.nnode; ++i) {
+    Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> block(diag + 9 * i);
+    const Eigen::Matrix3d inverse = block.inverse();
+    block = inverse;
+  }
+}
+
+// Filtered preconditioned conjugate gradients on A dv = rhs (held rows fixed at 0), warm-
+// started from the dv already in the state. Returns the iterations used.
+int solve_cg(const MassSpringSystem& sys, MassSpringState& st, double h,
+             const IntegratorSettings& settings, StepStats& stats) {
+  zero_held(st.held, st.rhs);
+  zero_held(st.held, st.dv);
+  apply_preconditioner(st.precond, st.rhs, st.z);
+  const double b_norm = dot_all(st.rhs, st.z);
+  if (!std::isfinite(b_norm)) {
+    st.dv.setZero();
+    stats.last_cg_residual = b_norm;
+    return 0;
+  }
+  if (b_norm <= 0.0) {  // nothing drives the system: no velocity change
+    st.dv.setZero();
+    stats.last_cg_residual = 0.0;
+    return 0;
+  }
+  apply_system(sys, st, h, st.dv, st.product);
+  st.residual = st.rhs - st.product;
+  apply_preconditioner(st.precond, st.residual, st.z);
+  st.direction = st.z;
+  double rz = dot_all(st.residual, st.z);
+  const double stop = settings.cg_tolerance * settings.cg_tolerance * b_norm;
+  int iteration = 0;
+  while (iteration < settings.cg_max_iterations && rz > stop) {
+    apply_system(sys, st, h, st.direction, st.product);
+    const double pap = dot_all(st.direction, st.product);
+    if (!(pap > 0.0)) break;  // cannot happen for SPD A; guards against round-off and NaN
+    const double alpha = rz / pap;
+    st.dv += alpha * st.direction;
+    st.residual -= alpha * st.product;
+    apply_preconditioner(st.precond, st.residual, st.z);
+    const double rz_new = dot_all(st.residual, st.z);
+    st.direction = st.z + (rz_new / rz) * st.direction;
+    rz = rz_new;
+    ++iteration;
+  }
+  stats.last_cg_residual = std::sqrt(std::max(0.0, rz) / b_norm);
+  if (rz > stop) ++stats.cg_unconverged;
+  return iteration;
+}
+
+// Puts back at rest every node that is non-finite, too fast or too far from rest.
+void guard_nodes(const MassSpringSystem& sys, MassSpringState& st, const IntegratorSettings& settings,
+                 StepStats& stats) {
+  const double vmax2 = settings.max_speed_mm_per_s * settings.max_speed_mm_per_s;
+  const double dmax2 = settings.max_displacement_mm * settings.max_displacement_mm;
+  for (Eigen::Index i = 0; i < sys.nnode; ++i) {
+    const CMap3 x(st.position.data() + 3 * i);
+    const CMap3 v(st.velocity.data() + 3 * i);
+    const double v2 = v.squaredNorm();
+    const double d2 = (x - row3(sys.rest_position, i)).squaredNorm();
+    // Written so that NaN fails every comparison and lands in the reset branch.
+    if (v2 <= vmax2 && d2 <= dmax2) continue;
+    row3(st.position, i) = row3(sys.rest_position, i);
+    row3(st.velocity, i).setZero();
+    row3(st.dv, i).setZero();
+    ++stats.node_resets;
+  }
+}
+
+void implicit_euler_step(const MassSpringSystem& sys, MassSpringState& st, double h,
+                         const IntegratorSettings& settings, StepStats& stats) {
+  forces_and_linearization(sys, st, h);
+  const int iterations = solve_cg(sys, st, h, settings, stats);
+  stats.last_cg_iterations = iterations;
+  stats.cg_iterations += iterations;
+  for (Eigen::Index i = 0; i < sys.nnode; ++i) {
+    if (st.held[size_t(i)]) {
+      row3(st.velocity, i).setZero();
+      continue;
+    }
+    row3(st.velocity, i) += row3(st.dv, i);
+    row3(st.position, i) += h * row3(st.velocity, i);
+  }
+}
+
+void semi_implicit_euler_step(const MassSpringSystem& sys, MassSpringState& st, double h) {
+  forces_and_linearization(sys, st, 0.0);
+  for (Eigen::Index i = 0; i < sys.nnode; ++i) {
+    if (st.held[size_t(i)]) {
+      row3(st.velocity, i).setZero();
+      continue;
+    }
+    row3(st.velocity, i) += (h * sys.inv_mass[i]) * row3(st.force, i);
+    row3(st.position, i) += h * row3(st.velocity, i);
+  }
+}
+
+}  // namespace
+
+IntegratorSettings integrator_settings(const ModelOptions& options) {
+  IntegratorSettings s;
+  s.kind = options.integrator;
+  s.substeps = std::max(1, options.substeps);
+  s.cg_max_iterations = std::max(0, options.cg_max_iterations);
+  s.cg_tolerance = options.cg_tolerance;
+  s.max_speed_mm_per_s = options.max_speed_mm_per_s;
+  s.max_displacement_mm = options.max_displacement_mm;
+  return s;
+}
+
+void make_mass_spring_state(const MassSpringSystem& sys, MassSpringState& st) {
+  const Eigen::Index n = sys.nnode;
+  for (MatrixX3d* m : {&st.position, &st.velocity, &st.force, &st.external, &st.rhs, &st.dv,
+                       &st.residual, &st.z, &st.direction, &st.product})
+    m->setZero(n, 3);
+  st.held.assign(size_t(n), 0);
+  st.spring_direction.setZero(sys.nspring, 3);
+  st.spring_coef_nn.setZero(sys.nspring);
+  st.spring_coef_id.setZero(sys.nspring);
+  st.tet_gradient.setZero(sys.ntet, 12);
+  st.tet_coef.setZero(sys.ntet);
+  st.precond.setZero(n, 9);
+  reset_mass_spring_state(sys, st);
+}
+
+void reset_mass_spring_state(const MassSpringSystem& sys, MassSpringState& st) {
+  st.position = sys.rest_position;
+  for (MatrixX3d* m : {&st.velocity, &st.force, &st.external, &st.dv}) m->setZero();
+  for (Eigen::Index i = 0; i < sys.nnode; ++i) st.held[size_t(i)] = sys.inv_mass[i] == 0.0;
+}
+
+void advance_mass_spring(const MassSpringSystem& sys, MassSpringState& st,
+                         const IntegratorSettings& settings, double dt, StepStats& stats) {
+  const int substeps = std::max(1, settings.substeps);
+  const double h = dt / substeps;
+  for (int k = 0; k < substeps; ++k) {
+    if (settings.kind == Integrator::implicit_euler)
+      implicit_euler_step(sys, st, h, settings, stats);
+    else
+      semi_implicit_euler_step(sys, st, h);
+    guard_nodes(sys, st, settings, stats);
+  }
+}
+
+void compute_mass_spring_forces(const MassSpringSystem& sys, MassSpringState& st) {
+  forces_and_linearization(sys, st, 0.0);
+}
+
+MassSpringEnergy mass_spring_energy(const MassSpringSystem& sys, const MassSpringState& st) {
+  MassSpringEnergy e;
+  for (Eigen::Index i = 0; i < sys.nnode; ++i) {
+    e.kinetic += 0.5 * sys.mass[i] * row3(st.velocity, i).squaredNorm();
+    e.anchor += kernels::anchor_energy(row3(st.position, i), row3(sys.rest_position, i),
+                                       sys.anchor_stiffness[i]);
+  }
+  for (int32_t s = 0; s < sys.nspring; ++s)
+    e.spring += kernels::spring_energy(row3(st.position, sys.spring_node(s, 0)),
+                                       row3(st.position, sys.spring_node(s, 1)),
+                                       sys.spring_stiffness[s], sys.spring_rest_length[s]);
+  for (int32_t t = 0; t < sys.ntet; ++t) {
+    const auto& tv = sys.tet_node.row(t);
+    const double volume = kernels::tet_volume(row3(st.position, tv[0]), row3(st.position, tv[1]),
+                                              row3(st.position, tv[2]), row3(st.position, tv[3]));
+    e.volume += kernels::tet_volume_energy(volume, sys.tet_rest_volume[t], sys.tet_stiffness[t]);
+  }
+  return e;
+}
+
+}  // namespace vessel::runtime

@@ -1,0 +1,73 @@
+// Time integration of a MassSpringSystem (paper eq. (1)).
+//
+// The paper integrates eq. (1) explicitly, which is only conditionally stable: the time step
+// must stay below about 2/omega_max (omega_max the highest natural frequency, sqrt(k/m) of the
+// stiffest spring on the lightest node, times a small factor for the node's valence), and it
+// falls as the stiffness ratio grows. Two integrators are provided:
+//
+// - Implicit (backward) Euler, the default. One Newton step per time step (Baraff and Witkin
+//   1998, "Large steps in cloth simulation"):
+//     (M + h C + h² K) Δv = h (f(x, v) − h K v),   v' = v + Δv,   x' = x + h v'
+//   where K = −∂f/∂x and C = −∂f/∂v. Each spring's K block drops its compressive transverse
+//   part (kernels/spring.h) and each tet volume term uses its Gauss–Newton block, so the
+//   system matrix is symmetric positive definite and is solved by preconditioned conjugate
+//   gradients (block-Jacobi preconditioner, warm-started from the previous Δv). The matrix is
+//   never assembled: A·p is applied spring by spring from the per-step linearisation stored in
+//   MassSpringState (5 doubles per spring), which is cheaper than a CSR product at this size
+//   and needs no sparse structure. Backward Euler is unconditionally stable for springs and
+//   damps the high frequencies the explicit scheme blows up on; the price is numerical damping
+//   of the fastest modes, which a surgical trainer does not miss.
+// - Semi-implicit (symplectic) Euler: v' = v + h M⁻¹ f(x, v), x' = x + h v'. One force
+//   evaluation per substep, stable only for h below the limit above; kept as the paper's
+//   explicit baseline and for the measured stable-step comparison in /work/notes/runtime.md.
+//
+// Pinned nodes (inverse mass 0) and nodes held by Inputs keep their position and get zero
+// velocity: their rows are filtered out of the CG system (Baraff and Witkin's constraint filter).
+//
+// Blow-up guard, after every integrator step (like MuJoCo's mj_checkPos / mj_checkVel): a node
+// whose position or velocity is not finite, whose speed exceeds max_speed or whose displacement
+// from rest exceeds max_displacement is put back at rest with zero velocity and counted.
+//
+// Nothing here allocates, throws or reads a clock: the result depends only on the inputs.
+#pragma once
+
+#include "runtime/model.h"
+#include "runtime/state.h"
+
+namespace vessel::runtime {
+
+struct IntegratorSettings {
+  Integrator kind = Integrator::implicit_euler;
+  int substeps = 1;
+  int cg_max_iterations = 40;
+  double cg_tolerance = 1e-4;
+  double max_speed_mm_per_s = 1e5;
+  double max_displacement_mm = 1e4;
+};
+IntegratorSettings integrator_settings(const ModelOptions& options);
+
+// Sizes every array of `state` for `system` and puts it at rest (allocates: call at creation).
+void make_mass_spring_state(const MassSpringSystem& system, MassSpringState& state);
+// Positions back to rest, velocities, forces and the warm start to zero. No allocation.
+void reset_mass_spring_state(const MassSpringSystem& system, MassSpringState& state);
+
+// Advances by dt (split into settings.substeps steps). Reads state.external (mN, nnode x 3) and
+// state.held (nnode) as this step's inputs. Never allocates or throws.
+void advance_mass_spring(const MassSpringSystem& system, MassSpringState& state,
+                         const IntegratorSettings& settings, double dt, StepStats& stats);
+
+// Total force on each node at the current positions and velocities, including state.external,
+// into state.force (mN). Used by the integrators and by tests.
+void compute_mass_spring_forces(const MassSpringSystem& system, MassSpringState& state);
+
+struct MassSpringEnergy {
+  double kinetic = 0;  // ½ Σ m v², mN·mm
+  double spring = 0;   // Σ ½ k (l − l0)²
+  double anchor = 0;   // Σ ½ k_a |x − x0|²
+  double volume = 0;   // Σ tet volume terms
+  double potential() const { return spring + anchor + volume; }
+  double total() const { return kinetic + potential(); }
+};
+MassSpringEnergy mass_spring_energy(const MassSpringSystem& system, const MassSpringState& state);
+
+}  // namespace vessel::runtime

@@ -1,0 +1,91 @@
+// The angular spring (AS) of paper section 2.1: "the curvature force which controls the bending
+// degree" of the deformable centerline. Pure functions, no state.
+// Units: mm; stiffness mN·mm/rad²; forces mN; energies mN·mm.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cmath>
+
+namespace vessel::runtime::kernels {
+
+// Below this length (mm) an arm of the angle has no direction: the spring gives no force.
+constexpr double kAngularDegenerateArmMm = 1e-12;
+
+/// The included angle at hub b between the arms b->a and b->c, in [0, pi] (atan2 form, exact
+/// near 0 and pi).
+inline double included_angle(const Eigen::Vector3d& xa, const Eigen::Vector3d& xb,
+                             const Eigen::Vector3d& xc) {
+  const Eigen::Vector3d p = xa - xb, q = xc - xb;
+  return std::atan2(p.cross(q).norm(), p.dot(q));
+}
+
+/// Energy of an angular spring at hub b (paper section 2.1, after [8][9]):
+///   E = ½ k (phi − phi0)²,   phi = angle(xa − xb, xc − xb) ∈ [0, pi]     [mN·mm]
+/// k in mN·mm/rad², phi0 the rest angle (pi on a straight centerline).
+inline double angular_spring_energy(const Eigen::Vector3d& xa, const Eigen::Vector3d& xb,
+                                    const Eigen::Vector3d& xc, double k, double phi0) {
+  const double d = included_angle(xa, xb, xc) - phi0;
+  return 0.5 * k * d * d;
+}
+
+struct AngularSpringForce {
+  Eigen::Vector3d fa = Eigen::Vector3d::Zero();  // mN on a
+  Eigen::Vector3d fb = Eigen::Vector3d::Zero();  // mN on b (= −fa − fc: no net force)
+  Eigen::Vector3d fc = Eigen::Vector3d::Zero();  // mN on c
+  double phi = 0;                                // the current angle, rad
+};
+
+/// Forces of the angular spring, f = −∂E/∂x of angular_spring_energy:
+///   ∂phi/∂xa = −p_a/|a|,  ∂phi/∂xc = −p_c/|c|,  ∂phi/∂xb = −(∂phi/∂xa + ∂phi/∂xc)
+///   fa = k (phi − phi0) p_a/|a|,   fc = k (phi − phi0) p_c/|c|,   fb = −fa − fc
+/// with a = xa − xb, c = xc − xb and p_a the unit vector normal to a in the plane (a, c) towards
+/// c (p_c likewise). At phi = 0 or pi the plane is undefined: a fixed normal of a is used, which
+/// is the limit of the formula for phi0 = phi (no force) and picks a bending direction
+/// deterministically otherwise (the energy has a ridge there when phi0 ≠ pi).
+inline AngularSpringForce angular_spring_force(const Eigen::Vector3d& xa, const Eigen::Vector3d& xb,
+                                               const Eigen::Vector3d& xc, double k, double phi0) {
+  AngularSpringForce out;
+  const Eigen::Vector3d a = xa - xb, c = xc - xb;
+  const double la = a.norm(), lc = c.norm();
+  if (!(la > kAngularDegenerateArmMm) || !(lc > kAngularDegenerateArmMm)) return out;
+  const Eigen::Vector3d ua = a / la, uc = c / lc;
+  const Eigen::Vector3d axis = ua.cross(uc);
+  const double s = axis.norm();
+  const double cosphi = ua.dot(uc);
+  out.phi = std::atan2(s, cosphi);
+  Eigen::Vector3d pa, pc;
+  if (s > 1e-12) {
+    const Eigen::Vector3d nrm = axis / s;
+    pa = nrm.cross(ua);  // normal to ua, towards uc
+    pc = uc.cross(nrm);  // normal to uc, towards ua
+  } else {
+    pa = ua.unitOrthogonal();
+    pc = cosphi < 0 ? pa : Eigen::Vector3d(-pa);
+  }
+  const double m = k * (out.phi - phi0);
+  out.fa = (m / la) * pa;
+  out.fc = (m / lc) * pc;
+  out.fb = -out.fa - out.fc;
+  return out;
+}
+
+/// A bound on the largest eigenvalue of the spring's 9x9 stiffness matrix (mN/mm), used to choose
+/// a stable explicit substep (an element-wise bound: a node's share of M⁻¹K is at most the sum of
+/// its elements' bounds over its mass). The Gauss–Newton part k ∇phi ∇phiᵀ has eigenvalue
+/// k |∇phi|² ≤ 2 k G², G = 1/|a| + 1/|c|; the curvature part k (phi − phi0) ∇²phi adds terms of
+/// order k G² |phi − phi0| / sin(phi):
+///   bound = 2 k G² (1 + |phi − phi0| / max(sin phi, min(0.25, |phi − phi0|)))
+/// (within 20% of the true largest eigenvalue in a 10⁵-sample check, never below it, except
+/// in the cusp within ~14° of a straight or folded hub whose rest angle is not: there the
+/// energy's ridge is not smooth and its stiffness is capped at the 0.25 floor).
+inline double angular_spring_stiffness_bound(double k, double la, double lc, double phi,
+                                             double phi0) {
+  if (!(la > kAngularDegenerateArmMm) || !(lc > kAngularDegenerateArmMm)) return 0.0;
+  const double g = 1.0 / la + 1.0 / lc;
+  const double dev = std::abs(phi - phi0);
+  const double term = dev > 0 ? dev / std::max(std::sin(phi), std::min(0.25, dev)) : 0.0;
+  return 2.0 * k * g * g * (1.0 + term);
+}
+
+}  // namespace vessel::runtime::kernels

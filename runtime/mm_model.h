@@ -1,0 +1,253 @@
+// The MM-Model of paper section 2: a deformable centerline (medial atoms as mass points, eq. (1),
+// with angular springs, return springs and dynamic assistant lines) and a surface rebuilt from
+// the spokes (eq. (2), basic and advanced mechanisms), switched against the surface mass-spring
+// by the magnitude of the applied force.
+//
+// Model / State split (STYLE.md section 1): CenterlineModel is compiled once from a package and
+// never changes; CenterlineState holds everything that moves and is sized by
+// make_centerline_state(), so mm_step() never allocates, never throws and is deterministic.
+//
+// Units: mm, s, kg; forces mN; stiffness mN/mm (angular: mN·mm/rad); energies mN·mm.
+//
+// Node numbering of the centerline system: nodes [0, natom) are the medial atoms, nodes
+// [natom, natom + nvirtual_capacity) are the DAL virtual atoms (two per atom: index
+// natom + 2 a + side, side 0 on the force side, 1 opposite), live only while a DAL is active.
+//
+// How the two models combine (the switching rule; details in /work/notes/mm.md):
+//   surface position of node s = reconstruction(centerline)_s + Q_s (y_s − rest_s)
+// where y is the surface mass-spring's node positions expressed in the rest (undeformed) space,
+// rest_s the rest surface and Q_s the rotation of the hub atom's frame since rest. A force above
+// MaterialSection::switch_force_mN (total of the step's point forces) moves the centerline
+// (mm_step applies it to the three nearest atoms); a smaller force goes to the surface
+// mass-spring in rest space (mm_force_to_rest_space rotates it there). Neither part jumps when
+// the rule switches, so the surface does not jump either.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "common/package.h"
+#include "common/types.h"
+#include "runtime/inputs.h"
+
+namespace vessel::runtime {
+
+using MatrixX9dMM = Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor>;
+
+// Which surface reconstruction of paper section 2.2 runs.
+enum class Reconstruction : uint8_t {
+  basic = 0,     // eq. (2): spokes rotate with the subsection AB, constant theta
+  advanced = 1,  // theta = lambda theta_i, spokes turn about the tangents, crossings re-spaced
+};
+
+struct MMOptions {
+  Reconstruction reconstruction = Reconstruction::advanced;
+  bool respace_crossings = true;  // advanced only: the paper's V1/V2 re-spacing of crossed spokes
+
+  // Dynamic assistant lines (paper section 2.1, Fig. 2(B)).
+  bool use_dal = true;
+  double dal_offset_radius_factor = 1.0;  // virtual atom offset from its atom = factor x atom radius
+  double dal_stiffness_factor = 1.0;      // DAL spring stiffness = factor x centerline stiffness
+  double dal_mass_factor = 0.5;           // virtual atom mass = factor x its atom's mass
+  double dal_rebuild_angle_rad = 0.35;    // rebuild the DAL when the force direction turns more
+
+  // Explicit substepping (semi-implicit Euler, see deformable_centerline.h).
+  double substep_safety = 0.8;  // fraction of the Gershgorin bound on the critical step
+  int32_t max_substeps = 20000;  // per mm_step call; beyond it the step is clamped (counted)
+
+  // Surface lines for the crossing test: number of azimuth sectors; 0 = estimated from the mesh.
+  int32_t surface_lines = 0;
+
+  // Blow-up guard: an atom further than this from rest (or non-finite) resets the centerline
+  // to rest. 0 = 100 x the model's bounding-box diagonal.
+  double blowup_distance_mm = 0.0;
+
+  // Angular springs on every pair of neighbours of every atom (also across junctions), paper
+  // section 2.1; and return springs on every atom. Set to false to study Fig. 2(A).
+  bool use_angular_springs = true;
+  bool use_return_springs = true;
+};
+
+// The compiled MM-Model: everything the package's medial_atoms, spokes, surface and material
+// sections say, in the form the step needs. Immutable after build_centerline_model().
+struct CenterlineModel {
+  MMOptions options;
+  MaterialSection material;
+
+  // ---- medial atoms: the mass points of the deformable centerline (paper section 2.1) ----
+  int32_t natom = 0;
+  MatrixX3d rest_position;  // rest position of each atom, mm (natom x 3)
+  VectorXd radius;          // inscribed radius at the atom, mm (natom)
+  MatrixX9dMM rest_frame;   // package rest frame (tangent, normal, binormal) (natom x 9)
+  VectorXd mass;            // lumped mass: the wall mass its spokes carry, kg (natom)
+  VectorXd inv_mass;        // 1/mass, 1/kg (natom)
+  VectorXi junction;        // 1 if the atom sits on a centerline junction (natom)
+  VectorXi atom_branch;     // branch of the atom (package medial_atoms.branch) (natom)
+  VectorXi neighbour_offsets;  // atom a's spring neighbours: neighbours[offsets[a]..offsets[a+1]) (natom + 1)
+  VectorXi neighbours;         // (2 nspring)
+  VectorXi load_candidate_offsets;  // atoms searched for the three nearest to a load on a's spokes (natom + 1)
+  VectorXi load_candidates;         // atoms within 3 spring hops of a, a included
+  MatrixX2i atom_axis;      // canonical (prev, next) neighbours of each atom, -1 = mirrored (natom x 2)
+
+  // ---- frame propagation: atom frames are carried along the centerline (discrete parallel
+  // transport over a spanning tree of the springs from a root per component), so neighbouring
+  // atoms never twist against each other; the root turns with the smallest rotation of its
+  // tangent (the paper's "no spin") ----
+  VectorXi frame_order;          // atoms, parents before children (natom)
+  VectorXi frame_parent;         // tree parent, -1 for a root (natom)
+  MatrixX3d atom_rest_tangent;   // rest tangent from the canonical axis (natom x 3)
+  Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor> frame_rest_step;  // inverse rest transport parent->atom, quaternion (x, y, z, w) (natom x 4)
+
+  // ---- centerline springs, eq. (1) ----
+  int32_t nspring = 0;
+  MatrixX2i spring_atoms;       // the two atoms of each spring (nspring x 2)
+  VectorXd spring_rest_length;  // mm (nspring)
+  VectorXd spring_stiffness;    // k, mN/mm (nspring)
+
+  // ---- angular springs (kernels/angular_spring.h): one per pair of neighbours of an atom ----
+  int32_t nangular = 0;
+  MatrixX3i angular_atoms;      // (a, b, c): the angle is at hub b between b->a and b->c (nangular x 3)
+  VectorXd angular_rest_angle;  // phi0, rad (nangular)
+  VectorXd angular_stiffness;   // mN·mm/rad² (nangular)
+
+  // ---- return springs (kernels/return_spring.h): each atom to its rest position ----
+  VectorXd return_stiffness;  // mN/mm (natom); 0 = none
+  double damping_per_s = 0;   // mass-proportional damping of eq. (1), d_i = damping m_i, 1/s
+
+  // ---- DAL capacity (fixed: no allocation when a DAL is built) ----
+  int32_t nvirtual_capacity = 0;    // 2 natom
+  int32_t ndal_spring_capacity = 0; // 2 (natom + 3 nspring)
+  double dal_spring_stiffness = 0;  // mN/mm
+
+  // ---- spoke axes: one per distinct (hub B, A, D) triple used by spokes ----
+  int32_t naxis = 0;
+  MatrixX3i axis_atoms;      // (B, A, D); A or D = -1 when mirrored through B (naxis x 3)
+  MatrixX3d axis_rest_u;     // rest (A − B)/|A − B| (naxis x 3)
+  MatrixX3d axis_rest_n;     // rest reference normal for the basic mechanism (naxis x 3)
+  MatrixX3d axis_rest_t;     // rest tangent (bisector (D − B)/|D−B| − (A − B)/|A−B|, normalised) (naxis x 3)
+  MatrixX3d axis_rest_tn;    // rest tangent-frame normal (naxis x 3)
+  MatrixX3d axis_rest_tb;    // rest tangent-frame binormal t x tn (naxis x 3)
+  VectorXd axis_rest_theta_i;  // rest included angle ABD, rad (naxis)
+
+  // ---- spokes (paper section 2.2), sorted by axis ----
+  int32_t nspoke = 0;
+  VectorXi spoke_vertex;   // surface node C (nspoke)
+  VectorXi spoke_axis;     // axis of the spoke (nspoke)
+  MatrixX3d spoke_basic;   // eq. (2) coefficients r(cos θ, sin θ cos az, sin θ sin az) (nspoke x 3)
+  VectorXd spoke_r;        // |BC| at rest, mm (nspoke)
+  VectorXd spoke_cos_phi;  // azimuth of the spoke around the rest tangent frame (nspoke)
+  VectorXd spoke_sin_phi;  // (nspoke)
+  VectorXd spoke_beta0;    // rest elevation of the spoke from the tangent's normal plane, rad (nspoke)
+  VectorXd spoke_inv_room0;  // 1/θ_i0(φ), the rest angular room on the spoke's side, 1/rad (nspoke)
+
+  // ---- surface lines for the crossing test of the advanced mechanism ----
+  int32_t nline = 0;
+  VectorXi line_offsets;  // line l's spokes: line_spokes[offsets[l]..offsets[l+1]) (nline + 1)
+  VectorXi line_spokes;   // spoke indices ordered along the centerline (nspoke)
+
+  // ---- the simulation surface ----
+  int32_t nvert = 0;
+  MatrixX3d surface_rest;  // rest surface, mm (nvert x 3)
+  VectorXi vertex_spoke;   // the spoke of each surface node (nvert)
+
+  double switch_force_mN = 50.0;  // paper section 2.2 threshold (material.switch_force_mN)
+  double blowup_distance_mm = 0;  // resolved guard distance
+};
+
+// The changing part of the MM-Model. Sized once by make_centerline_state().
+struct CenterlineState {
+  // Centerline nodes: atoms then virtual atoms (see the numbering above).
+  MatrixX3d position;  // mm (natom + nvirtual_capacity) x 3
+  MatrixX3d velocity;  // mm/s (same)
+  MatrixX3d force;     // total force of the last substep, mN (same)
+  VectorXd node_inv_mass;  // 1/kg; 0 for a virtual atom not in use (same rows)
+  MatrixX3d external;  // global force distributed to each atom this step, mN (natom x 3)
+  VectorXd angular_phi;  // angle of each angular spring at the last force evaluation, rad (nangular)
+
+  // Dynamic assistant lines (live part of a fixed-capacity pool).
+  bool dal_active = false;
+  Eigen::Vector3d dal_direction = Eigen::Vector3d::Zero();  // unit force direction it was built for
+  int32_t ndal_spring = 0;
+  MatrixX2i dal_spring_nodes;  // (ndal_spring_capacity x 2), first ndal_spring used
+  VectorXd dal_rest_length;    // mm (ndal_spring_capacity)
+
+  // Atom frames as moved by the centerline (computed by the reconstruction).
+  MatrixX3d tangent;  // current tangent of each atom (natom x 3)
+  Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor> atom_rotation;  // rotation since rest, quaternion (x, y, z, w) (natom x 4)
+
+  // Spoke axes as moved by the centerline (computed by the reconstruction).
+  MatrixX3d axis_u;   // current (A − B)/|A − B| (naxis x 3)
+  MatrixX3d axis_n;   // current basic reference normal (transported without spin) (naxis x 3)
+  MatrixX3d axis_t;   // current tangent (naxis x 3)
+  MatrixX3d axis_tn;  // current tangent-frame normal (naxis x 3)
+  MatrixX3d axis_k;   // (k·tn, k·tb, π − θ_i): bend direction in the tangent frame (naxis x 3)
+  MatrixX9dMM axis_rotation;  // rotation since rest of the frame the mechanism uses, row-major (naxis x 9)
+
+  MatrixX3d surface_base;   // reconstruction of the surface from the centerline, mm (nvert x 3)
+  std::vector<uint8_t> spoke_respaced;  // 1 if the last reconstruction re-spaced this spoke (nspoke)
+
+  // Switching.
+  bool global_mode = false;  // the last step's force was above the threshold
+
+  // Counters (never reset by the step).
+  int64_t steps = 0;
+  int64_t substeps = 0;
+  int32_t last_substeps = 0;
+  int64_t clamped_steps = 0;    // steps that needed more than max_substeps
+  int64_t guard_resets = 0;     // blow-up guard resets
+  int32_t last_crossings = 0;   // crossing pairs found by the last advanced reconstruction
+  int32_t last_respaced = 0;    // spokes moved by the last re-spacing
+};
+
+// The forces of one step. Points at caller storage (e.g. Inputs::forces): no copy.
+struct MMForces {
+  const PointForce* forces = nullptr;
+  int32_t count = 0;
+};
+inline MMForces mm_forces(const Inputs& inputs) { return {inputs.forces.data(), inputs.nforce}; }
+
+// Compiles the MM-Model. Needs the medial_atoms, spokes and surface sections (material is
+// optional: MaterialSection defaults). Throws InputError(file, section, problem) when one is
+// missing or inconsistent (an index out of range, a node without exactly one spoke, coincident
+// atoms, a spring joining an atom to itself).
+CenterlineModel build_centerline_model(const Package& package, const MMOptions& options = {},
+                                       const std::string& file = "<memory>");
+
+// A state at rest (allocates: call once).
+CenterlineState make_centerline_state(const CenterlineModel& model);
+// Back to rest; keeps sizes and counters. No allocation.
+void reset_centerline_state(const CenterlineModel& model, CenterlineState& state);
+
+// True when the step's total force is above the switch threshold (paper section 2.2).
+bool mm_is_global(const CenterlineModel& model, const MMForces& forces);
+
+// One MM-Model update, the entry point of the Table 1 bench:
+//  1. if the forces are global, they go to the three nearest atoms (inverse-distance weights)
+//     and a DAL is built (or kept); otherwise the centerline gets no force and the DAL is dropped;
+//  2. the centerline advances by dt (explicit substeps, stable for any dt);
+//  3. the surface is rebuilt from the spokes (options.reconstruction) into state.surface_base;
+//  4. surface_positions (nvert x 3) = surface_base + Q (local_rest_positions − surface_rest);
+//     pass an empty matrix (0 rows) as local_rest_positions for no local displacement.
+// Local (sub-threshold) forces are NOT applied here: the caller's surface mass-spring applies
+// them in rest space (mm_force_to_rest_space). Never allocates or throws.
+void mm_step(const CenterlineModel& model, CenterlineState& state, const MMForces& forces,
+             double dt, const Eigen::Ref<const MatrixX3d>& local_rest_positions,
+             Eigen::Ref<MatrixX3d> surface_positions);
+
+// Same, without local displacement.
+void mm_step(const CenterlineModel& model, CenterlineState& state, const MMForces& forces,
+             double dt, Eigen::Ref<MatrixX3d> surface_positions);
+
+// Composition only (step 4 above), e.g. after the surface mass-spring moved.
+void mm_compose_surface(const CenterlineModel& model, const CenterlineState& state,
+                        const Eigen::Ref<const MatrixX3d>& local_rest_positions,
+                        Eigen::Ref<MatrixX3d> surface_positions);
+
+// A world-space force on surface node `vertex`, rotated into rest space (Q_sᵀ f) for the
+// surface mass-spring that carries the local displacement.
+Eigen::Vector3d mm_force_to_rest_space(const CenterlineModel& model, const CenterlineState& state,
+                                       int32_t vertex, const Eigen::Vector3d& force_mN);
+
+}  // namespace vessel::runtime

@@ -1,0 +1,135 @@
+// runtime::Model: everything a package holds that the simulation needs, compiled once and
+// immutable afterwards (STYLE.md section 1, MuJoCo's mjModel). Everything that changes lives in
+// runtime::State (runtime/state.h). Units: mm, s, kg; stiffness mN/mm, damping mN·s/mm.
+//
+// Flat arrays, one row per element; the shape of each is given at its declaration.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "common/package.h"
+#include "common/types.h"
+#include "runtime/inputs.h"
+
+namespace vessel::runtime {
+
+// How step() integrates the mass-spring models (see runtime/integrator.h for the reasons).
+enum class Integrator : uint8_t {
+  implicit_euler = 0,       // backward Euler, one Newton step solved by conjugate gradients
+  semi_implicit_euler = 1,  // symplectic Euler (explicit): cheap, only conditionally stable
+};
+const char* integrator_name(Integrator integrator);  // "implicit-euler", "semi-implicit-euler"
+
+struct ModelOptions {
+  // Which models to build; a model whose package sections are missing is not built.
+  bool build_surface_ms = true;
+  bool build_volume_ms = true;
+  bool build_mm = true;
+
+  // Replaces the package's material section (or the defaults when it has none).
+  std::optional<MaterialSection> material;
+
+  Integrator integrator = Integrator::implicit_euler;
+  int substeps = 1;                // integrator steps per step() call, >= 1
+  int cg_max_iterations = 40;      // implicit Euler: conjugate-gradient iteration cap
+  double cg_tolerance = 1e-4;      // implicit Euler: relative residual |r|/|b| (preconditioned norm)
+
+  // Stiffness-proportional (Rayleigh) damping: each spring's damper is d = beta k (mN·s/mm).
+  double stiffness_damping_s = 2e-3;
+  // Volume-preservation stiffness of each tet of the volume model (runtime/kernels/tet_volume.h),
+  // mN/mm; 0 = edge springs only, as in the paper.
+  double tet_volume_stiffness_mN_per_mm = 0.0;
+
+  // The paper's vessel is held at its ends: pin every node on a cap plane (found from the
+  // centerline's end points and cap normals). Without a centerline section nothing is pinned
+  // by this rule.
+  bool hold_ends = true;
+  std::vector<int32_t> pinned_vertices;  // more surface vertices to pin (each also pins its tet node)
+
+  // Blow-up guard (like MuJoCo's mj_checkPos/mj_checkVel): a node with a non-finite position
+  // or velocity, a speed above this, or a displacement from rest above max_displacement_mm is
+  // reset to rest with zero velocity and counted in State::stats.
+  double max_speed_mm_per_s = 1e5;
+  double max_displacement_mm = 1e4;
+};
+
+// A mass-spring system over nnode nodes (paper eq. (1)): the surface model and the volume model
+// are both one of these, so they share the integrator.
+struct MassSpringSystem {
+  int32_t nnode = 0;
+  int32_t nspring = 0;
+  int32_t ntet = 0;  // volume-preservation terms (0 for the surface)
+
+  MatrixX3d rest_position;      // rest position of each node, mm (nnode x 3)
+  VectorXd mass;                // lumped mass, kg (nnode)
+  VectorXd inv_mass;            // 1/mass, 0 = pinned, 1/kg (nnode)
+  VectorXd anchor_stiffness;    // return spring to the rest position, mN/mm (nnode)
+
+  MatrixX2i spring_node;        // the two nodes of each spring (nspring x 2)
+  VectorXd spring_rest_length;  // mm (nspring)
+  VectorXd spring_stiffness;    // k of eq. (1), mN/mm (nspring)
+  VectorXd spring_damping;      // damper along the spring, mN·s/mm (nspring)
+
+  MatrixX4i tet_node;           // nodes of each volume term, positive orientation (ntet x 4)
+  VectorXd tet_rest_volume;     // mm³ (ntet)
+  VectorXd tet_stiffness;       // mN/mm (ntet)
+
+  double mass_damping = 0.0;    // mass-proportional damping d_i = alpha m_i of eq. (1), 1/s
+};
+
+// Surface mass-spring: nodes are the simulation-surface vertices (node i = vertex i).
+// Springs [0, nedge_spring) lie on the triangle edges; springs [nedge_spring, nspring) are the
+// bending springs, one across each interior edge joining the two vertices opposite it.
+struct SurfaceMassSpring {
+  MassSpringSystem system;
+  int32_t nedge_spring = 0;
+  int32_t nbend_spring = 0;
+};
+
+// Volume mass-spring: springs on the tet edges, lumped tet masses, optional volume terms.
+struct VolumeMassSpring {
+  MassSpringSystem system;
+  VectorXi surface_node;  // tet node of each simulation-surface vertex (nvert)
+};
+
+struct Model {
+  ModelOptions options;
+  MaterialSection material;  // the constants used (package's, or options.material)
+  std::string source;        // package path, or "<memory>"
+
+  // The simulation surface: every model reports its deformation on these vertices.
+  int32_t nvert = 0;
+  int32_t ntri = 0;
+  MatrixX3d surface_rest;  // rest position of each surface vertex, mm (nvert x 3)
+  MatrixX3i triangles;     // outward counter-clockwise (ntri x 3)
+  VectorXi vertex_pinned;  // 1 if the vertex is pinned (held ends, options.pinned_vertices) (nvert)
+
+  std::optional<SurfaceMassSpring> surface_ms;
+  std::optional<VolumeMassSpring> volume_ms;
+
+  // ---- MM-Model integration point -------------------------------------------------------
+  // The MM-Model (deformable centerline, spokes, switching) is defined by runtime/mm_model.h
+  // (owned by the MM-Model work). Its compiled part is held here once that header exists;
+  // until then build_model() does not build it and step() reports ModelKind::mm as missing.
+  // --------------------------------------------------------------------------------------
+
+  bool has(ModelKind kind) const;  // is that model built?
+};
+
+// Compiles a package into a Model. Needs the surface section; the volume model needs tet_mesh,
+// the MM-Model needs centerline, medial_atoms and spokes; models whose sections are missing are
+// skipped. Throws InputError (file = package_name) on inconsistent input (bad indices,
+// degenerate springs, inverted tets).
+Model build_model(const Package& package, const ModelOptions& options = {},
+                  const std::string& package_name = "<memory>");
+
+// The sections build_model() reads for these options (for read_package's mask).
+SectionMask sections_needed(const ModelOptions& options);
+
+// Reads only the sections the options need from a .vpkg file, then build_model().
+Model load_model(const std::string& path, const ModelOptions& options = {});
+
+}  // namespace vessel::runtime

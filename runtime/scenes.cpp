@@ -1,0 +1,307 @@
+#include "runtime/scenes.h"
+
+#include <algorithm>
+#include <cmath>
+#include <array>
+#include <map>
+#include <stdexcept>
+
+#include <Eigen/Eigenvalues>
+
+#include "datasets/tube_mesh.h"
+#include "runtime/kernels/tet_volume.h"
+#include "runtime/step.h"
+
+namespace vessel::runtime::scenes {
+
+MaterialSection scene_material() {
+  MaterialSection m;
+  m.density_kg_per_mm3 = 1.06e-6;  // vessel wall, 1060 kg/m³
+  m.wall_thickness_mm = 1.0;
+  m.surface_stiffness_mN_per_mm = 60.0;
+  m.bending_stiffness_mN_per_mm = 10.0;
+  m.volume_stiffness_mN_per_mm = 20.0;
+  m.return_stiffness_mN_per_mm = 0.2;
+  m.damping_per_s = 5.0;
+  return m;
+}
+
+ModelOptions scene_model_options() {
+  ModelOptions o;
+  o.integrator = Integrator::implicit_euler;
+  o.hold_ends = true;
+  o.tet_volume_stiffness_mN_per_mm = 20.0;
+  return o;
+}
+
+TetMeshSection ring_tube_tets(const SurfaceMesh& surface, int ring_count, int ring_points) {
+  const int32_t nring_vertex = ring_count * ring_points;
+  const int32_t nvert = int32_t(surface.vertices.rows());
+  if (ring_count < 2 || ring_points < 3 || nvert != nring_vertex + 2)
+    throw std::invalid_argument("ring_tube_tets: expected " + std::to_string(ring_count) + " rings of " +
+                                std::to_string(ring_points) + " points plus two cap centres, got " +
+                                std::to_string(nvert) + " vertices");
+  auto ring_of = [&](int32_t v) { return v < nring_vertex ? v / ring_points : -1; };
+  auto ring_centroid = [&](int k) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (int i = 0; i < ring_points; ++i) c += surface.vertices.row(k * ring_points + i).transpose();
+    return Eigen::Vector3d(c / ring_points);
+  };
+  // Cap centres: the two non-ring vertices; the one nearer ring 0 is the start centre.
+  int32_t start_centre = nring_vertex, end_centre = nring_vertex + 1;
+  if ((surface.vertices.row(start_centre).transpose() - ring_centroid(0)).norm() >
+      (surface.vertices.row(end_centre).transpose() - ring_centroid(0)).norm())
+    std::swap(start_centre, end_centre);
+
+  TetMeshSection mesh;
+  const int ninterior = ring_count - 2;
+  mesh.nodes.resize(nvert + ninterior, 3);
+  mesh.nodes.topRows(nvert) = surface.vertices;
+  std::vector<int32_t> centre(static_cast<size_t>(ring_count));
+  centre[0] = start_centre;
+  centre[size_t(ring_count - 1)] = end_centre;
+  for (int k = 1; k + 1 < ring_count; ++k) {
+    centre[size_t(k)] = nvert + k - 1;
+    mesh.nodes.row(nvert + k - 1) = ring_centroid(k).transpose();
+  }
+
+  std::vector<std::array<int32_t, 4>> tets;
+  std::map<std::pair<int32_t, int32_t>, int> rungs;  // ring-k vertex, ring-(k+1) vertex -> k
+  for (Eigen::Index t = 0; t < surface.triangles.rows(); ++t) {
+    const int32_t a = surface.triangles(t, 0), b = surface.triangles(t, 1), c = surface.triangles(t, 2);
+    if (ring_of(a) < 0 || ring_of(b) < 0 || ring_of(c) < 0) continue;  // a cap fan
+    const int lo = std::min({ring_of(a), ring_of(b), ring_of(c)});
+    const int count_lo = (ring_of(a) == lo) + (ring_of(b) == lo) + (ring_of(c) == lo);
+    if (std::max({ring_of(a), ring_of(b), ring_of(c)}) != lo + 1)
+      throw std::invalid_argument("ring_tube_tets: triangle " + std::to_string(t) + " does not join two consecutive rings");
+    tets.push_back({centre[size_t(count_lo == 2 ? lo : lo + 1)], a, b, c});
+    const int32_t tri[3] = {a, b, c};
+    for (int e = 0; e < 3; ++e) {
+      int32_t u = tri[e], w = tri[(e + 1) % 3];
+      if (ring_of(u) == ring_of(w)) continue;
+      if (ring_of(u) > ring_of(w)) std::swap(u, w);
+      rungs[{u, w}] = lo;
+    }
+  }
+  for (const auto& [edge, k] : rungs) tets.push_back({centre[size_t(k)], centre[size_t(k + 1)], edge.first, edge.second});
+
+  mesh.tets.resize(Eigen::Index(tets.size()), 4);
+  for (size_t t = 0; t < tets.size(); ++t) {
+    auto& q = tets[t];
+    const double volume = kernels::tet_volume(mesh.nodes.row(q[0]).transpose(), mesh.nodes.row(q[1]).transpose(),
+                                              mesh.nodes.row(q[2]).transpose(), mesh.nodes.row(q[3]).transpose());
+    if (volume < 0) std::swap(q[2], q[3]);
+    for (int c = 0; c < 4; ++c) mesh.tets(Eigen::Index(t), c) = q[size_t(c)];
+  }
+  mesh.surface_node.resize(nvert);
+  for (int32_t v = 0; v < nvert; ++v) mesh.surface_node[v] = v;
+  return mesh;
+}
+
+Package ring_tube_package(const datasets::SyntheticVessel& vessel, int ring_count, int ring_points) {
+  if (vessel.truth.branches.size() != 1)
+    throw std::invalid_argument("ring_tube_package: expected a single-branch tube, got " +
+                                std::to_string(vessel.truth.branches.size()) + " branches");
+  Package package;
+  package.metadata = default_metadata();
+  package.metadata["source"] = vessel.name;
+  package.surface = SurfaceSection{vessel.surface.vertices, vessel.surface.triangles};
+
+  const datasets::TrueBranch& branch = vessel.truth.branches[0];
+  const int32_t n = int32_t(branch.points.rows());
+  CenterlineSection cl;
+  cl.points = branch.points;
+  cl.radius = branch.radius;
+  cl.edges.resize(n - 1, 2);
+  for (int32_t i = 0; i + 1 < n; ++i) cl.edges.row(i) << i, i + 1;
+  cl.branch_offsets.resize(2);
+  cl.branch_offsets << 0, n;
+  cl.branch_points.resize(n);
+  for (int32_t i = 0; i < n; ++i) cl.branch_points[i] = i;
+  cl.junctions.resize(0);
+  cl.end_points.resize(2);
+  cl.end_points << 0, n - 1;
+  cl.end_kind.resize(2);
+  cl.end_kind << 0, 1;
+  cl.end_normals.resize(2, 3);
+  cl.end_normals.row(0) = (branch.points.row(0) - branch.points.row(1)).normalized();
+  cl.end_normals.row(1) = (branch.points.row(n - 1) - branch.points.row(n - 2)).normalized();
+  package.centerline = cl;
+
+  package.tet_mesh = ring_tube_tets(vessel.surface, ring_count, ring_points);
+  package.material = scene_material();
+  return package;
+}
+
+Package artificial_vessel_package() {
+  return ring_tube_package(datasets::paper_artificial_vessel(), 38, 30);
+}
+
+Package small_tube_package(int rings, int ring_points) {
+  datasets::TubeCurve curve;
+  curve.point = [](double s) { return Eigen::Vector3d(s, 0.0, 0.0); };
+  curve.tangent = [](double) { return Eigen::Vector3d(1.0, 0.0, 0.0); };
+  curve.length = 40.0;
+  datasets::SweepOptions sweep;
+  sweep.ring_points = ring_points;
+  sweep.ring_count = rings;
+  sweep.capped = true;
+  sweep.cap_style = datasets::CapStyle::fan;
+  const datasets::SyntheticVessel tube =
+      datasets::sweep_tube("small-tube", curve, [](double) { return 4.0; }, sweep);
+  return ring_tube_package(tube, rings, ring_points);
+}
+
+// ---- loads -------------------------------------------------------------------------------
+
+const std::vector<Table1Load>& table1_loads() {
+  static const std::vector<Table1Load> loads = {
+      {"LF(10)", 10.0, 1}, {"LF(20)", 20.0, 1}, {"GF(100)", 100.0, 10}, {"GF(200)", 200.0, 10}, {"GF(400)", 400.0, 10}};
+  return loads;
+}
+
+std::vector<int32_t> load_vertices(const Model& model, int points) {
+  // The middle of the tube: the unpinned vertices farthest from every pinned one (the middle
+  // ring band of a tube held at both ends); among them the one with the largest z.
+  const MatrixX3d& x = model.surface_rest;
+  std::vector<int32_t> pinned;
+  for (int32_t v = 0; v < model.nvert; ++v)
+    if (model.vertex_pinned[v]) pinned.push_back(v);
+  std::vector<double> clearance(size_t(model.nvert), 0.0);  // distance to the nearest pinned vertex
+  double best = 0;
+  for (int32_t v = 0; v < model.nvert; ++v) {
+    double nearest = pinned.empty() ? 0.0 : 1e300;
+    for (const int32_t p : pinned) nearest = std::min(nearest, (x.row(v) - x.row(p)).norm());
+    clearance[size_t(v)] = model.vertex_pinned[v] ? -1.0 : nearest;
+    best = std::max(best, clearance[size_t(v)]);
+  }
+  int32_t top = -1;
+  for (int32_t v = 0; v < model.nvert; ++v) {
+    if (clearance[size_t(v)] < 0.9 * best || model.vertex_pinned[v]) continue;
+    if (top < 0 || x(v, 2) > x(top, 2) + 1e-12) top = v;
+  }
+  if (top < 0) top = 0;
+  std::vector<int32_t> out = {top};
+  std::vector<std::pair<double, int32_t>> by_distance;
+  for (int32_t v = 0; v < model.nvert; ++v)
+    if (v != top && !model.vertex_pinned[v]) by_distance.push_back({(x.row(v) - x.row(top)).squaredNorm(), v});
+  std::sort(by_distance.begin(), by_distance.end());
+  for (size_t k = 0; k < by_distance.size() && int(out.size()) < points; ++k) out.push_back(by_distance[k].second);
+  return out;
+}
+
+void apply_load(const Model& model, double total_force_mN, int points, const Eigen::Vector3d& direction,
+                Inputs& inputs) {
+  inputs.clear_forces();
+  const std::vector<int32_t> vertices = load_vertices(model, points);
+  for (const int32_t v : vertices) inputs.add_force(v, direction.normalized() * (total_force_mN / double(vertices.size())));
+}
+
+void apply_load(const Model& model, const Table1Load& load, Inputs& inputs) {
+  apply_load(model, load.force_mN, load.points, Eigen::Vector3d(0, 0, -1), inputs);
+}
+
+LoadResponse load_response(const Model& model, const MatrixX3d& surface, const std::vector<int32_t>& loaded) {
+  LoadResponse r;
+  if (loaded.empty()) return r;
+  const int32_t p = loaded[0];
+  const Eigen::Vector3d rest_p = model.surface_rest.row(p);
+  r.point_displacement = (surface.row(p) - model.surface_rest.row(p)).norm();
+  // The cross-section through p: rest vertices within 0.75 mean edge lengths of the plane
+  // through p normal to the local tube axis, the principal direction of the surface around p.
+  double mean_edge = 0;
+  for (Eigen::Index t = 0; t < model.triangles.rows(); ++t)
+    mean_edge += (model.surface_rest.row(model.triangles(t, 0)) - model.surface_rest.row(model.triangles(t, 1))).norm();
+  mean_edge /= std::max<Eigen::Index>(1, model.triangles.rows());
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  int count = 0;
+  double radius_guess = 0;
+  for (int32_t v = 0; v < model.nvert; ++v) radius_guess = std::max(radius_guess, (model.surface_rest.row(v).transpose() - rest_p).norm());
+  const double ball = std::min(radius_guess, 30.0 * mean_edge);
+  for (int32_t v = 0; v < model.nvert; ++v)
+    if ((model.surface_rest.row(v).transpose() - rest_p).norm() < ball) mean += model.surface_rest.row(v).transpose(), ++count;
+  mean /= std::max(1, count);
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (int32_t v = 0; v < model.nvert; ++v) {
+    const Eigen::Vector3d d = model.surface_rest.row(v).transpose() - mean;
+    if ((model.surface_rest.row(v).transpose() - rest_p).norm() < ball) cov += d * d.transpose();
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+  const Eigen::Vector3d axis = eig.eigenvectors().col(2);
+  Eigen::Vector3d centroid_rest = Eigen::Vector3d::Zero(), centroid_now = Eigen::Vector3d::Zero();
+  int n = 0;
+  for (int32_t v = 0; v < model.nvert; ++v) {
+    const Eigen::Vector3d d = model.surface_rest.row(v).transpose() - rest_p;
+    if (std::abs(d.dot(axis)) > 0.75 * mean_edge || d.norm() > ball) continue;
+    centroid_rest += model.surface_rest.row(v).transpose();
+    centroid_now += surface.row(v).transpose();
+    ++n;
+  }
+  if (n == 0) return r;
+  centroid_rest /= n;
+  centroid_now /= n;
+  r.ring_displacement = (centroid_now - centroid_rest).norm();
+  r.dent = ((surface.row(p).transpose() - centroid_now) - (rest_p - centroid_rest)).norm();
+  return r;
+}
+
+// ---- registered scenes -------------------------------------------------------------------
+
+namespace {
+
+SceneInstance make_instance(const Package& package, ModelKind kind, double dt) {
+  SceneInstance s;
+  s.model = build_model(package, scene_model_options(), package.metadata.value("source", "<scene>"));
+  s.state = make_state(s.model);
+  s.inputs.model = kind;
+  s.dt = dt;
+  return s;
+}
+
+}  // namespace
+
+const std::vector<Scene>& registered_scenes() {
+  static const std::vector<Scene> all = [] {
+    std::vector<Scene> list;
+    // Poke a small tube for 300 steps, then release it for 700: dent and recovery.
+    list.push_back({"small-tube-poke", "10 mN on one point of a 146-point tube for 0.3 s, then released",
+                    [] { return make_instance(small_tube_package(), ModelKind::surface_ms, 1e-3); },
+                    [](SceneInstance& s, int index) {
+                      if (index == 0) apply_load(s.model, 10.0, 1, Eigen::Vector3d(0, 0, -1), s.inputs);
+                      if (index == 300) s.inputs.clear_forces();
+                      step(s.model, s.state, s.inputs, s.dt);
+                    },
+                    1000});
+    list.push_back({"small-tube-bend", "400 mN over 10 points of a 146-point tube, held at both ends",
+                    [] { return make_instance(small_tube_package(), ModelKind::surface_ms, 1e-3); },
+                    [](SceneInstance& s, int index) {
+                      if (index == 0) apply_load(s.model, 400.0, 10, Eigen::Vector3d(0, 0, -1), s.inputs);
+                      step(s.model, s.state, s.inputs, s.dt);
+                    },
+                    1000});
+    for (const Table1Load& load : table1_loads()) {
+      for (const ModelKind kind : {ModelKind::surface_ms, ModelKind::volume_ms, ModelKind::mm}) {
+        const std::string name = std::string("artificial-") + load.name + "-" + model_kind_name(kind);
+        list.push_back({name,
+                        std::string("Table 1: ") + load.name + " on the paper's artificial vessel, " +
+                            model_kind_name(kind),
+                        [kind] { return make_instance(artificial_vessel_package(), kind, 1e-3); },
+                        [load](SceneInstance& s, int index) {
+                          if (index == 0) apply_load(s.model, load, s.inputs);
+                          step(s.model, s.state, s.inputs, s.dt);
+                        },
+                        1000});
+      }
+    }
+    return list;
+  }();
+  return all;
+}
+
+const Scene* find_scene(const std::string& name) {
+  for (const Scene& s : registered_scenes())
+    if (s.name == name) return &s;
+  return nullptr;
+}
+
+}  // namespace vessel::runtime::scenes

@@ -1,0 +1,24 @@
+#include "runtime/state.h"
+
+#include "runtime/integrator.h"
+
+namespace vessel::runtime {
+
+State make_state(const Model& model) {
+  State state;
+  state.surface = model.surface_rest;
+  if (model.surface_ms) make_mass_spring_state(model.surface_ms->system, state.surface_ms);
+  if (model.volume_ms) make_mass_spring_state(model.volume_ms->system, state.volume_ms);
+  // MM-Model integration point: size the MM-Model's state here.
+  return state;
+}
+
+void reset_state(const Model& model, State& state) {
+  state.time = 0.0;
+  state.surface = model.surface_rest;
+  if (model.surface_ms) reset_mass_spring_state(model.surface_ms->system, state.surface_ms);
+  if (model.volume_ms) reset_mass_spring_state(model.volume_ms->system, state.volume_ms);
+  // MM-Model integration point: reset the MM-Model's state here.
+}
+
+}  // namespace vessel::runtime

@@ -1,0 +1,73 @@
+// runtime::State: everything that changes during a simulation (STYLE.md section 1, MuJoCo's
+// mjData). make_state() sizes every array from the Model, so step() never allocates. A State
+// can be copied to rewind, and several States can run on one Model.
+// Units: mm, mm/s, mN.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "common/types.h"
+#include "runtime/inputs.h"
+#include "runtime/model.h"
+
+namespace vessel::runtime {
+
+using MatrixX9dRow = Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor>;
+using MatrixX12d = Eigen::Matrix<double, Eigen::Dynamic, 12, Eigen::RowMajor>;
+
+// What step() counts. Never reset by step(); callers may zero it.
+struct StepStats {
+  int64_t steps = 0;              // step() calls that advanced the state
+  int64_t rejected_steps = 0;     // step() calls ignored: bad dt, or the model is not built
+  int64_t node_resets = 0;        // nodes reset to rest by the blow-up guard
+  int64_t ignored_inputs = 0;     // forces/holds naming a missing vertex or with non-finite values
+  int64_t cg_iterations = 0;      // total conjugate-gradient iterations
+  int32_t last_cg_iterations = 0; // in the last integrator step
+  double last_cg_residual = 0.0;  // relative preconditioned residual at the last CG exit
+  int64_t cg_unconverged = 0;     // integrator steps whose CG hit the iteration cap
+};
+
+// The changing part of one MassSpringSystem, with the integrator's scratch.
+struct MassSpringState {
+  MatrixX3d position;  // node positions, mm (nnode x 3)
+  MatrixX3d velocity;  // node velocities, mm/s (nnode x 3)
+  MatrixX3d force;     // total force at the start of the last integrator step, mN (nnode x 3)
+
+  // Inputs of one step, filled by step() from Inputs.
+  MatrixX3d external;          // external force on each node, mN (nnode x 3)
+  std::vector<uint8_t> held;   // 1 = fixed this step: pinned in the model or held by Inputs (nnode)
+
+  // Implicit-Euler scratch (runtime/integrator.cpp), recomputed every step.
+  MatrixX3d spring_direction;  // unit direction n of each spring (nspring x 3)
+  VectorXd spring_coef_nn;     // c1 of the spring's system block c1 n nᵀ + c2 I (nspring)
+  VectorXd spring_coef_id;     // c2 (nspring)
+  MatrixX12d tet_gradient;     // ∂V/∂x of each volume term's four nodes (ntet x 12)
+  VectorXd tet_coef;           // h² s of each volume term's block (ntet)
+  MatrixX9dRow precond;        // inverse of each node's 3x3 diagonal block, row-major (nnode x 9)
+  MatrixX3d rhs, dv, residual, z, direction, product;  // CG vectors (nnode x 3 each)
+};
+
+struct State {
+  double time = 0.0;  // s
+  ModelKind last_model = ModelKind::surface_ms;  // the model the last step ran
+
+  // The simulation surface as the last step's model left it, mm (nvert x 3). This is what
+  // rendering and collision read, whichever model runs.
+  MatrixX3d surface;
+
+  MassSpringState surface_ms;  // sized when the model has the surface mass-spring, else empty
+  MassSpringState volume_ms;   // sized when the model has the volume mass-spring, else empty
+
+  // ---- MM-Model integration point: the MM-Model's state (runtime/mm_model.h) goes here. ----
+
+  StepStats stats;
+};
+
+// A State at rest: positions = rest positions, zero velocities, every buffer sized.
+State make_state(const Model& model);
+
+// Back to rest (keeps the sizes; does not touch stats).
+void reset_state(const Model& model, State& state);
+
+}  // namespace vessel::runtime

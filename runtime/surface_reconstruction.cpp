@@ -1,0 +1,204 @@
+#include "runtime/surface_reconstruction.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "common/spoke_geometry.h"
+#include "runtime/deformable_centerline.h"
+#include "runtime/kernels/spoke_reconstruction.h"
+
+namespace vessel::runtime {
+
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+
+template <typename M>
+inline Vec3 row3(const M& m, Eigen::Index i) { return Vec3(m(i, 0), m(i, 1), m(i, 2)); }
+
+inline void set_row(MatrixX3d& m, Eigen::Index i, const Vec3& v) {
+  m(i, 0) = v[0]; m(i, 1) = v[1]; m(i, 2) = v[2];
+}
+
+inline Vec3 unit_or(const Vec3& v, const Vec3& fallback) {
+  const double n = v.norm();
+  return n > 1e-12 ? Vec3(v / n) : fallback;
+}
+
+}  // namespace
+
+void update_spoke_axes(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism) {
+  using Quat = Eigen::Quaterniond;
+  auto quat_row = [](const auto& m, Eigen::Index i) { return Quat(m(i, 3), m(i, 0), m(i, 1), m(i, 2)); };
+  // Atom frames: carried along the spanning tree by the current transport between neighbouring
+  // tangents, undoing the rest transport (so Q = I at rest and Q = R under a rigid rotation R
+  // whose axis is normal to the root's tangent); the root turns by the smallest rotation.
+  for (int32_t i = 0; i < model.natom; ++i) {
+    const int32_t a = model.frame_order[i];
+    const int32_t p = model.frame_parent[a];
+    const Vec3 t = atom_tangent(model, state.position, a);
+    set_row(state.tangent, a, t);
+    Quat q;
+    if (p < 0) {
+      q = kernels::smallest_rotation(row3(model.atom_rest_tangent, a), t);
+    } else {
+      q = kernels::smallest_rotation(row3(state.tangent, p), t) * quat_row(state.atom_rotation, p) *
+          quat_row(model.frame_rest_step, a);
+      q.normalize();
+    }
+    state.atom_rotation(a, 0) = q.x();
+    state.atom_rotation(a, 1) = q.y();
+    state.atom_rotation(a, 2) = q.z();
+    state.atom_rotation(a, 3) = q.w();
+  }
+  // Spoke axes: turn with the hub's frame, then by the smallest rotation onto the axis's own
+  // current direction (u for the basic mechanism, the bisector tangent for the advanced one).
+  for (int32_t g = 0; g < model.naxis; ++g) {
+    const int32_t hb = model.axis_atoms(g, 0), ha = model.axis_atoms(g, 1), hd = model.axis_atoms(g, 2);
+    const Vec3 b = row3(state.position, hb);
+    const Vec3 a = ha >= 0 ? row3(state.position, ha) : spoke::mirrored_neighbour(b, row3(state.position, hd));
+    const Vec3 d = hd >= 0 ? row3(state.position, hd) : spoke::mirrored_neighbour(b, a);
+    const Quat qa = quat_row(state.atom_rotation, hb);
+    const Vec3 u0 = row3(model.axis_rest_u, g);
+    const Vec3 u = unit_or(a - b, qa * u0);
+    set_row(state.axis_u, g, u);
+    Quat qg;
+    if (mechanism == Reconstruction::basic) {
+      qg = kernels::smallest_rotation(qa * u0, u) * qa;
+      set_row(state.axis_n, g, qg * row3(model.axis_rest_n, g));
+    } else {
+      const Vec3 v = unit_or(d - b, Vec3(-u));
+      const Vec3 t0 = row3(model.axis_rest_t, g);
+      const Vec3 t = unit_or(v - u, qa * t0);
+      qg = kernels::smallest_rotation(qa * t0, t) * qa;
+      const Vec3 tn = qg * row3(model.axis_rest_tn, g);
+      const Vec3 tb = qg * row3(model.axis_rest_tb, g);
+      set_row(state.axis_t, g, t);
+      set_row(state.axis_tn, g, tn);
+      const Vec3 k = u + v;  // points to the inside of the bend
+      const double kl = k.norm();
+      Vec3 kf = Vec3::Zero();
+      if (kl > 1e-12) kf = Vec3(k.dot(tn) / kl, k.dot(tb) / kl, kernels::kSpokePi - spoke::angle_between(u, v));
+      set_row(state.axis_k, g, kf);
+    }
+    const Eigen::Matrix3d rot = qg.toRotationMatrix();
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) state.axis_rotation(g, 3 * i + j) = rot(i, j);
+  }
+}
+
+void reconstruct_surface(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism,
+                         bool respace) {
+  update_spoke_axes(model, state, mechanism);
+  if (mechanism == Reconstruction::basic) {
+    for (int32_t s = 0; s < model.nspoke; ++s) {
+      const int32_t g = model.spoke_axis[s];
+      const Vec3 c = kernels::spoke_basic(row3(state.position, model.axis_atoms(g, 0)), row3(state.axis_u, g),
+                                          row3(state.axis_n, g), row3(model.spoke_basic, s));
+      set_row(state.surface_base, model.spoke_vertex[s], c);
+    }
+    state.last_crossings = 0;
+    state.last_respaced = 0;
+    return;
+  }
+  // Spokes are sorted by axis: the axis data is loaded once per run of spokes.
+  int32_t s = 0;
+  while (s < model.nspoke) {
+    const int32_t g = model.spoke_axis[s];
+    const Vec3 hub = row3(state.position, model.axis_atoms(g, 0));
+    const Vec3 t = row3(state.axis_t, g), tn = row3(state.axis_tn, g);
+    const Vec3 tb = t.cross(tn);
+    const double kn = state.axis_k(g, 0), kb = state.axis_k(g, 1), bend = state.axis_k(g, 2);
+    for (; s < model.nspoke && model.spoke_axis[s] == g; ++s) {
+      const Vec3 c = kernels::spoke_advanced(hub, t, tn, tb, model.spoke_r[s], model.spoke_cos_phi[s],
+                                             model.spoke_sin_phi[s], model.spoke_beta0[s],
+                                             model.spoke_inv_room0[s], kn, kb, bend);
+      set_row(state.surface_base, model.spoke_vertex[s], c);
+    }
+  }
+  if (respace) {
+    respace_crossed_spokes(model, state);
+  } else {
+    state.last_crossings = 0;
+    state.last_respaced = 0;
+  }
+}
+
+void reconstruct_surface(const CenterlineModel& model, CenterlineState& state) {
+  reconstruct_surface(model, state, model.options.reconstruction, model.options.respace_crossings);
+}
+
+namespace {
+
+inline int32_t spoke_hub(const CenterlineModel& model, int32_t s) { return model.axis_atoms(model.spoke_axis[s], 0); }
+
+template <typename A, typename S>
+inline bool pair_crosses(const CenterlineModel& model, const A& atoms, const S& surface, int32_t s1, int32_t s2) {
+  const int32_t h1 = spoke_hub(model, s1), h2 = spoke_hub(model, s2);
+  if (h1 == h2) return false;
+  return kernels::spokes_cross(row3(atoms, h1), row3(surface, model.spoke_vertex[s1]), row3(atoms, h2),
+                               row3(surface, model.spoke_vertex[s2]));
+}
+
+}  // namespace
+
+int32_t count_spoke_crossings(const CenterlineModel& model, const Eigen::Ref<const MatrixX3d>& atom_positions,
+                              const Eigen::Ref<const MatrixX3d>& surface) {
+  int32_t count = 0;
+  for (int32_t l = 0; l < model.nline; ++l)
+    for (int32_t i = model.line_offsets[l]; i + 1 < model.line_offsets[l + 1]; ++i)
+      if (pair_crosses(model, atom_positions, surface, model.line_spokes[i], model.line_spokes[i + 1])) ++count;
+  return count;
+}
+
+int32_t respace_crossed_spokes(const CenterlineModel& model, CenterlineState& state) {
+  std::fill(state.spoke_respaced.begin(), state.spoke_respaced.end(), uint8_t(0));
+  int32_t first_scan_crossings = 0, respaced = 0, left = 0;
+  const MatrixX3d& atoms = state.position;
+  MatrixX3d& surface = state.surface_base;
+  for (int32_t l = 0; l < model.nline; ++l) {
+    const int32_t begin = model.line_offsets[l], end = model.line_offsets[l + 1];
+    const int32_t* q = model.line_spokes.data() + begin;
+    const int32_t len = end - begin;
+    bool ever_changed = false;
+    int32_t line_crossings = 0;
+    for (int pass = 0; pass < 4; ++pass) {
+      bool changed = false;
+      int32_t k = 0;
+      while (k + 1 < len) {
+        if (!pair_crosses(model, atoms, surface, q[k], q[k + 1])) { ++k; continue; }
+        if (pass == 0) ++line_crossings;
+        // V1 = q[k]; discard the following spokes that cross V1 until the first that does not.
+        int32_t m = k + 1;
+        while (m < len && spoke_hub(model, q[m]) != spoke_hub(model, q[k]) &&
+               pair_crosses(model, atoms, surface, q[k], q[m]))
+          ++m;
+        if (m == len) m = len - 1;  // no clear spoke to the end: the last one is V2
+        if (m - k < 2) { ++k; continue; }  // nothing between V1 and V2 to move
+        const Vec3 c1 = row3(surface, model.spoke_vertex[q[k]]);
+        const Vec3 c2 = row3(surface, model.spoke_vertex[q[m]]);
+        for (int32_t i = k + 1; i < m; ++i) {
+          const double f = double(i - k) / double(m - k);
+          set_row(surface, model.spoke_vertex[q[i]], c1 + f * (c2 - c1));
+          if (!state.spoke_respaced[q[i]]) { state.spoke_respaced[q[i]] = 1; ++respaced; }
+        }
+        changed = true;
+        k = m;
+      }
+      if (!changed) break;
+      ever_changed = true;
+    }
+    first_scan_crossings += line_crossings;
+    if (!ever_changed) {
+      left += line_crossings;  // nothing was moved: what pass 0 found is what is left
+      continue;
+    }
+    for (int32_t i = 0; i + 1 < len; ++i)
+      if (pair_crosses(model, atoms, surface, q[i], q[i + 1])) ++left;
+  }
+  state.last_crossings = first_scan_crossings;
+  state.last_respaced = respaced;
+  return left;
+}
+
+}  // namespace vessel::runtime

@@ -1,0 +1,280 @@
+// Tests of prep/import_mesh and prep/weld_vertices: every format, welding, and the refusals.
+#include "prep/import_mesh.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "common/error.h"
+#include "prep/analyze_mesh.h"
+#include "prep/weld_vertices.h"
+#include "tests/prep/mesh_fixtures.h"
+
+namespace vessel::prep {
+namespace {
+
+using namespace vessel::prep::testing;
+
+// Expects `f` to throw InputError whose message contains every piece of `parts`.
+template <class F>
+void expect_input_error(F&& f, const std::vector<std::string>& parts) {
+  try {
+    f();
+    ADD_FAILURE() << "no InputError thrown";
+  } catch (const InputError& e) {
+    for (const std::string& part : parts)
+      EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << "message: " << e.what() << "\nmissing: " << part;
+  }
+}
+
+// The imported mesh equals `expected` up to vertex numbering: same triangle count, and each
+// triangle's corner positions match in order (the importer keeps triangle order and
+// orientation for these single-mesh files).
+void expect_same_surface(const SurfaceMesh& got, const SurfaceMesh& expected, double tol = 1e-6) {
+  ASSERT_EQ(got.vertices.rows(), expected.vertices.rows());
+  ASSERT_EQ(got.triangles.rows(), expected.triangles.rows());
+  for (Eigen::Index f = 0; f < got.triangles.rows(); ++f)
+    for (int k = 0; k < 3; ++k)
+      EXPECT_LT((got.vertices.row(got.triangles(f, k)) - expected.vertices.row(expected.triangles(f, k))).norm(), tol)
+          << "triangle " << f << " corner " << k;
+}
+
+TEST(WeldVertices, MergesExactlyEqualPositionsInFirstAppearanceOrder) {
+  SurfaceMesh soup;
+  soup.vertices.resize(6, 3);
+  soup.vertices << 1, 0, 0,  0, 0, 0,  0, 1, 0,   0, 0, -0.0,  1, 0, 0,  0, 0, 1e-12;
+  soup.triangles.resize(2, 3);
+  soup.triangles << 0, 1, 2, 3, 4, 5;
+  VectorXi new_index;
+  const SurfaceMesh welded = weld_vertices(soup, &new_index);
+  ASSERT_EQ(welded.vertices.rows(), 4);  // -0.0 == 0.0 welds; 1e-12 does not (exact, no tolerance)
+  EXPECT_EQ(new_index, (VectorXi(6) << 0, 1, 2, 1, 0, 3).finished());
+  EXPECT_EQ(welded.triangles.row(1), (Eigen::RowVector3i(1, 0, 3)).cast<int32_t>());
+  EXPECT_EQ(welded.vertices.row(3), Eigen::RowVector3d(0, 0, 1e-12));
+}
+
+TEST(WeldVertices, CoincidentCornersMakeARepeatedIndex) {
+  SurfaceMesh soup;
+  soup.vertices.resize(3, 3);
+  soup.vertices << 0, 0, 0, 0, 0, 0, 1, 0, 0;
+  soup.triangles.resize(1, 3);
+  soup.triangles << 0, 1, 2;
+  const SurfaceMesh welded = weld_vertices(soup);
+  EXPECT_EQ(welded.vertices.rows(), 2);
+  EXPECT_EQ(welded.triangles(0, 0), welded.triangles(0, 1));
+}
+
+class ImportFormat : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(ImportFormat, ReadsTheBoxBackWelded) {
+  TempDir dir;
+  const SurfaceMesh cube = box(Vector3d(-1, 2, 3), Vector3d(1.5, 4, 7.25));
+  const std::string kind = GetParam();
+  std::string path;
+  if (kind == "stl-ascii") write_ascii_stl(path = dir.file("box.stl"), cube);
+  if (kind == "stl-binary") write_binary_stl(path = dir.file("box.stl"), cube);
+  if (kind == "stl-binary-solid-header") write_binary_stl(path = dir.file("box.stl"), cube, "solid but binary");
+  if (kind == "obj") write_obj(path = dir.file("box.obj"), cube);
+  if (kind == "off") write_off(path = dir.file("box.off"), cube);
+  if (kind == "ply-ascii") write_ply(path = dir.file("box.ply"), cube, false);
+  if (kind == "ply-binary") write_ply(path = dir.file("box.ply"), cube, true);
+  if (kind == "gltf") write_gltf(path = dir.file("box.gltf"), cube);
+  ASSERT_FALSE(path.empty());
+  ImportReport report;
+  const SurfaceMesh mesh = import_mesh(path, &report);
+  expect_same_surface(mesh, cube);
+  EXPECT_EQ(report.triangles, 12);
+  EXPECT_EQ(report.corners, 36);
+  EXPECT_EQ(report.vertices, 8);
+  EXPECT_FALSE(report.format.empty());
+  const MeshReport analysis = analyze_mesh(mesh);
+  EXPECT_TRUE(analysis.is_closed);
+  EXPECT_TRUE(analysis.is_manifold);
+  EXPECT_NEAR(analysis.signed_volume, 2.5 * 2 * 4.25, 1e-9);
+}
+
+INSTANTIATE_TEST_SUITE_P(AllFormats, ImportFormat,
+                         ::testing::Values("stl-ascii", "stl-binary", "stl-binary-solid-header", "obj", "off",
+                                           "ply-ascii", "ply-binary", "gltf"),
+                         [](const auto& info) {
+                           std::string name = info.param;
+                           for (char& c : name)
+                             if (c == '-') c = '_';
+                           return name;
+                         });
+
+TEST(ImportMesh, AppliesNodeTransformsOfGltf) {
+  TempDir dir;
+  const SurfaceMesh cube = box();
+  write_gltf(dir.file("moved.gltf"), cube, Vector3d(10, 20, 30));
+  const SurfaceMesh mesh = import_mesh(dir.file("moved.gltf"));
+  expect_same_surface(mesh, translated(cube, Vector3d(10, 20, 30)));
+}
+
+TEST(ImportMesh, MergesEveryObjectOfTheScene) {
+  TempDir dir;
+  // Two OBJ objects: assimp makes two meshes.
+  const SurfaceMesh a = box(), b = box(Vector3d(3, 0, 0), Vector3d(4, 1, 1));
+  std::ostringstream s;
+  for (const SurfaceMesh* m : {&a, &b})
+    for (Eigen::Index v = 0; v < 8; ++v) s << "v " << m->vertices(v, 0) << " " << m->vertices(v, 1) << " " << m->vertices(v, 2) << "\n";
+  for (int o = 0; o < 2; ++o) {
+    s << "o part" << o << "\n";
+    for (Eigen::Index f = 0; f < 12; ++f)
+      s << "f " << a.triangles(f, 0) + 1 + 8 * o << " " << a.triangles(f, 1) + 1 + 8 * o << " " << a.triangles(f, 2) + 1 + 8 * o << "\n";
+  }
+  write_text(dir.file("two.obj"), s.str());
+  ImportReport report;
+  const SurfaceMesh mesh = import_mesh(dir.file("two.obj"), &report);
+  EXPECT_EQ(report.meshes, 2);
+  EXPECT_EQ(mesh.vertices.rows(), 16);
+  EXPECT_EQ(mesh.triangles.rows(), 24);
+  EXPECT_EQ(analyze_mesh(mesh).components.size(), 2u);
+}
+
+TEST(ImportMesh, TriangulatesPolygonsAndDropsPointsAndLines) {
+  TempDir dir;
+  // A unit cube of 6 quads plus one line and one point.
+  write_text(dir.file("quads.obj"),
+             "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+             "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n"
+             "l 1 7\np 3\n");
+  ImportReport report;
+  const SurfaceMesh mesh = import_mesh(dir.file("quads.obj"), &report);
+  EXPECT_EQ(report.triangulated_polygons, 6);
+  EXPECT_EQ(report.dropped_lines, 1);
+  EXPECT_EQ(report.dropped_points, 1);
+  EXPECT_EQ(mesh.triangles.rows(), 12);
+  EXPECT_EQ(mesh.vertices.rows(), 8);
+  const MeshReport analysis = analyze_mesh(mesh);
+  EXPECT_TRUE(analysis.is_closed);
+  EXPECT_NEAR(analysis.signed_volume, 1.0, 1e-12);
+  ASSERT_EQ(report.warnings.size(), 3u);
+  EXPECT_EQ(report.warnings[0], "triangulated 6 polygons of more than 3 corners");
+}
+
+TEST(ImportMesh, RefusesAMissingFile) {
+  expect_input_error([] { import_mesh("/nonexistent/dir/aorta.stl"); }, {"/nonexistent/dir/aorta.stl", "file not found"});
+}
+
+TEST(ImportMesh, RefusesADirectory) {
+  TempDir dir;
+  expect_input_error([&] { import_mesh(dir.path().string()); }, {"not a regular file"});
+}
+
+TEST(ImportMesh, RefusesAnEmptyFile) {
+  TempDir dir;
+  write_text(dir.file("empty.stl"), "");
+  expect_input_error([&] { import_mesh(dir.file("empty.stl")); }, {"empty.stl", "file is empty"});
+}
+
+TEST(ImportMesh, RefusesAnUnsupportedFormatWithAssimpsMessage) {
+  TempDir dir;
+  write_text(dir.file("notes.xyz123"), "hello, this is not a mesh\n");
+  expect_input_error([&] { import_mesh(dir.file("notes.xyz123")); }, {"notes.xyz123", "cannot read it as a mesh (assimp: "});
+}
+
+TEST(ImportMesh, RefusesGarbageNamedStl) {
+  TempDir dir;
+  std::string garbage(1000, '\0');
+  for (size_t i = 0; i < garbage.size(); ++i) garbage[i] = static_cast<char>((i * 7919) % 251);
+  write_text(dir.file("garbage.stl"), garbage);
+  expect_input_error([&] { import_mesh(dir.file("garbage.stl")); }, {"garbage.stl", "triangles (binary STL)", "truncated or corrupt"});
+}
+
+TEST(ImportMesh, RefusesATextFileNamedObjAsHavingNoTriangles) {
+  TempDir dir;
+  write_text(dir.file("readme.obj"), "This is a README, not a mesh.\nIt has two lines.\n");
+  expect_input_error([&] { import_mesh(dir.file("readme.obj")); }, {"readme.obj", "no triangles"});
+}
+
+TEST(ImportMesh, RefusesPointsOnly) {
+  TempDir dir;
+  write_text(dir.file("points.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\np 1\np 2\nl 1 3\n");
+  expect_input_error([&] { import_mesh(dir.file("points.obj")); }, {"no triangles", "only 2 points and 1 lines"});
+}
+
+TEST(ImportMesh, RefusesNaNCoordinates) {
+  TempDir dir;
+  SurfaceMesh cube = box();
+  cube.vertices(5, 1) = std::numeric_limits<double>::quiet_NaN();
+  write_binary_stl(dir.file("nan.stl"), cube);
+  expect_input_error([&] { import_mesh(dir.file("nan.stl")); }, {"nan.stl", "triangle 2", "non-finite coordinate (1, nan, 1)", "5 such corners"});
+}
+
+TEST(ImportMesh, RefusesInfiniteCoordinatesInText) {
+  TempDir dir;
+  write_text(dir.file("inf.obj"), "v 0 0 0\nv 1 0 0\nv 0 inf 0\nf 1 2 3\n");
+  // assimp's OBJ parser reads "inf" as infinity, or refuses the line: either way, no mesh.
+  try {
+    import_mesh(dir.file("inf.obj"));
+    ADD_FAILURE() << "accepted an infinite coordinate";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("inf.obj"), std::string::npos) << e.what();
+  }
+}
+
+TEST(ImportMesh, RefusesAHeaderClaimingABillionVertices) {
+  TempDir dir;
+  write_text(dir.file("huge.off"), "OFF\n1000000000 1000000000 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  expect_input_error([&] { import_mesh(dir.file("huge.off")); },
+                     {"huge.off", "header", "claims 1000000000 vertices", "truncated or corrupt"});
+  write_text(dir.file("huge.ply"),
+             "ply\nformat binary_little_endian 1.0\nelement vertex 1000000000\nproperty float x\n"
+             "property float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n");
+  expect_input_error([&] { import_mesh(dir.file("huge.ply")); }, {"huge.ply", "claims 1000000000 vertex elements"});
+  std::string stl(84, '\0');
+  const uint32_t billion = 1000000000u;
+  std::memcpy(stl.data() + 80, &billion, 4);
+  write_text(dir.file("huge.stl"), stl);
+  expect_input_error([&] { import_mesh(dir.file("huge.stl")); }, {"huge.stl", "claims 1000000000 triangles (binary STL)"});
+}
+
+TEST(ImportMesh, RefusesATruncatedBinaryStl) {
+  TempDir dir;
+  write_binary_stl(dir.file("cut.stl"), box());
+  std::filesystem::resize_file(dir.file("cut.stl"), 84 + 50 * 5 + 17);
+  expect_input_error([&] { import_mesh(dir.file("cut.stl")); }, {"cut.stl", "claims 12 triangles"});
+}
+
+// ---- the real aorta -----------------------------------------------------------------------
+
+TEST(ImportMesh, RealAortaClosed) {
+  const std::string path = shared_data("vmtk/aorta-surface.stl");
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " is missing";
+  ImportReport report;
+  const SurfaceMesh mesh = import_mesh(path, &report);
+  EXPECT_EQ(mesh.vertices.rows(), 6468);
+  EXPECT_EQ(mesh.triangles.rows(), 12932);
+  EXPECT_EQ(report.corners, 3 * 12932);
+  const MeshReport r = analyze_mesh(mesh);
+  EXPECT_TRUE(r.is_closed);
+  EXPECT_TRUE(r.is_manifold);
+  EXPECT_TRUE(r.consistently_oriented);
+  EXPECT_EQ(r.components.size(), 1u);
+  // The file's triangles (and its facet normals) face inward: repair_mesh turns them.
+  EXPECT_NEAR(r.signed_volume, -13184.3, 0.1);
+  EXPECT_TRUE(r.degenerate_triangles.empty());
+  EXPECT_TRUE(r.duplicate_triangles.empty());
+}
+
+TEST(ImportMesh, RealAortaOpenEnds) {
+  const std::string path = shared_data("vmtk/aorta-surface-open-ends.stl");
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " is missing";
+  const SurfaceMesh mesh = import_mesh(path);
+  EXPECT_EQ(mesh.vertices.rows(), 6068);
+  EXPECT_EQ(mesh.triangles.rows(), 11887);
+  const MeshReport r = analyze_mesh(mesh);
+  EXPECT_FALSE(r.is_closed);
+  EXPECT_TRUE(r.is_manifold);
+  EXPECT_EQ(r.boundary_loops.size(), 3u);
+  EXPECT_EQ(r.boundary_edges, 251);
+  size_t loop_vertices = 0;
+  for (const auto& loop : r.boundary_loops) loop_vertices += loop.size();
+  EXPECT_EQ(loop_vertices, 251u);
+  EXPECT_EQ(r.components.size(), 1u);
+  EXPECT_LT(r.signed_volume, 0.0);  // inward, like the closed file
+}
+
+}  // namespace
+}  // namespace vessel::prep

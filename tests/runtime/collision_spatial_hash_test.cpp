@@ -1,0 +1,319 @@
+// Tests of runtime/collision/spatial_hash.cpp (the adaptive multi-resolution hash),
+// uniform_hash.cpp and brute_force.cpp through detect(): the contact sets of the hash methods
+// equal brute force's exactly on every frame of every scene; the level rule's properties; no
+// allocation per frame; non-finite positions; extreme scales.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <new>
+#include <set>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "common/error.h"
+#include "runtime/collision/collision_world.h"
+#include "runtime/collision/point_in_tet.h"
+#include "runtime/collision/spatial_hash.h"
+#include "tools/collision_scenes.h"
+
+// Counts every heap allocation of this executable (the frame loop must make none). The
+// replacements pair malloc with free; GCC cannot see that new and delete are both replaced here.
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+static std::atomic<long> g_allocations{0};
+void* operator new(std::size_t n) {
+  ++g_allocations;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) {
+  ++g_allocations;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+namespace vessel::collision {
+namespace {
+
+using collision_scenes::Scene;
+using ContactSet = std::set<std::pair<int32_t, int32_t>>;
+
+ContactSet contact_set(const CollisionState& state) {
+  ContactSet s;
+  for (int32_t i = 0; i < state.ncontact; ++i) s.insert({state.contact_vertex[i], state.contact_tet[i]});
+  return s;
+}
+
+std::vector<const double*> pointers(const std::vector<MatrixX3d>& x) {
+  std::vector<const double*> p;
+  for (const auto& m : x) p.push_back(m.data());
+  return p;
+}
+
+// Every frame of every scene: adaptive hash, uniform hash (each with and without the region of
+// interest) find exactly brute force's (vertex, tet) set, with no duplicates.
+TEST(CollisionSpatialHash, EqualsBruteForceOnEveryFrameOfEveryScene) {
+  for (const std::string& name : collision_scenes::scene_names()) {
+    SCOPED_TRACE(name);
+    const Scene scene = collision_scenes::make_named_scene(name);
+    const CollisionScene cs = collision_scenes::make_scene(scene);
+    CollisionState with_roi = make_collision_state(cs, collision_scenes::rest_pointers(scene));
+    CollisionCapacity no_roi_capacity;
+    no_roi_capacity.region_of_interest = false;
+    CollisionState without_roi =
+        make_collision_state(cs, collision_scenes::rest_pointers(scene), no_roi_capacity);
+    std::vector<MatrixX3d> x;
+    int frames_with_contact = 0;
+    for (int f = 0; f < scene.frames; ++f) {
+      SCOPED_TRACE("frame " + std::to_string(f));
+      scene.pose(f, x);
+      const auto p = pointers(x);
+      detect(cs, with_roi, p.data(), Method::brute_force);
+      ASSERT_FALSE(with_roi.stats.overflowed);
+      const ContactSet truth = contact_set(with_roi);
+      EXPECT_EQ(static_cast<size_t>(with_roi.ncontact), truth.size()) << "brute force duplicates";
+      frames_with_contact += !truth.empty();
+      for (Method m : {Method::adaptive_hash, Method::uniform_hash}) {
+        for (CollisionState* st : {&with_roi, &without_roi}) {
+          SCOPED_TRACE(std::string(method_name(m)) + (st == &with_roi ? " roi" : " no-roi"));
+          detect(cs, *st, p.data(), m);
+          ASSERT_FALSE(st->stats.overflowed);
+          const ContactSet found = contact_set(*st);
+          EXPECT_EQ(static_cast<size_t>(st->ncontact), found.size()) << "duplicate contacts";
+          EXPECT_EQ(found, truth);
+          EXPECT_LE(st->stats.narrow_phase_tests, st->stats.candidate_pairs);
+        }
+      }
+    }
+    // Every scene has contacts; the moving ones also have frames without.
+    EXPECT_GT(frames_with_contact, 0);
+    if (name != "stretched" && name != "mixed-sizes") {
+      EXPECT_LT(frames_with_contact, scene.frames);
+    }
+  }
+}
+
+// The level rule: never more than 8 cells; fewer than 8 whenever any tried level allows it;
+// the finest such level (so the count is the largest below 8, i.e. inside the paper's 5..7
+// window whenever some power-of-two level is).
+TEST(CollisionSpatialHash, AdaptiveLevelRule) {
+  std::srand(7);
+  auto uniform = [](double a, double b) { return a + (b - a) * (std::rand() / (RAND_MAX + 1.0)); };
+  int in_window = 0, total = 0;
+  for (int trial = 0; trial < 20000; ++trial) {
+    double lo[3], hi[3];
+    const double size = std::pow(10.0, uniform(-3, 3));
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = uniform(-100, 100) * size;
+      hi[k] = lo[k] + size * uniform(0.05, 1.0);
+    }
+    const TetGridBlock b = adaptive_tet_block(lo, hi);
+    ASSERT_GT(b.cells, 0);
+    ASSERT_LE(b.cells, 8);
+    // Direct recount at the chosen level.
+    int64_t cells = 1;
+    for (int k = 0; k < 3; ++k)
+      cells *= static_cast<int64_t>(std::floor(std::ldexp(hi[k], -b.level))) -
+               static_cast<int64_t>(std::floor(std::ldexp(lo[k], -b.level))) + 1;
+    ASSERT_EQ(cells, b.cells);
+    // Any finer level gives 8 or more (so no finer level satisfies "fewer than eight").
+    if (b.cells < 8) {
+      int64_t finer = 1;
+      for (int k = 0; k < 3; ++k)
+        finer *= static_cast<int64_t>(std::floor(std::ldexp(hi[k], -(b.level - 1)))) -
+                 static_cast<int64_t>(std::floor(std::ldexp(lo[k], -(b.level - 1)))) + 1;
+      ASSERT_GE(finer, 8);
+    }
+    in_window += b.cells > 4 && b.cells < 8;
+    ++total;
+  }
+  // A sanity check that the rule lands in the paper's window for a fair share of random,
+  // strongly anisotropic boxes (about 20%; the benchmark reports the distribution on meshes).
+  EXPECT_GT(in_window, total / 8);
+}
+
+// A vertex exactly on a face, an edge and a node shared by several tets: every method finds the
+// same (closed-tet) set.
+TEST(CollisionSpatialHash, BoundaryCasesAgreeWithBruteForce) {
+  // Object 0: a cube [0,2]^3 split into Kuhn tets; object 1: points placed exactly on its
+  // faces, edges, interior diagonal and nodes (as degenerate one-tet objects so they have tets).
+  collision_scenes::Scene s;
+  s.name = "boundary-cases";
+  collision_scenes::SceneObject cube;
+  cube.name = "cube";
+  // A cube [0,2]^3 of 2x2x2 cells, 6 Kuhn tets each (the tube generator's topology, whose node
+  // numbering, i fastest, then j, then k, matches this grid), so faces lie on exact planes.
+  TetMesh grid;
+  grid.nodes.resize(27, 3);
+  for (int k = 0, n = 0; k < 3; ++k)
+    for (int j = 0; j < 3; ++j)
+      for (int i = 0; i < 3; ++i, ++n) grid.nodes.row(n) << i, j, k;
+  grid.tets = collision_scenes::structured_tube(1.0, 2.0, 2, 2).tets;
+  // Orientation was chosen on the tube's nodes; re-check it on the grid's.
+  for (Eigen::Index t = 0; t < grid.tets.rows(); ++t) {
+    const Vector3d a = grid.nodes.row(grid.tets(t, 0)).transpose(), b = grid.nodes.row(grid.tets(t, 1)).transpose();
+    const Vector3d c = grid.nodes.row(grid.tets(t, 2)).transpose(), d = grid.nodes.row(grid.tets(t, 3)).transpose();
+    if ((b - a).dot((c - a).cross(d - a)) < 0) std::swap(grid.tets(t, 2), grid.tets(t, 3));
+  }
+  cube.rest = grid;
+  s.objects.push_back(cube);
+  collision_scenes::SceneObject probes;
+  probes.name = "points";
+  const std::vector<Vector3d> points = {
+      {1, 1, 1},       {0.5, 0.5, 0.5}, {1, 0.5, 0.5}, {0.5, 1, 0.25}, {2, 1, 1},  {0, 0, 0},
+      {1.5, 1.5, 1.5}, {2, 2, 2},       {0.25, 0.25, 2}, {1, 1, 0},    {2.0, 0.5, 1.5}};
+  probes.rest.nodes.resize(static_cast<Eigen::Index>(4 * points.size()), 3);
+  probes.rest.tets.resize(static_cast<Eigen::Index>(points.size()), 4);
+  for (size_t i = 0; i < points.size(); ++i) {
+    // A tiny tet with its first node on the probe point and the others outside the cube.
+    const Eigen::Index b = static_cast<Eigen::Index>(4 * i);
+    probes.rest.nodes.row(b) = points[i].transpose();
+    probes.rest.nodes.row(b + 1) << 10 + i, 0, 0;
+    probes.rest.nodes.row(b + 2) << 10 + i, 1, 0;
+    probes.rest.nodes.row(b + 3) << 10 + i, 0, 1;
+    probes.rest.tets.row(static_cast<Eigen::Index>(i)) << int32_t(b), int32_t(b + 1), int32_t(b + 2), int32_t(b + 3);
+  }
+  s.objects.push_back(probes);
+  s.pairs = {{0, 1}};
+  const CollisionScene cs = collision_scenes::make_scene(s);
+  CollisionState st = make_collision_state(cs, collision_scenes::rest_pointers(s));
+  const double* p[2] = {s.objects[0].rest.nodes.data(), s.objects[1].rest.nodes.data()};
+  detect(cs, st, p, Method::brute_force);
+  const ContactSet truth = contact_set(st);
+  size_t probe_contacts = 0;  // contacts of the probe points (local node 4i of object 1)
+  for (const auto& c : truth)
+    probe_contacts += c.first >= cs.objects[1].vertex_offset && (c.first - cs.objects[1].vertex_offset) % 4 == 0;
+  // Count them independently: the number of closed grid tets containing each point (the
+  // point-in-tet kernel itself is tested in collision_point_in_tet_test).
+  size_t expected = 0;
+  for (const Vector3d& q : points)
+    for (Eigen::Index t = 0; t < grid.tets.rows(); ++t)
+      expected += point_in_closed_tet(q.data(), grid.nodes.row(grid.tets(t, 0)).data(),
+                                      grid.nodes.row(grid.tets(t, 1)).data(),
+                                      grid.nodes.row(grid.tets(t, 2)).data(),
+                                      grid.nodes.row(grid.tets(t, 3)).data());
+  EXPECT_EQ(probe_contacts, expected);
+  // The cube's centre (1,1,1) is a node of 24 of the 48 tets: all of them contain it.
+  EXPECT_GE(probe_contacts, 24u);
+  for (Method m : {Method::adaptive_hash, Method::uniform_hash}) {
+    detect(cs, st, p, m);
+    EXPECT_EQ(contact_set(st), truth) << method_name(m);
+  }
+}
+
+TEST(CollisionSpatialHash, NoAllocationPerFrame) {
+  const Scene scene = collision_scenes::make_named_scene("tubes-crossing");
+  const CollisionScene cs = collision_scenes::make_scene(scene);
+  CollisionState st = make_collision_state(cs, collision_scenes::rest_pointers(scene));
+  std::vector<std::vector<MatrixX3d>> frames(static_cast<size_t>(scene.frames));
+  for (int f = 0; f < scene.frames; ++f) scene.pose(f, frames[static_cast<size_t>(f)]);
+  std::vector<std::vector<const double*>> p;
+  for (const auto& x : frames) p.push_back(pointers(x));
+  const long before = g_allocations.load();
+  int64_t contacts = 0;
+  for (int f = 0; f < scene.frames; ++f)
+    for (Method m : {Method::adaptive_hash, Method::uniform_hash, Method::brute_force}) {
+      detect(cs, st, p[static_cast<size_t>(f)].data(), m);
+      contacts += st.ncontact;
+    }
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_GT(contacts, 0);
+}
+
+// NaN and Inf positions exclude their vertex and its tets, identically for every method, and
+// never crash.
+TEST(CollisionSpatialHash, NonFinitePositionsAreSkipped) {
+  const Scene scene = collision_scenes::make_named_scene("tubes-crossing");
+  const CollisionScene cs = collision_scenes::make_scene(scene);
+  CollisionState st = make_collision_state(cs, collision_scenes::rest_pointers(scene));
+  std::vector<MatrixX3d> x;
+  scene.pose(scene.frames / 2, x);
+  for (Eigen::Index i = 0; i < x[1].rows(); i += 7) x[1](i, i % 3) = (i % 2) ? NAN : INFINITY;
+  const auto p = pointers(x);
+  detect(cs, st, p.data(), Method::brute_force);
+  const ContactSet truth = contact_set(st);
+  EXPECT_FALSE(truth.empty());
+  for (const auto& [v, t] : truth) {
+    EXPECT_TRUE(st.vertex_valid[v]);
+    for (int k = 0; k < 4; ++k) EXPECT_TRUE(st.vertex_valid[cs.tet_nodes[4 * t + k]]);
+  }
+  for (Method m : {Method::adaptive_hash, Method::uniform_hash}) {
+    detect(cs, st, p.data(), m);
+    EXPECT_EQ(contact_set(st), truth) << method_name(m);
+  }
+}
+
+// The same scene at 1e-3 and 1e3 times the size finds the same contacts (exact predicates are
+// scale-free for power-of-ten scalings up to rounding of the scaled coordinates, so compare
+// each scale with brute force at that scale, and the counts across scales loosely).
+TEST(CollisionSpatialHash, ExtremeScales) {
+  const Scene scene = collision_scenes::make_named_scene("tubes-crossing");
+  for (double scale : {1e-3, 1.0, 1e3}) {
+    SCOPED_TRACE(scale);
+    Scene scaled = scene;
+    for (auto& o : scaled.objects) o.rest.nodes *= scale;
+    const CollisionScene cs = collision_scenes::make_scene(scaled);
+    CollisionState st = make_collision_state(cs, collision_scenes::rest_pointers(scaled));
+    std::vector<MatrixX3d> x;
+    scene.pose(scene.frames / 2, x);
+    for (auto& m : x) m *= scale;
+    const auto p = pointers(x);
+    detect(cs, st, p.data(), Method::brute_force);
+    const ContactSet truth = contact_set(st);
+    EXPECT_GT(truth.size(), 10u);
+    for (Method m : {Method::adaptive_hash, Method::uniform_hash}) {
+      detect(cs, st, p.data(), m);
+      EXPECT_EQ(contact_set(st), truth) << method_name(m);
+    }
+  }
+}
+
+// Cut tets (tet_enabled = 0) disappear from every method's contacts.
+TEST(CollisionSpatialHash, DisabledTetsAreSkipped) {
+  const Scene scene = collision_scenes::make_named_scene("tubes-crossing");
+  const CollisionScene cs = collision_scenes::make_scene(scene);
+  CollisionState st = make_collision_state(cs, collision_scenes::rest_pointers(scene));
+  std::vector<MatrixX3d> x;
+  scene.pose(scene.frames / 2, x);
+  const auto p = pointers(x);
+  detect(cs, st, p.data(), Method::brute_force);
+  const ContactSet all = contact_set(st);
+  ASSERT_FALSE(all.empty());
+  const int32_t cut = all.begin()->second;
+  st.tet_enabled[cut] = 0;
+  for (Method m : {Method::brute_force, Method::adaptive_hash, Method::uniform_hash}) {
+    detect(cs, st, p.data(), m);
+    const ContactSet found = contact_set(st);
+    EXPECT_LT(found.size(), all.size()) << method_name(m);
+    for (const auto& c : found) EXPECT_NE(c.second, cut);
+  }
+}
+
+TEST(CollisionSpatialHash, BadSceneInputIsRejected) {
+  CollisionObjectDesc d;
+  d.name = "broken";
+  d.nvertex = 3;
+  d.tets.resize(1, 4);
+  d.tets << 0, 1, 2, 3;
+  try {
+    make_collision_scene({d}, {{0, 0}}, {}, "test.vpkg");
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("test.vpkg"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("names node 3"), std::string::npos);
+  }
+  d.nvertex = 4;
+  EXPECT_THROW(make_collision_scene({d}, {{0, 1}}), InputError);
+  EXPECT_NO_THROW(make_collision_scene({d}, {{0, 0}}));
+}
+
+}  // namespace
+}  // namespace vessel::collision

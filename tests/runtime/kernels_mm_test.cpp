@@ -1,0 +1,223 @@
+// Kernels of the MM-Model: angular spring, return spring, spoke reconstruction, crossing test.
+// Every force is checked against a central finite difference of its energy.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include <Eigen/Eigenvalues>
+
+#include "common/spoke_geometry.h"
+#include "runtime/kernels/angular_spring.h"
+#include "runtime/kernels/return_spring.h"
+#include "runtime/kernels/spoke_reconstruction.h"
+
+namespace vessel::runtime::kernels {
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+
+Vec3 random_unit(std::mt19937& rng) {
+  std::normal_distribution<double> g;
+  return Vec3(g(rng), g(rng), g(rng)).normalized();
+}
+
+// −∂E/∂x_node by central differences.
+template <typename Energy>
+Vec3 fd_force(Energy energy, Vec3& x, double h = 1e-6) {
+  Vec3 f;
+  for (int c = 0; c < 3; ++c) {
+    const double x0 = x[c];
+    x[c] = x0 + h;
+    const double ep = energy();
+    x[c] = x0 - h;
+    const double em = energy();
+    x[c] = x0;
+    f[c] = -(ep - em) / (2 * h);
+  }
+  return f;
+}
+
+TEST(AngularSpring, ForceIsMinusEnergyGradient) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> len(0.5, 4.0), ang(0.2, 3.0), rest(0.3, 3.14159);
+  for (int trial = 0; trial < 200; ++trial) {
+    Vec3 xb = 3 * random_unit(rng);
+    const Vec3 d1 = random_unit(rng);
+    Vec3 d2 = random_unit(rng);
+    d2 = (d2 - d2.dot(d1) * d1).normalized();
+    const double phi = ang(rng);
+    Vec3 xa = xb + len(rng) * d1;
+    Vec3 xc = xb + len(rng) * (std::cos(phi) * d1 + std::sin(phi) * d2);
+    const double k = 150.0, phi0 = rest(rng);
+    const AngularSpringForce f = angular_spring_force(xa, xb, xc, k, phi0);
+    auto energy = [&] { return angular_spring_energy(xa, xb, xc, k, phi0); };
+    const Vec3 fa = fd_force(energy, xa), fb = fd_force(energy, xb), fc = fd_force(energy, xc);
+    const double scale = 1.0 + f.fa.norm() + f.fb.norm() + f.fc.norm();
+    EXPECT_LT((f.fa - fa).norm(), 1e-6 * scale) << trial;
+    EXPECT_LT((f.fb - fb).norm(), 1e-6 * scale) << trial;
+    EXPECT_LT((f.fc - fc).norm(), 1e-6 * scale) << trial;
+    // Internal force: no net force and no net torque.
+    EXPECT_LT((f.fa + f.fb + f.fc).norm(), 1e-9 * scale);
+    const Vec3 torque = xa.cross(f.fa) + xb.cross(f.fb) + xc.cross(f.fc);
+    EXPECT_LT(torque.norm(), 1e-8 * scale * (1 + xb.norm()));
+  }
+}
+
+TEST(AngularSpring, NearlyStraightWithStraightRestIsSmooth) {
+  // phi0 = pi (straight rest): the force vanishes linearly as the chain straightens, no blow-up
+  // from the 1/sin(phi) of the angle's gradient.
+  const Vec3 xa(-2, 0, 0), xb(0, 0, 0);
+  for (double eps : {1e-2, 1e-4, 1e-7, 1e-10, 0.0}) {
+    const Vec3 xc(2, eps, 0);
+    const AngularSpringForce f = angular_spring_force(xa, xb, xc, 100.0, kernels::kSpokePi);
+    EXPECT_TRUE(f.fa.allFinite() && f.fb.allFinite() && f.fc.allFinite());
+    // Lateral stiffness of the hub: phi ≈ pi − eps/2 − ..., |fc| ≈ k (eps/2)/2 = k eps / 4.
+    EXPECT_NEAR(f.fc.norm(), 100.0 * eps / 4, 1e-3 * 100.0 * eps + 1e-12) << eps;
+  }
+}
+
+TEST(AngularSpring, RestAngleGivesNoForce) {
+  const Vec3 xa(1, 2, 0), xb(0, 0, 0), xc(3, -1, 0.5);
+  const double phi0 = included_angle(xa, xb, xc);
+  const AngularSpringForce f = angular_spring_force(xa, xb, xc, 1e4, phi0);
+  EXPECT_LT(f.fa.norm() + f.fb.norm() + f.fc.norm(), 1e-9);
+  EXPECT_NEAR(f.phi, phi0, 1e-15);
+}
+
+TEST(AngularSpring, DegenerateArmsGiveNoForce) {
+  const Vec3 x(1, 1, 1);
+  const AngularSpringForce f = angular_spring_force(x, x, Vec3(2, 1, 1), 10.0, 1.0);
+  EXPECT_EQ(f.fa.norm() + f.fb.norm() + f.fc.norm(), 0.0);
+}
+
+TEST(AngularSpring, StiffnessBoundCoversTheLargestEigenvalue) {
+  // The substep bound must not be below the largest eigenvalue of the (finite-difference)
+  // stiffness matrix, away from the cusp of a straightened curved hub.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> U(0, 1);
+  int checked = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const Vec3 d1 = random_unit(rng);
+    Vec3 d2 = random_unit(rng);
+    d2 = (d2 - d2.dot(d1) * d1).normalized();
+    const double phi = trial % 2 ? 0.3 + 2.5 * U(rng) : kSpokePi - std::pow(10.0, -5 * U(rng));
+    const double phi0 = trial % 3 == 0 ? kSpokePi : 0.5 + 2.6 * U(rng);
+    if (std::sin(phi) < 0.25 && phi0 != kSpokePi) continue;
+    const double la = 0.5 + 3 * U(rng), lc = 0.5 + 3 * U(rng), k = 40.0;
+    Eigen::Matrix<double, 9, 1> x;
+    x << la * d1, Vec3::Zero(), lc * (std::cos(phi) * d1 + std::sin(phi) * d2);
+    auto forces = [&](const Eigen::Matrix<double, 9, 1>& y) {
+      const AngularSpringForce f = angular_spring_force(y.segment<3>(0), y.segment<3>(3), y.segment<3>(6), k, phi0);
+      Eigen::Matrix<double, 9, 1> out;
+      out << f.fa, f.fb, f.fc;
+      return out;
+    };
+    Eigen::Matrix<double, 9, 9> H;
+    const double h = 1e-7;
+    for (int j = 0; j < 9; ++j) {
+      Eigen::Matrix<double, 9, 1> p = x, m = x;
+      p[j] += h;
+      m[j] -= h;
+      H.col(j) = -(forces(p) - forces(m)) / (2 * h);
+    }
+    const Eigen::Matrix<double, 9, 9> sym = 0.5 * (H + H.transpose());
+    const double lmax = Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>>(sym).eigenvalues().maxCoeff();
+    const double bound = angular_spring_stiffness_bound(k, la, lc, phi, phi0);
+    EXPECT_LE(lmax, bound * 1.0001) << trial;
+    ++checked;
+  }
+  EXPECT_GT(checked, 250);
+}
+
+TEST(ReturnSpring, ForceIsMinusEnergyGradient) {
+  Vec3 x(1.5, -2, 0.25);
+  const Vec3 x0(0.5, 1, -1);
+  const double k = 3.0;
+  auto energy = [&] { return return_spring_energy(x, x0, k); };
+  const Vec3 f = return_spring_force(x, x0, k);
+  EXPECT_LT((f - fd_force(energy, x)).norm(), 1e-6);
+  EXPECT_LT((f + k * (x - x0)).norm(), 1e-15);
+  EXPECT_EQ(return_spring_force(x0, x0, k).norm(), 0.0);
+}
+
+TEST(SpokeReconstruction, BasicMatchesSpokeDecode) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> ang(0, 3.14159), az(-3.14159, 3.14159), rad(0.5, 10);
+  for (int trial = 0; trial < 100; ++trial) {
+    const Vec3 b = random_unit(rng), a = b + 2 * random_unit(rng);
+    const Vec3 u = (a - b).normalized();
+    const Vec3 n = spoke::reference_normal(u, random_unit(rng), random_unit(rng));
+    const double r = rad(rng), th = ang(rng), phi = az(rng);
+    const Vec3 coef(r * std::cos(th), r * std::sin(th) * std::cos(phi), r * std::sin(th) * std::sin(phi));
+    EXPECT_LT((spoke_basic(b, u, n, coef) - spoke::decode(a, b, n, r, th, phi)).norm(), 1e-12);
+  }
+}
+
+TEST(SpokeReconstruction, PolynomialSinCos) {
+  double worst = 0;
+  for (int i = -1000; i <= 1000; ++i) {
+    const double x = 0.5 * kSpokePi * i / 1000.0;
+    double s, c;
+    sincos_half_pi(x, s, c);
+    worst = std::max({worst, std::abs(s - std::sin(x)), std::abs(c - std::cos(x))});
+  }
+  EXPECT_LT(worst, 1e-11);
+}
+
+TEST(SpokeReconstruction, AdvancedKeepsDegreeRatioInThePlaneOfTheBend) {
+  // Straight rest: theta_i0 = pi. A spoke at rest angle theta0 from BA (in the plane of the later
+  // bend, on its inside) must sit at theta = lambda theta_i after the bend, lambda = theta0/pi;
+  // on the outside, at lambda (2 pi − theta_i) (the room on that side).
+  const double theta_i = 2.0 * kSpokePi / 3.0;  // 120° included angle
+  const double bend = kSpokePi - theta_i;
+  // Current geometry: B at origin, A along −x, D at angle theta_i from BA in the xy plane.
+  const Vec3 b(0, 0, 0);
+  const Vec3 u(-1, 0, 0);
+  const Vec3 v(std::cos(kSpokePi - theta_i) , std::sin(kSpokePi - theta_i), 0);  // angle(u, v) = theta_i
+  ASSERT_NEAR(spoke::angle_between(u, v), theta_i, 1e-12);
+  const Vec3 t = (v - u).normalized();
+  const Vec3 inside = (u + v).normalized();
+  // Tangent frame with tn pointing inside the bend.
+  const Vec3 tn = inside, tb = t.cross(tn);
+  for (double theta0 : {0.8, 1.2, kSpokePi / 2, 2.0}) {
+    const double beta0 = theta0 - kSpokePi / 2;  // straight rest: elevation from the normal plane
+    const double inv_room0 = 1.0 / kSpokePi;
+    // Inside: phi = 0 (towards tn = inside).
+    const Vec3 ci = spoke_advanced(b, t, tn, tb, 3.0, 1.0, 0.0, beta0, inv_room0, 1.0, 0.0, bend);
+    EXPECT_NEAR(spoke::angle_between(u, ci - b), theta0 / kSpokePi * theta_i, 1e-9) << theta0;
+    EXPECT_NEAR((ci - b).norm(), 3.0, 1e-9);
+    // Outside: phi = pi.
+    const Vec3 co = spoke_advanced(b, t, tn, tb, 3.0, -1.0, 0.0, beta0, inv_room0, 1.0, 0.0, bend);
+    const double expected = theta0 / kSpokePi * (2 * kSpokePi - theta_i);  // measured through the outside
+    const double measured = spoke::angle_between(u, co - b);                 // in [0, pi]
+    EXPECT_NEAR(measured, expected <= kSpokePi ? expected : 2 * kSpokePi - expected, 1e-9) << theta0;
+  }
+}
+
+TEST(SpokeReconstruction, AdvancedAtRestIsTheRestSpoke) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> beta(-1.5, 1.5), phi(-3.1, 3.1);
+  const Vec3 t = random_unit(rng);
+  const Vec3 tn = t.unitOrthogonal(), tb = t.cross(tn);
+  for (int trial = 0; trial < 50; ++trial) {
+    const double b0 = beta(rng), p = phi(rng);
+    const Vec3 expected = 2.5 * (std::cos(b0) * (std::cos(p) * tn + std::sin(p) * tb) + std::sin(b0) * t);
+    const double kn = 0.6, kb = 0.8, bend = 0.4;
+    const double room0 = angular_room(std::cos(p), std::sin(p), kn, kb, bend);
+    const Vec3 c = spoke_advanced(Vec3::Zero(), t, tn, tb, 2.5, std::cos(p), std::sin(p), b0, 1.0 / room0, kn, kb, bend);
+    EXPECT_LT((c - expected).norm(), 1e-10);
+  }
+}
+
+TEST(SpokeCrossing, ParallelSpokesDoNotCrossConvergingOnesDo) {
+  const Vec3 b1(0, 0, 0), b2(1, 0, 0);
+  EXPECT_FALSE(spokes_cross(b1, Vec3(0, 3, 0), b2, Vec3(1, 3, 0)));      // parallel
+  EXPECT_FALSE(spokes_cross(b1, Vec3(-0.2, 3, 0), b2, Vec3(1.2, 3, 0))); // diverging
+  EXPECT_TRUE(spokes_cross(b1, Vec3(1.5, 3, 0), b2, Vec3(-0.5, 3, 0)));  // X
+  EXPECT_FALSE(spokes_cross(b1, Vec3(0.4, 1, 0), b2, Vec3(0.6, 1, 0)));  // converge beyond their ends
+  EXPECT_TRUE(spokes_cross(b1, Vec3(1.5, 3, 0.1), b2, Vec3(-0.5, 3, -0.1)));  // nearly planar X
+  EXPECT_FALSE(spokes_cross(b1, Vec3(2, 0, 0), b2, Vec3(3, 0, 0)));      // along the chord
+}
+
+}  // namespace
+}  // namespace vessel::runtime::kernels
