@@ -3,6 +3,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>  // cross products and rotations are used everywhere
 #include <cstdint>
 
 namespace vessel {

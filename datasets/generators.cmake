@@ -7,4 +7,5 @@ target_sources(vessel_datasets PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/marching_tetrahedra.cpp
   ${CMAKE_CURRENT_LIST_DIR}/isotropic_remesh.cpp
   ${CMAKE_CURRENT_LIST_DIR}/y_bifurcation.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/truth_csv.cpp
 )

@@ -109,24 +109,43 @@ class Remesher {
 
   bool is_boundary(int32_t v) const { return circle_[size_t(v)] >= 0; }
 
-  int valence(int32_t v) const { return int(neighbours(v).size()); }
+  // Neighbour count: one per incident triangle, plus one for the second boundary edge.
+  int valence(int32_t v) const { return int(vertex_tris_[size_t(v)].size()) + (is_boundary(v) ? 1 : 0); }
 
   Vector3d normal_of(const Triangle& t) const {
     return (x_[size_t(t[1])] - x_[size_t(t[0])]).cross(x_[size_t(t[2])] - x_[size_t(t[0])]);
   }
 
-  // Is triangle t, with vertex `moved` at `p`, still a decent triangle facing the same way?
+  // Outward normal of the implicit surface near p (central differences), unit.
+  Vector3d surface_normal(const Vector3d& p) const {
+    const double h = 1e-4 * target_;
+    Vector3d g;
+    for (int a = 0; a < 3; ++a) {
+      Vector3d e = Vector3d::Zero();
+      e[a] = h;
+      g[a] = f_(p + e) - f_(p - e);
+    }
+    return g.normalized();
+  }
+
+  // Is the triangle with corners q a decent triangle facing out of the surface? Judged against
+  // the implicit surface's normal, not the old triangle's, which for a marching-tetrahedra
+  // sliver may point anywhere.
+  bool acceptable(const std::array<Vector3d, 3>& q) const {
+    const Vector3d n = (q[1] - q[0]).cross(q[2] - q[0]);
+    const double twice_area = n.norm();
+    if (twice_area < 1e-4 * target_ * target_) return false;
+    return n.dot(surface_normal((q[0] + q[1] + q[2]) / 3.0)) > 0.5 * twice_area;  // within 60 deg
+  }
+
+  // Is triangle t, with vertex `moved` (and `replaced`) at `p`, still acceptable?
   bool stays_valid(const Triangle& t, int32_t moved, const Vector3d& p, int32_t replaced = -1) const {
     std::array<Vector3d, 3> q;
     for (int k = 0; k < 3; ++k) {
       const int32_t v = t[size_t(k)];
       q[size_t(k)] = (v == moved || v == replaced) ? p : x_[size_t(v)];
     }
-    const Vector3d old_n = normal_of(t);
-    const Vector3d new_n = (q[1] - q[0]).cross(q[2] - q[0]);
-    const double new_area2 = new_n.norm();
-    if (new_area2 < 0.02 * target_ * target_) return false;  // area < 1% of target_^2
-    return old_n.dot(new_n) > 0.5 * old_n.norm() * new_area2;  // turned by less than 60 degrees
+    return acceptable(q);
   }
 
   bool inside_half_spaces(const Vector3d& p) const {
@@ -280,10 +299,11 @@ class Remesher {
       if (edge_triangles(a, b, et) != 2) continue;
       const Triangle t1 = tri_[size_t(et[0])], t2 = tri_[size_t(et[1])];
       const int32_t c = third(t1, a, b), d = third(t2, a, b);
-      const std::vector<int32_t> nc = neighbours(c);
-      if (std::binary_search(nc.begin(), nc.end(), d)) continue;
+      bool adjacent = false;
+      for (int32_t t : vertex_tris_[size_t(c)]) adjacent = adjacent || has(tri_[size_t(t)], d);
+      if (adjacent) continue;
       auto target = [&](int32_t v) { return is_boundary(v) ? 4 : 6; };
-      const int va = valence(a), vb = valence(b), vc = int(nc.size()), vd = valence(d);
+      const int va = valence(a), vb = valence(b), vc = valence(c), vd = valence(d);
       const int before = std::abs(va - target(a)) + std::abs(vb - target(b)) +
                          std::abs(vc - target(c)) + std::abs(vd - target(d));
       const int after = std::abs(va - 1 - target(a)) + std::abs(vb - 1 - target(b)) +
@@ -295,7 +315,7 @@ class Remesher {
       while (!(t1[size_t(k)] != c && t1[size_t((k + 1) % 3)] != c)) ++k;
       const int32_t first = t1[size_t(k)], second = t1[size_t((k + 1) % 3)];
       const Triangle n1 = {first, d, c}, n2 = {d, second, c};
-      if (!flip_is_sound(t1, t2, n1, n2)) continue;
+      if (!flip_is_sound(n1, n2)) continue;
       remove_triangle(et[0]);
       remove_triangle(et[1]);
       add_triangle(n1);
@@ -303,15 +323,11 @@ class Remesher {
     }
   }
 
-  bool flip_is_sound(const Triangle& t1, const Triangle& t2, const Triangle& n1, const Triangle& n2) const {
-    const Vector3d o = (normal_of(t1).normalized() + normal_of(t2).normalized()).normalized();
+  bool flip_is_sound(const Triangle& n1, const Triangle& n2) const {
     for (const Triangle& t : {n1, n2}) {
-      const Vector3d nn = normal_of(t);
-      const double area2 = nn.norm();
-      if (area2 < 0.02 * target_ * target_) return false;
-      if (nn.dot(o) < 0.8 * area2) return false;
+      if (!acceptable({x_[size_t(t[0])], x_[size_t(t[1])], x_[size_t(t[2])]})) return false;
     }
-    return normal_of(n1).normalized().dot(normal_of(n2).normalized()) > 0.7;
+    return normal_of(n1).normalized().dot(normal_of(n2).normalized()) > 0.5;
   }
 
   void relax(double step) {
@@ -334,9 +350,7 @@ class Remesher {
         Vector3d centroid = Vector3d::Zero();
         for (int32_t w : nbr) centroid += x_[size_t(w)];
         centroid /= double(nbr.size());
-        Vector3d normal = Vector3d::Zero();
-        for (int32_t t : vertex_tris_[vi]) normal += normal_of(tri_[size_t(t)]);
-        normal.normalize();
+        const Vector3d normal = surface_normal(x_[vi]);
         Vector3d move = centroid - x_[vi];
         move -= move.dot(normal) * normal;
         p = project_to_surface(f_, x_[vi] + step * move);

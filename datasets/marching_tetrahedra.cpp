@@ -47,7 +47,10 @@ MeshBuilder marching_tetrahedra(const ImplicitFunction& f, const Vector3d& lower
         if (on_boundary && !(v > 0.0)) {
           throw std::logic_error("marching_tetrahedra: the surface reaches the grid boundary");
         }
-        value[size_t(linear(i, j, k))] = v;
+        // Keep every grid value at least a fifth of a cell from zero, sign unchanged: the
+        // topology (fixed by the signs) is the same, but no crossing lands right next to a
+        // grid point, which would leave slivers for the remesher to clean up.
+        value[size_t(linear(i, j, k))] = v < 0.0 ? std::min(v, -0.2 * spacing) : std::max(v, 0.2 * spacing);
       }
     }
   }

@@ -127,9 +127,23 @@ std::vector<std::string> synthetic_vessel_names() {
           "paper-artificial"};
 }
 
+namespace {
+
+[[noreturn]] void unknown_name(const std::string& name) {
+  std::string known;
+  for (const std::string& n : synthetic_vessel_names()) known += (known.empty() ? "" : ", ") + n;
+  throw std::invalid_argument("unknown synthetic vessel '" + name + "' (known: " + known + ")");
+}
+
+}  // namespace
+
 SyntheticVessel make_synthetic_vessel(const std::string& name, bool capped) {
   TubeOptions options;
   options.capped = capped;
+  return make_synthetic_vessel(name, options);
+}
+
+SyntheticVessel make_synthetic_vessel(const std::string& name, const TubeOptions& options) {
   if (name == "straight-tube") return straight_tube(options);
   if (name == "curved-tube") return curved_tube(options);
   if (name == "helix") return helix(options);
@@ -137,10 +151,19 @@ SyntheticVessel make_synthetic_vessel(const std::string& name, bool capped) {
   if (name == "aneurysm") return aneurysm(options);
   if (name == "y-bifurcation") return y_bifurcation(options);
   // The open paper vessel (1,140 points, 2,220 triangles) is the capped one without its fans.
-  if (name == "paper-artificial") return paper_vessel(capped);
-  std::string known;
-  for (const std::string& n : synthetic_vessel_names()) known += (known.empty() ? "" : ", ") + n;
-  throw std::invalid_argument("unknown synthetic vessel '" + name + "' (known: " + known + ")");
+  if (name == "paper-artificial") return paper_vessel(options.capped);
+  unknown_name(name);
+}
+
+std::string synthetic_vessel_description(const std::string& name) {
+  if (name == "straight-tube") return "straight tube, radius 4 mm, length 80 mm, along +x";
+  if (name == "curved-tube") return "torus arc, radius 4 mm, 120 deg of a 40 mm bend radius (83.8 mm)";
+  if (name == "helix") return "helix, radius 3 mm, 1.5 turns of radius 8 mm and pitch 16 mm (79.1 mm)";
+  if (name == "stenosis") return "straight tube, radius 4 mm, length 80 mm, narrowing to 40% (1.6 mm) mid-way";
+  if (name == "aneurysm") return "straight tube, radius 4 mm, length 80 mm, bulging to 175% (7 mm) mid-way";
+  if (name == "y-bifurcation") return "trunk radius 5 mm splitting at 60 deg into two daughters of radius 4 mm, 40 mm each";
+  if (name == "paper-artificial") return "paper section 4 vessel: radius 4 mm, 60 mm arc, 1,142 points, 2,280 triangles";
+  unknown_name(name);
 }
 
 }  // namespace vessel::datasets

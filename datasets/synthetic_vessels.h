@@ -60,5 +60,12 @@ SyntheticVessel paper_artificial_vessel();
 // unknown name.
 std::vector<std::string> synthetic_vessel_names();
 SyntheticVessel make_synthetic_vessel(const std::string& name, bool capped = true);
+// The same with the resolution knobs too (options.capped chooses the variant). The paper vessel
+// ignores ring_points and max_edge_mm: its counts are fixed.
+SyntheticVessel make_synthetic_vessel(const std::string& name, const TubeOptions& options);
+
+// One line describing a shape's size, e.g. "straight tube, radius 4 mm, length 80 mm".
+// Throws std::invalid_argument on an unknown name.
+std::string synthetic_vessel_description(const std::string& name);
 
 }  // namespace vessel::datasets

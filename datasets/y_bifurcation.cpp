@@ -148,7 +148,7 @@ SyntheticVessel y_bifurcation(const TubeOptions& options) {
   lower -= Vector3d::Constant(2.0 * edge);
   upper += Vector3d::Constant(2.0 * edge);
 
-  detail::MeshBuilder mesh = detail::marching_tetrahedra(f, lower, upper, edge);
+  detail::MeshBuilder mesh = detail::marching_tetrahedra(f, lower, upper, 1.5 * edge);
   std::vector<int32_t> vertex_circle(mesh.vertices.size(), -1);
   detail::isotropic_remesh(mesh, vertex_circle, {}, f, edge, 6);
 

@@ -5,6 +5,7 @@
 #include <limits>
 
 #include <openvdb/tools/Interpolation.h>
+#include <Eigen/Geometry>
 
 #include "prep/distance_field_impl.h"
 

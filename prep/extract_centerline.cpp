@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <vector>
+#include <Eigen/Geometry>
 
 #include "common/error.h"
 #include "prep/refine_centerline.h"

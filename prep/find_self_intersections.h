@@ -20,7 +20,7 @@ namespace vessel::prep {
 // a triangle, because a CGAL::Surface_mesh cannot hold anything else: throws std::invalid_argument naming the first
 // triangle that cannot be added otherwise. repair_mesh calls it after the manifold checks.
 //
-// Cost: about 0.05 s for the 12,932-triangle aorta on one core (see notes/prepmesh.md).
+// Cost: 0.10 to 0.15 s for the 12,932-triangle aorta on one core of this machine.
 std::vector<std::pair<int32_t, int32_t>> find_self_intersections(const SurfaceMesh& mesh);
 
 }  // namespace vessel::prep

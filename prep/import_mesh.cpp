@@ -36,13 +36,12 @@ std::string read_head(const std::string& path, size_t max_bytes) {
   return head;
 }
 
+// Text has no NUL byte; binary STL nearly always has some in its first 512 bytes (header
+// padding, the 2-byte attribute count of each triangle, zero coordinates). Bytes above 127 are
+// allowed (a UTF-8 solid name).
 bool looks_like_text(const std::string& head) {
   const size_t n = std::min<size_t>(head.size(), 512);
-  for (size_t i = 0; i < n; ++i) {
-    const unsigned char c = static_cast<unsigned char>(head[i]);
-    if (c == 0 || c > 127) return false;
-  }
-  return true;
+  return std::find(head.begin(), head.begin() + static_cast<std::ptrdiff_t>(n), '\0') == head.begin() + static_cast<std::ptrdiff_t>(n);
 }
 
 // A header claiming more elements than the file has bytes for is refused here, before
@@ -252,7 +251,8 @@ SurfaceMesh import_mesh(const std::string& path, ImportReport* report_out) {
   if (soup.bad_corners > 0)
     throw InputError(path, "triangle " + std::to_string(soup.first_bad_corner / 3),
                      "corner has a non-finite coordinate " + format_point(soup.bad_value) + " (" +
-                         std::to_string(soup.bad_corners) + " such corners in the file)");
+                         (soup.bad_corners == 1 ? std::string("the only such corner")
+                                                : std::to_string(soup.bad_corners) + " such corners in the file") + ")");
   if (ncorner == 0) {
     std::string what = "no triangles in the file";
     if (report.dropped_points + report.dropped_lines > 0)

@@ -262,7 +262,10 @@ std::string vtk_block_payload(const VtuFile& f, std::string_view bytes, const st
     const uint64_t csize = compressed[size_t(b)];
     if (csize > bytes.size() - pos)
       throw InputError(f.path, where, "compressed data is truncated");
-    if (expected > (uint64_t(1) << 34)) throw InputError(f.path, where, "corrupt compressed-block header");
+    // zlib cannot expand data by more than about 1032:1; a larger claim is corruption, and
+    // must not become a huge allocation.
+    if (expected > 1032 * csize + 64)
+      throw InputError(f.path, where, "corrupt compressed-block header");
     std::string block(size_t(expected), '\0');
     uLongf got = uLongf(expected);
     const int rc = uncompress(reinterpret_cast<Bytef*>(block.data()), &got,
@@ -311,8 +314,12 @@ std::vector<double> read_vtu_array(const VtuFile& f, const std::string& text, co
     const std::string offset_text = attribute(a.tag, "offset");
     char* stop = nullptr;
     const unsigned long long offset = std::strtoull(offset_text.c_str(), &stop, 10);
-    if (offset_text.empty() || *stop != '\0' || offset > text.size() - f.appended_start)
+    if (offset_text.empty() || *stop != '\0')
       throw InputError(f.path, where, "bad offset '" + offset_text + "'");
+    if (offset >= text.size() - f.appended_start)
+      throw InputError(f.path, where,
+                       "binary data is truncated: offset " + offset_text +
+                           " is past the end of the file");
     std::string_view rest(text.data() + f.appended_start + offset,
                           text.size() - f.appended_start - size_t(offset));
     if (f.appended_encoding == "raw") {
@@ -711,7 +718,7 @@ void read_msh4_nodes(MshCursor& c, MshState& s, bool binary, size_t size_t_bytes
     }
     if (count < 0 || count > total - read) c.fail("node block " + std::to_string(b) + " claims too many nodes");
     const int extra = parametric ? int(std::clamp<int64_t>(dim, 0, 3)) : 0;
-    std::vector<int64_t> tags(size_t(count));
+    std::vector<int64_t> tags(static_cast<size_t>(count));
     for (auto& t : tags) t = size_value("node tag");
     for (int64_t i = 0; i < count; ++i) {
       double xyz[3];
@@ -1021,9 +1028,11 @@ void write_tet_mesh_msh(const std::string& path, const TetMesh& mesh) {
   char line[160];
   out += "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n";
   // One volume entity (tag 1) holding every node and tet, so that Gmsh opens the file as is.
-  std::snprintf(line, sizeof line, "$Entities\n0 0 0 1\n1 %.17g %.17g %.17g %.17g %.17g %.17g 0 0\n$EndEntities\n",
+  char entities[320];
+  std::snprintf(entities, sizeof entities,
+                "$Entities\n0 0 0 1\n1 %.17g %.17g %.17g %.17g %.17g %.17g 0 0\n$EndEntities\n",
                 lo.x(), lo.y(), lo.z(), hi.x(), hi.y(), hi.z());
-  out += line;
+  out += entities;
   std::snprintf(line, sizeof line, "$Nodes\n1 %lld 1 %lld\n3 1 0 %lld\n", (long long)nnode,
                 (long long)nnode, (long long)nnode);
   out += line;

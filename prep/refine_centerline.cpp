@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <vector>
+#include <Eigen/Geometry>
 
 namespace vessel::prep {
 
@@ -307,10 +308,14 @@ CenterlineSection refine_centerline(const DistanceField& field,
 
     // (c) Sub-voxel refinement: each point to the maximum of the exact distance in its normal
     //     plane, twice, with the tangents re-estimated from the refined points.
-    for (int pass = 0; pass < 2 && poly.size() >= 3; ++pass) {
+    //     A free end's last point is refined too (it is still a voxel point; the extension
+    //     starts from it).
+    for (int pass = 0; pass < 2 && poly.size() >= 2; ++pass) {
       const std::vector<double> s = arc_lengths(poly);
       Polyline next = poly;
-      for (size_t i = 1; i + 1 < poly.size(); ++i) {
+      const size_t lo = side[0]->type == EndType::free ? 0 : 1;
+      const size_t hi = side[1]->type == EndType::free ? poly.size() : poly.size() - 1;
+      for (size_t i = lo; i < hi; ++i) {
         int k = -1;
         if (in_cap_zone(poly[i], &k)) {
           next[i] = side[k]->position - std::max(0.0, cap_depth(k, poly[i])) * side[k]->normal;

@@ -99,20 +99,22 @@ CenterlineCaps centerline_caps(const std::vector<Cap>& caps) {
   return out;
 }
 
-// Mesh_3's size where the user gave none: half the smallest branch's median radius, so that the
-// narrowest vessel gets about four tets across its diameter (the aorta's iliacs, r ~ 3 mm, give
-// 1.5 mm and ~18k tets). Clamped to keep absurd radii from asking for absurd meshes.
+// Mesh_3's size where the user gave none: 0.4 x the smallest branch's lower-quartile radius, so
+// that the narrowest vessel gets about five tets across its diameter (the aorta's iliacs give
+// ~1.5 mm and ~18k tets, close to the paper's 17,887). A quartile, not the minimum, because the
+// radius falls to zero where a free end meets its cap. Clamped so that absurd radii cannot ask
+// for absurd meshes.
 double default_tet_size(const CenterlineSection& c) {
   double smallest = 0;
   for (int b = 0; b < c.branch_count(); ++b) {
     std::vector<double> r;
     for (int32_t i = c.branch_offsets(b); i < c.branch_offsets(b + 1); ++i) r.push_back(c.radius(c.branch_points(i)));
     if (r.empty()) continue;
-    std::nth_element(r.begin(), r.begin() + long(r.size() / 2), r.end());
-    const double median = r[r.size() / 2];
-    if (smallest == 0 || median < smallest) smallest = median;
+    std::nth_element(r.begin(), r.begin() + long(r.size() / 4), r.end());
+    const double quartile = r[r.size() / 4];
+    if (smallest == 0 || quartile < smallest) smallest = quartile;
   }
-  return std::clamp(0.5 * smallest, 0.05, 20.0);
+  return smallest > 0 ? std::clamp(0.4 * smallest, 0.05, 20.0) : 1.0;
 }
 
 }  // namespace
@@ -228,8 +230,8 @@ PrepResult run_prep(const std::string& input_path, const PrepOptions& options) {
 
   // 7. Visual surface -----------------------------------------------------------------------
   clock.begin("visual surface");
-  BindVisualReport bind_report;
-  VisualSurfaceSection visual = bind_visual_surface(closed, sim.surface, &bind_report);
+  BindVisualStats bind_report;
+  VisualSurfaceSection visual = bind_visual_surface(closed, sim.surface, input_path, &bind_report);
   clock.end(std::to_string(visual.vertices.rows()) + " vertices bound, max offset " +
             fmt("%.3f", bind_report.max_abs_offset_mm) + " mm");
 

@@ -156,10 +156,12 @@ TetMesh tetrahedralize(const SurfaceMesh& closed_surface, const TetrahedralizeOp
                           params::cell_radius_edge_ratio = options.cell_radius_edge_ratio,
                           params::cell_size = s);
   // perturb() and no_perturb() (exude() and no_exude()) return the same options type, so the
-  // choice can be made at run time. No time limit: a time limit would make the result depend on
-  // the machine's speed.
-  const auto perturb = options.perturb ? params::perturb() : params::no_perturb();
-  const auto exude = options.exude ? params::exude() : params::no_exude();
+  // choice can be made at run time. time_limit = 0 means none: by default CGAL 5.5 stops them
+  // after as long as the refinement took, which made the mesh depend on the machine's load
+  // (measured: 18,172 vs 18,170 tets on the aorta in two runs).
+  const auto perturb = options.perturb ? params::perturb(params::time_limit = 0.0)
+                                       : params::no_perturb();
+  const auto exude = options.exude ? params::exude(params::time_limit = 0.0) : params::no_exude();
   const Complex complex = CGAL::make_mesh_3<Complex>(domain, criteria, perturb, exude);
 
   // Keep only the vertices that a cell of the complex uses (the triangulation also holds the

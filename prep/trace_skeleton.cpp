@@ -10,6 +10,7 @@
 #include <string>
 #include <unordered_map>
 #include <utility>
+#include <Eigen/Geometry>
 
 #include "common/error.h"
 #include "prep/distance_field_impl.h"

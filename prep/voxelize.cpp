@@ -8,6 +8,7 @@
 #include <vector>
 
 #include <openvdb/tools/MeshToVolume.h>
+#include <Eigen/Geometry>
 
 #include "common/error.h"
 #include "prep/distance_field_impl.h"

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <numeric>
+#include <stdexcept>
 #include <vector>
 
 namespace vessel::prep {
@@ -9,6 +10,8 @@ namespace vessel::prep {
 SurfaceMesh weld_vertices(const SurfaceMesh& mesh, VectorXi* new_index) {
   const Eigen::Index nvertex = mesh.vertices.rows();
   const auto& V = mesh.vertices;
+  if (mesh.triangles.size() > 0 && (mesh.triangles.minCoeff() < 0 || mesh.triangles.maxCoeff() >= nvertex))
+    throw std::invalid_argument("weld_vertices: a triangle names a vertex out of range");
 
   // Sort vertex ids by position (ties by id, so the first of a group is its first appearance).
   // Comparing doubles with < and == treats -0.0 and +0.0 as equal, which is what we want.

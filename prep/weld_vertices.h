@@ -16,7 +16,7 @@ namespace vessel::prep {
 //
 // Inputs:
 //   mesh.vertices   #V by 3, mm
-//   mesh.triangles  #F by 3, indices into mesh.vertices
+//   mesh.triangles  #F by 3, indices into mesh.vertices (std::invalid_argument if out of range)
 // Output: the welded mesh. Its vertices keep the order of their first appearance in
 //   mesh.vertices (so the result does not depend on the sort used), triangles keep their order
 //   and orientation, and a triangle may become degenerate (two equal indices) if two of its

@@ -5,6 +5,7 @@
 
 #include "runtime/kernels/angular_spring.h"
 #include "runtime/kernels/return_spring.h"
+#include "runtime/kernels/spoke_reconstruction.h"
 #include "runtime/kernels/spring.h"
 
 namespace vessel::runtime {
@@ -49,12 +50,15 @@ void centerline_forces(const CenterlineModel& model, CenterlineState& state) {
     state.force.row(i) += f.transpose();
     state.force.row(j) -= f.transpose();
   }
-  // Angular springs.
+  // Angular springs (directional form: the target turns with the hub's frame).
   for (int32_t g = 0; g < model.nangular; ++g) {
     const int32_t a = model.angular_atoms(g, 0), b = model.angular_atoms(g, 1), c = model.angular_atoms(g, 2);
-    const kernels::AngularSpringForce f = kernels::angular_spring_force(
-        row(state.position, a), row(state.position, b), row(state.position, c),
-        model.angular_stiffness[g], model.angular_rest_angle[g]);
+    const kernels::AngularSpringForce f =
+        model.angular_directional[g]
+            ? kernels::directional_angular_force(row(state.position, a), row(state.position, b), row(state.position, c),
+                                                 model.angular_stiffness[g], row(state.angular_target, g))
+            : kernels::angular_spring_force(row(state.position, a), row(state.position, b), row(state.position, c),
+                                            model.angular_stiffness[g], model.angular_rest_angle[g]);
     state.angular_phi[g] = f.phi;
     state.force.row(a) += f.fa.transpose();
     state.force.row(b) += f.fb.transpose();
@@ -103,10 +107,17 @@ double centerline_stable_substep(const CenterlineModel& model, const CenterlineS
   }
   for (int32_t g = 0; g < model.nangular; ++g) {
     const int32_t a = model.angular_atoms(g, 0), b = model.angular_atoms(g, 1), c = model.angular_atoms(g, 2);
-    const double la = (row(state.position, a) - row(state.position, b)).norm();
-    const double lc = (row(state.position, c) - row(state.position, b)).norm();
-    const double rowsum = kernels::angular_spring_stiffness_bound(
-        model.angular_stiffness[g], la, lc, state.angular_phi[g], model.angular_rest_angle[g]);
+    const Vec3 xa = row(state.position, a), xb = row(state.position, b), xc = row(state.position, c);
+    double rowsum = 0;
+    if (model.angular_directional[g]) {
+      const kernels::CurvatureBinormal kb = kernels::curvature_binormal(xa, xb, xc);
+      rowsum = kernels::directional_angular_stiffness_bound(model.angular_stiffness[g], (xb - xa).norm(),
+                                                            (xc - xb).norm(), kb.denominator,
+                                                            (kb.kb - row(state.angular_target, g)).norm());
+    } else {
+      rowsum = kernels::angular_spring_stiffness_bound(model.angular_stiffness[g], (xa - xb).norm(), (xc - xb).norm(),
+                                                       kernels::included_angle(xa, xb, xc), model.angular_rest_angle[g]);
+    }
     // A node is the hub of v(v−1)/2 angular springs and an end of at most one per neighbour.
     const int32_t vb = std::max({valence(a), valence(b), valence(c)});
     const double count = double(vb * (vb - 1) / 2 + vb);
@@ -156,31 +167,80 @@ void guard_centerline(const CenterlineModel& model, CenterlineState& state) {
 
 }  // namespace
 
-int32_t advance_centerline(const CenterlineModel& model, CenterlineState& state, double dt) {
-  if (!(dt > 0) || !std::isfinite(dt)) return 0;
-  // The angles used by the bound are those of the last force evaluation: refresh them.
-  centerline_forces(model, state);
-  const double h_stable = centerline_stable_substep(model, state);
-  double nsub_real = std::ceil(dt / h_stable);
-  int32_t nsub = 1;
-  if (!(nsub_real <= double(model.options.max_substeps))) {
-    nsub = model.options.max_substeps;
-    ++state.clamped_steps;
-  } else {
-    nsub = std::max(1, int32_t(nsub_real));
-  }
-  const double h = dt / nsub;
-  const double damp = 1.0 / (1.0 + h * model.damping_per_s);
-  const int32_t nlive = live_nodes(model, state);
-  for (int32_t k = 0; k < nsub; ++k) {
-    if (k > 0) centerline_forces(model, state);
-    for (int32_t i = 0; i < nlive; ++i) {
-      const double im = state.node_inv_mass[i];
-      if (im == 0.0) continue;
-      state.velocity.row(i) = (state.velocity.row(i) + (h * im) * state.force.row(i)) * damp;
-      state.position.row(i) += h * state.velocity.row(i);
+void update_atom_frames(const CenterlineModel& model, CenterlineState& state) {
+  using Quat = Eigen::Quaterniond;
+  auto quat_row = [](const auto& m, Eigen::Index i) { return Quat(m(i, 3), m(i, 0), m(i, 1), m(i, 2)); };
+  // Q_child = T(t_parent → t_child) Q_parent T_rest(t0_parent → t0_child)⁻¹: I at rest, and R
+  // under a rigid rotation R whose axis is normal to the root's tangent.
+  for (int32_t i = 0; i < model.natom; ++i) {
+    const int32_t a = model.frame_order[i];
+    const int32_t p = model.frame_parent[a];
+    const Vec3 t = atom_tangent(model, state.position, a);
+    state.tangent.row(a) = t.transpose();
+    Quat q;
+    if (p < 0) {
+      q = kernels::smallest_rotation(row(model.atom_rest_tangent, a), t);
+    } else {
+      q = kernels::smallest_rotation(row(state.tangent, p), t) * quat_row(state.atom_rotation, p) *
+          quat_row(model.frame_rest_step, a);
+      q.normalize();
     }
+    state.atom_rotation(a, 0) = q.x();
+    state.atom_rotation(a, 1) = q.y();
+    state.atom_rotation(a, 2) = q.z();
+    state.atom_rotation(a, 3) = q.w();
   }
+}
+
+namespace {
+void update_angular_targets(const CenterlineModel& model, CenterlineState& state) {
+  for (int32_t g = 0; g < model.nangular; ++g) {
+    const int32_t b = model.angular_atoms(g, 1);
+    const Eigen::Quaterniond q(state.atom_rotation(b, 3), state.atom_rotation(b, 0), state.atom_rotation(b, 1),
+                               state.atom_rotation(b, 2));
+    state.angular_target.row(g) = (q * row(model.angular_rest_binormal, g)).transpose();
+  }
+}
+}  // namespace
+
+int32_t advance_centerline(const CenterlineModel& model, CenterlineState& state, double dt, bool refresh_frames) {
+  if (!(dt > 0) || !std::isfinite(dt)) return 0;
+  if (refresh_frames) update_atom_frames(model, state);
+  update_angular_targets(model, state);
+  // The bound uses the current configuration: evaluate the forces (the first substep's) first.
+  // It is re-evaluated every kReboundEvery substeps, because a large step can change the
+  // stiffness a lot (compressed arms stiffen the angular springs).
+  constexpr int32_t kReboundEvery = 8;
+  centerline_forces(model, state);
+  const int32_t nlive = live_nodes(model, state);
+  const double damping = model.damping_per_s;
+  double remaining = dt;
+  int32_t nsub = 0;
+  bool clamped = false;
+  while (remaining > 0) {
+    const double h_stable = centerline_stable_substep(model, state);
+    const int32_t budget = model.options.max_substeps - nsub;
+    double n_real = std::ceil(remaining / h_stable - 1e-9);
+    int32_t n = 1;
+    if (!(n_real <= double(budget))) { n = budget; clamped = true; }
+    else n = std::max(1, int32_t(n_real));
+    const double h = remaining / n;
+    const int32_t run = std::min(n, kReboundEvery);
+    const double damp = 1.0 / (1.0 + h * damping);
+    for (int32_t k = 0; k < run; ++k) {
+      if (nsub > 0 || k > 0) centerline_forces(model, state);
+      for (int32_t i = 0; i < nlive; ++i) {
+        const double im = state.node_inv_mass[i];
+        if (im == 0.0) continue;
+        state.velocity.row(i) = (state.velocity.row(i) + (h * im) * state.force.row(i)) * damp;
+        state.position.row(i) += h * state.velocity.row(i);
+      }
+    }
+    nsub += run;
+    remaining = run == n ? 0.0 : remaining - run * h;
+    if (nsub >= model.options.max_substeps) break;
+  }
+  if (clamped) ++state.clamped_steps;
   state.substeps += nsub;
   state.last_substeps = nsub;
   guard_centerline(model, state);
@@ -241,11 +301,38 @@ void build_dal(const CenterlineModel& model, CenterlineState& state, const Vec3&
     ++ns;
   };
   auto vnode = [&model](int32_t a, int side) { return model.natom + 2 * a + side; };
+  // Which atoms get virtual atoms: those within dal_reach_springs of a loaded atom (breadth-first
+  // over the springs from every atom with a force), or all.
+  const int32_t reach = model.options.dal_reach_springs;
+  int32_t head = 0, tail = 0;
   for (int32_t a = 0; a < model.natom; ++a) {
+    state.dal_hops[a] = -1;
+    if (reach > 0 && state.external.row(a).squaredNorm() > 0) {
+      state.dal_hops[a] = 0;
+      state.dal_queue[tail++] = a;
+    }
+  }
+  if (tail == 0) {
+    for (int32_t a = 0; a < model.natom; ++a) state.dal_hops[a] = 0;
+  } else {
+    while (head < tail) {
+      const int32_t x = state.dal_queue[head++];
+      if (state.dal_hops[x] >= reach) continue;
+      for (int32_t c = model.neighbour_offsets[x]; c < model.neighbour_offsets[x + 1]; ++c) {
+        const int32_t y = model.neighbours[c];
+        if (state.dal_hops[y] < 0) {
+          state.dal_hops[y] = state.dal_hops[x] + 1;
+          state.dal_queue[tail++] = y;
+        }
+      }
+    }
+  }
+  for (int32_t a = 0; a < model.natom; ++a) {
+    for (int side = 0; side < 2; ++side) state.node_inv_mass[vnode(a, side)] = 0.0;
+    if (state.dal_hops[a] < 0) continue;
     const Vec3 t = atom_tangent(model, state.position, a);
     Vec3 e = f - f.dot(t) * t;
     const double el = e.norm();
-    for (int side = 0; side < 2; ++side) state.node_inv_mass[vnode(a, side)] = 0.0;
     if (el < 0.2) continue;  // force (nearly) along the centerline: no layer here
     e /= el;
     const double offset = model.options.dal_offset_radius_factor * model.radius[a];
@@ -294,10 +381,13 @@ CenterlineEnergy centerline_energy(const CenterlineModel& model, const Centerlin
     e.spring += kernels::spring_energy(row(state.position, model.spring_atoms(s, 0)),
                                        row(state.position, model.spring_atoms(s, 1)),
                                        model.spring_stiffness[s], model.spring_rest_length[s]);
-  for (int32_t g = 0; g < model.nangular; ++g)
-    e.angular += kernels::angular_spring_energy(
-        row(state.position, model.angular_atoms(g, 0)), row(state.position, model.angular_atoms(g, 1)),
-        row(state.position, model.angular_atoms(g, 2)), model.angular_stiffness[g], model.angular_rest_angle[g]);
+  for (int32_t g = 0; g < model.nangular; ++g) {
+    const Vec3 xa = row(state.position, model.angular_atoms(g, 0)), xb = row(state.position, model.angular_atoms(g, 1)),
+               xc = row(state.position, model.angular_atoms(g, 2));
+    e.angular += model.angular_directional[g]
+                     ? kernels::directional_angular_energy(xa, xb, xc, model.angular_stiffness[g], row(state.angular_target, g))
+                     : kernels::angular_spring_energy(xa, xb, xc, model.angular_stiffness[g], model.angular_rest_angle[g]);
+  }
   for (int32_t a = 0; a < model.natom; ++a)
     e.ret += kernels::return_spring_energy(row(state.position, a), row(model.rest_position, a),
                                            model.return_stiffness[a]);

@@ -27,8 +27,17 @@ void centerline_forces(const CenterlineModel& model, CenterlineState& state);
 double centerline_stable_substep(const CenterlineModel& model, const CenterlineState& state);
 
 // Advances the centerline by dt with as many substeps as stability needs. Returns the number
-// of substeps taken. Applies the blow-up guard afterwards.
-int32_t advance_centerline(const CenterlineModel& model, CenterlineState& state, double dt);
+// of substeps taken. Applies the blow-up guard afterwards. The directional angular springs aim
+// at their rest binormals turned by the hub frames (state.atom_rotation), which are held for
+// the whole call: refreshed first from the current positions when refresh_frames is set
+// (mm_step passes false, its last reconstruction having just computed them).
+int32_t advance_centerline(const CenterlineModel& model, CenterlineState& state, double dt,
+                           bool refresh_frames = true);
+
+// Atom frames carried along the centerline (state.tangent, state.atom_rotation; see
+// CenterlineModel::frame_order): discrete parallel transport over the spanning tree of the
+// springs, the root turning by the smallest rotation of its tangent.
+void update_atom_frames(const CenterlineModel& model, CenterlineState& state);
 
 // Spreads the step's point forces over the atoms into state.external (paper section 2.2: "the
 // force is directly transferred to the nearest three medial atoms"). Each force on surface node

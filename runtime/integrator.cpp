@@ -1,11 +1,12 @@
 // Implicit and semi-implicit Euler for mass-spring systems; see integrator.h for the scheme.
-// The hot loops use raw row pointers into the row-major (n x 3) arrays: no Eigen temporaries,
-// no allocation.
+// The hot loops use raw pointers into the row-major (n x 3) arrays: no Eigen temporaries, no
+// allocation.
 #include "runtime/integrator.h"
 
 #include <algorithm>
 #include <cmath>
 
+#include "runtime/kernels/bending.h"
 #include "runtime/kernels/spring.h"
 #include "runtime/kernels/tet_volume.h"
 
@@ -19,7 +20,7 @@ using CMap3 = Eigen::Map<const Vec3>;
 inline Map3 row3(MatrixX3d& m, Eigen::Index i) { return Map3(m.data() + 3 * i); }
 inline CMap3 row3(const MatrixX3d& m, Eigen::Index i) { return CMap3(m.data() + 3 * i); }
 
-// Σ a_i · b_i over all nodes (both n x 3, row-major, contiguous).
+// Σ a_k b_k over all entries of two same-sized arrays.
 inline double dot_all(const MatrixX3d& a, const MatrixX3d& b) {
   const double* pa = a.data();
   const double* pb = b.data();
@@ -38,32 +39,64 @@ inline void zero_held(const std::vector<uint8_t>& held, MatrixX3d& m) {
 // z = P r with P the block-Jacobi preconditioner (inverse 3x3 diagonal blocks).
 void apply_preconditioner(const MatrixX9dRow& precond, const MatrixX3d& r, MatrixX3d& z) {
   const Eigen::Index n = r.rows();
+  const double* pp = precond.data();
+  const double* pr = r.data();
+  double* pz = z.data();
   for (Eigen::Index i = 0; i < n; ++i) {
-    const double* p = precond.data() + 9 * i;
-    const double* ri = r.data() + 3 * i;
-    double* zi = z.data() + 3 * i;
+    const double* p = pp + 9 * i;
+    const double* ri = pr + 3 * i;
+    double* zi = pz + 3 * i;
     zi[0] = p[0] * ri[0] + p[1] * ri[1] + p[2] * ri[2];
     zi[1] = p[3] * ri[0] + p[4] * ri[1] + p[5] * ri[2];
     zi[2] = p[6] * ri[0] + p[7] * ri[1] + p[8] * ri[2];
   }
 }
 
-// out = A p with A = (1 + h alpha) M + h² K_anchor + Σ spring blocks + Σ tet blocks, from the
-// linearisation stored by linearize_and_rhs(). Held rows are zeroed.
+// The value and gradient of a four-node term's scalar (tet volume or hinge angle) and its
+// energy derivatives: E(q) with dE/dq = force_factor, d²E/dq² ≈ stiffness (Gauss–Newton).
+struct TermLinearization {
+  double force_factor = 0.0;  // f_a = −force_factor g_a
+  double stiffness = 0.0;     // ∂f_a/∂x_b ≈ −stiffness g_a g_bᵀ
+};
+
+inline TermLinearization linearize_term(const MassSpringSystem& sys, int32_t t, const CMap3& x0,
+                                        const CMap3& x1, const CMap3& x2, const CMap3& x3,
+                                        Eigen::Matrix<double, 4, 3>& g) {
+  TermLinearization out;
+  if (t < sys.ntet) {
+    kernels::tet_volume_gradient(x0, x1, x2, x3, g);
+    const double volume = kernels::tet_volume(x0, x1, x2, x3);
+    out.force_factor = kernels::tet_volume_force_factor(volume, sys.tet_rest_volume[t], sys.tet_stiffness[t]);
+    out.stiffness = kernels::tet_volume_stiffness_factor(sys.tet_rest_volume[t], sys.tet_stiffness[t]);
+  } else {
+    const int32_t h = t - sys.ntet;
+    if (!kernels::dihedral_angle_gradient(x0, x1, x2, x3, g)) return out;
+    const double theta = kernels::dihedral_angle(x0, x1, x2, x3);
+    const double k = sys.hinge_stiffness[h];
+    out.force_factor = k * kernels::wrapped_angle_difference(theta, sys.hinge_rest_angle[h]);
+    out.stiffness = k;
+  }
+  return out;
+}
+
+// out = A p with A = (1 + h alpha) M + h² K_anchor + Σ spring blocks + Σ term blocks, from the
+// linearisation stored by forces_and_linearization(). Held rows are zeroed.
 void apply_system(const MassSpringSystem& sys, const MassSpringState& st, double h,
                   const MatrixX3d& p, MatrixX3d& out) {
   const double mass_factor = 1.0 + h * sys.mass_damping;
   const double h2 = h * h;
+  const double* pp = p.data();
+  double* po = out.data();
   for (Eigen::Index i = 0; i < sys.nnode; ++i) {
     const double diag = mass_factor * sys.mass[i] + h2 * sys.anchor_stiffness[i];
-    row3(out, i) = diag * row3(p, i);
+    po[3 * i] = diag * pp[3 * i];
+    po[3 * i + 1] = diag * pp[3 * i + 1];
+    po[3 * i + 2] = diag * pp[3 * i + 2];
   }
   const int32_t* ends = sys.spring_node.data();
   const double* dir = st.spring_direction.data();
   const double* c1 = st.spring_coef_nn.data();
   const double* c2 = st.spring_coef_id.data();
-  const double* pp = p.data();
-  double* po = out.data();
   for (int32_t s = 0; s < sys.nspring; ++s) {
     const int32_t i = ends[2 * s], j = ends[2 * s + 1];
     const double* n = dir + 3 * s;
@@ -80,14 +113,17 @@ void apply_system(const MassSpringSystem& sys, const MassSpringState& st, double
     po[3 * j + 1] -= y1;
     po[3 * j + 2] -= y2;
   }
-  const int32_t* tets = sys.tet_node.data();
-  for (int32_t t = 0; t < sys.ntet; ++t) {
-    const double* g = st.tet_gradient.data() + 12 * t;
-    const int32_t* v = tets + 4 * t;
+  const int32_t nterm = sys.nterm();
+  const int32_t* nodes = sys.term_node.data();
+  const double* grad = st.term_gradient.data();
+  const double* coef = st.term_coef.data();
+  for (int32_t t = 0; t < nterm; ++t) {
+    const double* g = grad + 12 * t;
+    const int32_t* v = nodes + 4 * t;
     double gp = 0.0;
     for (int a = 0; a < 4; ++a)
       gp += g[3 * a] * pp[3 * v[a]] + g[3 * a + 1] * pp[3 * v[a] + 1] + g[3 * a + 2] * pp[3 * v[a] + 2];
-    const double c = st.tet_coef[t] * gp;
+    const double c = coef[t] * gp;
     for (int a = 0; a < 4; ++a) {
       po[3 * v[a]] += c * g[3 * a];
       po[3 * v[a] + 1] += c * g[3 * a + 1];
@@ -97,9 +133,9 @@ void apply_system(const MassSpringSystem& sys, const MassSpringState& st, double
   zero_held(st.held, out);
 }
 
-// Forces at (x, v) into st.force; when h > 0 also the implicit-Euler linearisation and
-//   rhs = h f − h² K v   (K = −∂f/∂x, clamped as in kernels/spring.h)
-// and the diagonal blocks of the system matrix, inverted into st.precond.
+// Forces at (x, v) into st.force. When h > 0 also the implicit-Euler linearisation, the
+// right-hand side rhs = h f − h² K v (K = −∂f/∂x, clamped as in kernels/spring.h) and the
+// inverted diagonal blocks of the system matrix (st.precond).
 void forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, double h) {
   const bool implicit = h > 0.0;
   const double h2 = h * h;
@@ -107,8 +143,9 @@ void forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, 
   const double* x = st.position.data();
   const double* v = st.velocity.data();
   const double* x0 = sys.rest_position.data();
+  const double* ext = st.external.data();
   double* f = st.force.data();
-  double* kv = st.product.data();    // K v accumulated here (reused CG buffer)
+  double* kv = st.product.data();    // K v accumulates here (a CG buffer, free at this point)
   double* diag = st.precond.data();  // diagonal blocks, inverted at the end
 
   for (Eigen::Index i = 0; i < sys.nnode; ++i) {
@@ -116,7 +153,7 @@ void forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, 
     const double m = sys.mass[i];
     for (int c = 0; c < 3; ++c) {
       const Eigen::Index k = 3 * i + c;
-      f[k] = st.external.data()[k] - ka * (x[k] - x0[k]) - alpha * m * v[k];
+      f[k] = ext[k] - ka * (x[k] - x0[k]) - alpha * m * v[k];
       kv[k] = ka * v[k];
     }
     if (implicit) {
@@ -134,7 +171,7 @@ void forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, 
     const double length = std::sqrt(d0 * d0 + d1 * d1 + d2 * d2);
     double* n = dir + 3 * s;
     if (!(length > kernels::kDegenerateLengthMm)) {
-      // Coincident nodes: no direction, no force (kernels::spring_force); no stiffness either.
+      // Coincident nodes: no direction, no force (kernels::spring_force), no stiffness.
       n[0] = n[1] = n[2] = 0.0;
       if (implicit) st.spring_coef_nn[s] = st.spring_coef_id[s] = 0.0;
       continue;
@@ -152,7 +189,7 @@ void forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, 
     f[3 * j] -= fs * n[0], f[3 * j + 1] -= fs * n[1], f[3 * j + 2] -= fs * n[2];
     if (!implicit) continue;
     const double kt = std::max(0.0, k * (1.0 - l0 * inv));
-    // K v for this spring: (k − kt) n (n·q) + kt q, q = vi − vj.
+    // K v of this spring: (k − kt) n (n·q) + kt q, q = vi − vj.
     const double a = (k - kt) * nq;
     const double y0 = a * n[0] + kt * q0, y1 = a * n[1] + kt * q1, y2 = a * n[2] + kt * q2;
     kv[3 * i] += y0, kv[3 * i + 1] += y1, kv[3 * i + 2] += y2;
@@ -162,82 +199,97 @@ void forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, 
     const double c2 = h2 * kt;
     st.spring_coef_nn[s] = c1;
     st.spring_coef_id[s] = c2;
+    const double b00 = c1 * n[0] * n[0] + c2, b01 = c1 * n[0] * n[1], b02 = c1 * n[0] * n[2];
+    const double b11 = c1 * n[1] * n[1] + c2, b12 = c1 * n[1] * n[2], b22 = c1 * n[2] * n[2] + c2;
     for (const int32_t node : {i, j}) {
-      double* dblk = diag + 9 * node;
-      dblk[0] += c1 * n[0] * n[0] + c2, dblk[1] += c1 * n[0] * n[1], dblk[2] += c1 * n[0] * n[2];
-      dblk[3] += c1 * n[1] * n[0], dblk[4] += c1 * n[1] * n[1] + c2, dblk[5] += c1 * n[1] * n[2];
-      dblk[6] += c1 * n[2] * n[0], dblk[7] += c1 * n[2] * n[1], dblk[8] += c1 * n[2] * n[2] + c2;
+      double* b = diag + 9 * node;
+      b[0] += b00, b[1] += b01, b[2] += b02;
+      b[3] += b01, b[4] += b11, b[5] += b12;
+      b[6] += b02, b[7] += b12, b[8] += b22;
     }
   }
 
-  const int32_t* tets = sys.tet_node.data();
+  // Four-node terms (tet volume, hinge bending): f_a = −c g_a and, for the implicit step, the
+  // Gauss–Newton block s g gᵀ with stiffness-proportional damping beta s g gᵀ.
+  const int32_t nterm = sys.nterm();
+  const int32_t* nodes = sys.term_node.data();
   Eigen::Matrix<double, 4, 3> g;
-  for (int32_t t = 0; t < sys.ntet; ++t) {
-    const int32_t* tv = tets + 4 * t;
+  for (int32_t t = 0; t < nterm; ++t) {
+    const int32_t* tv = nodes + 4 * t;
     const CMap3 p0(x + 3 * tv[0]), p1(x + 3 * tv[1]), p2(x + 3 * tv[2]), p3(x + 3 * tv[3]);
-    kernels::tet_volume_gradient(p0, p1, p2, p3, g);
-    const double volume = kernels::tet_volume(p0, p1, p2, p3);
-    const double v0 = sys.tet_rest_volume[t];
-    const double k = sys.tet_stiffness[t];
-    const double c = kernels::tet_volume_force_factor(volume, v0, k);
-    for (int a = 0; a < 4; ++a)
-      for (int cc = 0; cc < 3; ++cc) f[3 * tv[a] + cc] -= c * g(a, cc);
-    if (!implicit) continue;
-    const double s = kernels::tet_volume_stiffness_factor(v0, k);
-    double* gs = st.tet_gradient.data() + 12 * t;
+    const TermLinearization lin = linearize_term(sys, t, p0, p1, p2, p3, g);
     double gv = 0.0;
     for (int a = 0; a < 4; ++a)
-      for (int cc = 0; cc < 3; ++cc) {
-        gs[3 * a + cc] = g(a, cc);
-        gv += g(a, cc) * v[3 * tv[a] + cc];
-      }
-    st.tet_coef[t] = h2 * s;
+      for (int c = 0; c < 3; ++c) gv += g(a, c) * v[3 * tv[a] + c];
+    // Elastic force plus the damper along the term's gradient.
+    const double fc = lin.force_factor + sys.term_damping * lin.stiffness * gv;
+    for (int a = 0; a < 4; ++a)
+      for (int c = 0; c < 3; ++c) f[3 * tv[a] + c] -= fc * g(a, c);
+    if (!implicit) continue;
+    double* gs = st.term_gradient.data() + 12 * t;
+    for (int a = 0; a < 4; ++a)
+      for (int c = 0; c < 3; ++c) gs[3 * a + c] = g(a, c);
+    const double coef = (h2 + h * sys.term_damping) * lin.stiffness;
+    st.term_coef[t] = coef;
     for (int a = 0; a < 4; ++a) {
-      double* dblk = diag + 9 * tv[a];
+      double* b = diag + 9 * tv[a];
       for (int r = 0; r < 3; ++r) {
-        kv[3 * tv[a] + r] += s * gv * g(a, r);
-        for (int cc = 0; cc < 3; ++cc) dblk[3 * r + cc] += h2 * s * g(a, r) * g(a, cc);
+        kv[3 * tv[a] + r] += lin.stiffness * gv * g(a, r);
+        for (int c = 0; c < 3; ++c) b[3 * r + c] += coef * g(a, r) * g(a, c);
       }
     }
   }
 
   if (!implicit) return;
   double* rhs = st.rhs.data();
-  for (Eigen::Index k = 0; k < 3 * Eigen::Index(sys.nnode); ++k) rhs[k] = h * f[k] - h2 * kv[k];
-  // Invert the diagonal blocks (symmetric positive definite: mass plus PSD terms).
+  const Eigen::Index n3 = 3 * Eigen::Index(sys.nnode);
+  for (Eigen::Index k = 0; k < n3; ++k) rhs[k] = h * f[k] - h2 * kv[k];
+  // Invert the diagonal blocks: symmetric positive definite (mass plus PSD terms), by cofactors.
   for (Eigen::Index i = 0; i < sys.nnode; ++i) {
-    Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> block(diag + 9 * i);
-    const Eigen::Matrix3d inverse = block.inverse();
-    block = inverse;
+    double* b = diag + 9 * i;
+    const double c00 = b[4] * b[8] - b[5] * b[7];
+    const double c01 = b[5] * b[6] - b[3] * b[8];
+    const double c02 = b[3] * b[7] - b[4] * b[6];
+    const double det = b[0] * c00 + b[1] * c01 + b[2] * c02;
+    const double id = 1.0 / det;
+    const double i00 = c00 * id, i01 = (b[2] * b[7] - b[1] * b[8]) * id, i02 = (b[1] * b[5] - b[2] * b[4]) * id;
+    const double i11 = (b[0] * b[8] - b[2] * b[6]) * id, i12 = (b[2] * b[3] - b[0] * b[5]) * id;
+    const double i22 = (b[0] * b[4] - b[1] * b[3]) * id;
+    b[0] = i00, b[1] = i01, b[2] = i02;
+    b[3] = i01, b[4] = i11, b[5] = i12;
+    b[6] = i02, b[7] = i12, b[8] = i22;
   }
 }
 
 // Filtered preconditioned conjugate gradients on A dv = rhs (held rows fixed at 0), warm-
-// started from the dv already in the state. Returns the iterations used.
+// started from the dv already in the state. Stops when the preconditioned residual falls below
+// cg_tolerance relative to the right-hand side, or when the residual force per free node (RMS)
+// falls below cg_force_tolerance_mN, whichever comes first. Returns the iterations used.
 int solve_cg(const MassSpringSystem& sys, MassSpringState& st, double h,
              const IntegratorSettings& settings, StepStats& stats) {
   zero_held(st.held, st.rhs);
   zero_held(st.held, st.dv);
   apply_preconditioner(st.precond, st.rhs, st.z);
   const double b_norm = dot_all(st.rhs, st.z);
-  if (!std::isfinite(b_norm)) {
+  if (!std::isfinite(b_norm) || b_norm <= 0.0) {  // nothing drives the system, or NaN input
     st.dv.setZero();
-    stats.last_cg_residual = b_norm;
+    stats.last_cg_residual = std::isfinite(b_norm) ? 0.0 : b_norm;
     return 0;
   }
-  if (b_norm <= 0.0) {  // nothing drives the system: no velocity change
-    st.dv.setZero();
-    stats.last_cg_residual = 0.0;
-    return 0;
-  }
+  int nfree = 0;
+  for (int32_t i = 0; i < sys.nnode; ++i) nfree += st.held[size_t(i)] == 0;
+  // The residual is a momentum error (mN·s); per node it must stay below h x the force tolerance.
+  const double abs_stop = double(std::max(1, nfree)) * (h * settings.cg_force_tolerance_mN) *
+                          (h * settings.cg_force_tolerance_mN);
   apply_system(sys, st, h, st.dv, st.product);
   st.residual = st.rhs - st.product;
   apply_preconditioner(st.precond, st.residual, st.z);
   st.direction = st.z;
   double rz = dot_all(st.residual, st.z);
-  const double stop = settings.cg_tolerance * settings.cg_tolerance * b_norm;
+  double rr = dot_all(st.residual, st.residual);
+  const double rel_stop = settings.cg_tolerance * settings.cg_tolerance * b_norm;
   int iteration = 0;
-  while (iteration < settings.cg_max_iterations && rz > stop) {
+  while (iteration < settings.cg_max_iterations && rz > rel_stop && rr > abs_stop) {
     apply_system(sys, st, h, st.direction, st.product);
     const double pap = dot_all(st.direction, st.product);
     if (!(pap > 0.0)) break;  // cannot happen for SPD A; guards against round-off and NaN
@@ -246,12 +298,13 @@ int solve_cg(const MassSpringSystem& sys, MassSpringState& st, double h,
     st.residual -= alpha * st.product;
     apply_preconditioner(st.precond, st.residual, st.z);
     const double rz_new = dot_all(st.residual, st.z);
+    rr = dot_all(st.residual, st.residual);
     st.direction = st.z + (rz_new / rz) * st.direction;
     rz = rz_new;
     ++iteration;
   }
   stats.last_cg_residual = std::sqrt(std::max(0.0, rz) / b_norm);
-  if (rz > stop) ++stats.cg_unconverged;
+  if (rz > rel_stop && rr > abs_stop) ++stats.cg_unconverged;
   return iteration;
 }
 
@@ -265,7 +318,7 @@ void guard_nodes(const MassSpringSystem& sys, MassSpringState& st, const Integra
     const CMap3 v(st.velocity.data() + 3 * i);
     const double v2 = v.squaredNorm();
     const double d2 = (x - row3(sys.rest_position, i)).squaredNorm();
-    // Written so that NaN fails every comparison and lands in the reset branch.
+    // Written so that NaN fails both comparisons and lands in the reset branch.
     if (v2 <= vmax2 && d2 <= dmax2) continue;
     row3(st.position, i) = row3(sys.rest_position, i);
     row3(st.velocity, i).setZero();
@@ -280,25 +333,36 @@ void implicit_euler_step(const MassSpringSystem& sys, MassSpringState& st, doubl
   const int iterations = solve_cg(sys, st, h, settings, stats);
   stats.last_cg_iterations = iterations;
   stats.cg_iterations += iterations;
+  double* x = st.position.data();
+  double* v = st.velocity.data();
+  const double* dv = st.dv.data();
   for (Eigen::Index i = 0; i < sys.nnode; ++i) {
     if (st.held[size_t(i)]) {
-      row3(st.velocity, i).setZero();
+      v[3 * i] = v[3 * i + 1] = v[3 * i + 2] = 0.0;
       continue;
     }
-    row3(st.velocity, i) += row3(st.dv, i);
-    row3(st.position, i) += h * row3(st.velocity, i);
+    for (int c = 0; c < 3; ++c) {
+      v[3 * i + c] += dv[3 * i + c];
+      x[3 * i + c] += h * v[3 * i + c];
+    }
   }
 }
 
 void semi_implicit_euler_step(const MassSpringSystem& sys, MassSpringState& st, double h) {
   forces_and_linearization(sys, st, 0.0);
+  double* x = st.position.data();
+  double* v = st.velocity.data();
+  const double* f = st.force.data();
   for (Eigen::Index i = 0; i < sys.nnode; ++i) {
     if (st.held[size_t(i)]) {
-      row3(st.velocity, i).setZero();
+      v[3 * i] = v[3 * i + 1] = v[3 * i + 2] = 0.0;
       continue;
     }
-    row3(st.velocity, i) += (h * sys.inv_mass[i]) * row3(st.force, i);
-    row3(st.position, i) += h * row3(st.velocity, i);
+    const double w = h * sys.inv_mass[i];
+    for (int c = 0; c < 3; ++c) {
+      v[3 * i + c] += w * f[3 * i + c];
+      x[3 * i + c] += h * v[3 * i + c];
+    }
   }
 }
 
@@ -310,6 +374,7 @@ IntegratorSettings integrator_settings(const ModelOptions& options) {
   s.substeps = std::max(1, options.substeps);
   s.cg_max_iterations = std::max(0, options.cg_max_iterations);
   s.cg_tolerance = options.cg_tolerance;
+  s.cg_force_tolerance_mN = options.cg_force_tolerance_mN;
   s.max_speed_mm_per_s = options.max_speed_mm_per_s;
   s.max_displacement_mm = options.max_displacement_mm;
   return s;
@@ -324,8 +389,8 @@ void make_mass_spring_state(const MassSpringSystem& sys, MassSpringState& st) {
   st.spring_direction.setZero(sys.nspring, 3);
   st.spring_coef_nn.setZero(sys.nspring);
   st.spring_coef_id.setZero(sys.nspring);
-  st.tet_gradient.setZero(sys.ntet, 12);
-  st.tet_coef.setZero(sys.ntet);
+  st.term_gradient.setZero(sys.nterm(), 12);
+  st.term_coef.setZero(sys.nterm());
   st.precond.setZero(n, 9);
   reset_mass_spring_state(sys, st);
 }
@@ -334,6 +399,7 @@ void reset_mass_spring_state(const MassSpringSystem& sys, MassSpringState& st) {
   st.position = sys.rest_position;
   for (MatrixX3d* m : {&st.velocity, &st.force, &st.external, &st.dv}) m->setZero();
   for (Eigen::Index i = 0; i < sys.nnode; ++i) st.held[size_t(i)] = sys.inv_mass[i] == 0.0;
+  st.asleep = true;
 }
 
 void advance_mass_spring(const MassSpringSystem& sys, MassSpringState& st,
@@ -364,11 +430,16 @@ MassSpringEnergy mass_spring_energy(const MassSpringSystem& sys, const MassSprin
     e.spring += kernels::spring_energy(row3(st.position, sys.spring_node(s, 0)),
                                        row3(st.position, sys.spring_node(s, 1)),
                                        sys.spring_stiffness[s], sys.spring_rest_length[s]);
-  for (int32_t t = 0; t < sys.ntet; ++t) {
-    const auto& tv = sys.tet_node.row(t);
-    const double volume = kernels::tet_volume(row3(st.position, tv[0]), row3(st.position, tv[1]),
-                                              row3(st.position, tv[2]), row3(st.position, tv[3]));
-    e.volume += kernels::tet_volume_energy(volume, sys.tet_rest_volume[t], sys.tet_stiffness[t]);
+  for (int32_t t = 0; t < sys.nterm(); ++t) {
+    const int32_t* tv = sys.term_node.data() + 4 * t;
+    const CMap3 p0 = row3(st.position, tv[0]), p1 = row3(st.position, tv[1]),
+                p2 = row3(st.position, tv[2]), p3 = row3(st.position, tv[3]);
+    if (t < sys.ntet)
+      e.volume += kernels::tet_volume_energy(kernels::tet_volume(p0, p1, p2, p3), sys.tet_rest_volume[t],
+                                             sys.tet_stiffness[t]);
+    else
+      e.bending += kernels::hinge_energy(kernels::dihedral_angle(p0, p1, p2, p3),
+                                         sys.hinge_rest_angle[t - sys.ntet], sys.hinge_stiffness[t - sys.ntet], 1.0);
   }
   return e;
 }

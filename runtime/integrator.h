@@ -9,8 +9,8 @@
 //   1998, "Large steps in cloth simulation"):
 //     (M + h C + h² K) Δv = h (f(x, v) − h K v),   v' = v + Δv,   x' = x + h v'
 //   where K = −∂f/∂x and C = −∂f/∂v. Each spring's K block drops its compressive transverse
-//   part (kernels/spring.h) and each tet volume term uses its Gauss–Newton block, so the
-//   system matrix is symmetric positive definite and is solved by preconditioned conjugate
+//   part (kernels/spring.h) and each four-node term (tet volume, bending hinge) uses its
+//   Gauss–Newton block, so the system matrix is symmetric positive definite and is solved by preconditioned conjugate
 //   gradients (block-Jacobi preconditioner, warm-started from the previous Δv). The matrix is
 //   never assembled: A·p is applied spring by spring from the per-step linearisation stored in
 //   MassSpringState (5 doubles per spring), which is cheaper than a CSR product at this size
@@ -40,7 +40,8 @@ struct IntegratorSettings {
   Integrator kind = Integrator::implicit_euler;
   int substeps = 1;
   int cg_max_iterations = 40;
-  double cg_tolerance = 1e-4;
+  double cg_tolerance = 1e-3;
+  double cg_force_tolerance_mN = 1e-3;
   double max_speed_mm_per_s = 1e5;
   double max_displacement_mm = 1e4;
 };
@@ -65,7 +66,8 @@ struct MassSpringEnergy {
   double spring = 0;   // Σ ½ k (l − l0)²
   double anchor = 0;   // Σ ½ k_a |x − x0|²
   double volume = 0;   // Σ tet volume terms
-  double potential() const { return spring + anchor + volume; }
+  double bending = 0;  // Σ hinge terms
+  double potential() const { return spring + anchor + volume + bending; }
   double total() const { return kinetic + potential(); }
 };
 MassSpringEnergy mass_spring_energy(const MassSpringSystem& system, const MassSpringState& state);

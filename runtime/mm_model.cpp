@@ -128,9 +128,18 @@ CenterlineModel build_centerline_model(const Package& package, const MMOptions& 
     m.angular_atoms.resize(m.nangular, 3);
     m.angular_rest_angle.resize(m.nangular);
     m.angular_stiffness.setConstant(m.nangular, m.material.angular_stiffness_mN_mm_per_rad);
+    m.angular_rest_binormal.resize(m.nangular, 3);
+    m.angular_directional.resize(m.nangular);
     for (int32_t g = 0; g < m.nangular; ++g) {
+      m.angular_directional[g] = adj[triplets[g][1]].size() == 2 ? 1 : 0;
       for (int c = 0; c < 3; ++c) m.angular_atoms(g, c) = triplets[g][c];
       m.angular_rest_angle[g] = rest[g];
+      const kernels::CurvatureBinormal kb = kernels::curvature_binormal(
+          row3(atoms.position, triplets[g][0]), row3(atoms.position, triplets[g][1]), row3(atoms.position, triplets[g][2]));
+      if (m.angular_directional[g] && !(kb.denominator > 0))
+        check.fail("medial_atoms", "atom " + std::to_string(triplets[g][1]) + ": its neighbours " + std::to_string(triplets[g][0]) +
+                                       " and " + std::to_string(triplets[g][2]) + " fold back on each other");
+      set_row(m.angular_rest_binormal, g, kb.kb);
     }
   }
   m.return_stiffness.setConstant(natom, options.use_return_springs ? m.material.return_stiffness_mN_per_mm : 0.0);
@@ -510,8 +519,11 @@ CenterlineState make_centerline_state(const CenterlineModel& model) {
   s.node_inv_mass.setZero(nnode);
   s.external.setZero(model.natom, 3);
   s.angular_phi.setZero(model.nangular);
+  s.angular_target = model.angular_rest_binormal;
   s.dal_spring_nodes.setZero(model.ndal_spring_capacity, 2);
   s.dal_rest_length.setZero(model.ndal_spring_capacity);
+  s.dal_hops.setZero(model.natom);
+  s.dal_queue.setZero(model.natom);
   s.tangent.setZero(model.natom, 3);
   s.atom_rotation.setZero(model.natom, 4);
   s.axis_u.setZero(model.naxis, 3);
@@ -535,7 +547,10 @@ void reset_centerline_state(const CenterlineModel& model, CenterlineState& state
     state.external.row(a).setZero();
     state.node_inv_mass[a] = model.inv_mass[a];
   }
-  for (int32_t g = 0; g < model.nangular; ++g) state.angular_phi[g] = model.angular_rest_angle[g];
+  for (int32_t g = 0; g < model.nangular; ++g) {
+    state.angular_phi[g] = model.angular_rest_angle[g];
+    state.angular_target.row(g) = model.angular_rest_binormal.row(g);
+  }
   state.global_mode = false;
   // Both mechanisms' axes at rest, then the configured reconstruction.
   update_spoke_axes(model, state, Reconstruction::basic);
@@ -594,7 +609,7 @@ void mm_step(const CenterlineModel& model, CenterlineState& state, const MMForce
       if (state.dal_active) release_dal(model, state);
     }
     state.global_mode = global;
-    advance_centerline(model, state, dt);
+    advance_centerline(model, state, dt, /*refresh_frames=*/false);  // frames are those of the last reconstruction
     reconstruct_surface(model, state);
     ++state.steps;
   }

@@ -50,8 +50,9 @@ struct MMOptions {
   bool use_dal = true;
   double dal_offset_radius_factor = 1.0;  // virtual atom offset from its atom = factor x atom radius
   double dal_stiffness_factor = 1.0;      // DAL spring stiffness = factor x centerline stiffness
-  double dal_mass_factor = 0.5;           // virtual atom mass = factor x its atom's mass
+  double dal_mass_factor = 1.0;           // virtual atom mass = factor x its atom's mass
   double dal_rebuild_angle_rad = 0.35;    // rebuild the DAL when the force direction turns more
+  int32_t dal_reach_springs = 8;          // DAL spans atoms within this many springs of a loaded atom; 0 = all
 
   // Explicit substepping (semi-implicit Euler, see deformable_centerline.h).
   double substep_safety = 0.8;  // fraction of the Gershgorin bound on the critical step
@@ -106,10 +107,13 @@ struct CenterlineModel {
   VectorXd spring_rest_length;  // mm (nspring)
   VectorXd spring_stiffness;    // k, mN/mm (nspring)
 
-  // ---- angular springs (kernels/angular_spring.h): one per pair of neighbours of an atom ----
+  // ---- angular springs (kernels/angular_spring.h, directional form): one per pair of neighbours of an atom ----
   int32_t nangular = 0;
   MatrixX3i angular_atoms;      // (a, b, c): the angle is at hub b between b->a and b->c (nangular x 3)
   VectorXd angular_rest_angle;  // phi0, rad (nangular)
+  MatrixX3d angular_rest_binormal;  // rest curvature binormal kb0 of (a, b, c), world rest coordinates (nangular x 3)
+  VectorXi angular_directional;  // 1: directional spring (chain hub); 0: scalar angle spring (junction hub, whose
+                                 // three pairwise angles already fix the arms' plane) (nangular)
   VectorXd angular_stiffness;   // mN·mm/rad² (nangular)
 
   // ---- return springs (kernels/return_spring.h): each atom to its rest position ----
@@ -165,6 +169,7 @@ struct CenterlineState {
   VectorXd node_inv_mass;  // 1/kg; 0 for a virtual atom not in use (same rows)
   MatrixX3d external;  // global force distributed to each atom this step, mN (natom x 3)
   VectorXd angular_phi;  // angle of each angular spring at the last force evaluation, rad (nangular)
+  MatrixX3d angular_target;  // kb* = Q_b kb0, the hub-frame-turned rest binormal, set per step (nangular x 3)
 
   // Dynamic assistant lines (live part of a fixed-capacity pool).
   bool dal_active = false;
@@ -172,6 +177,8 @@ struct CenterlineState {
   int32_t ndal_spring = 0;
   MatrixX2i dal_spring_nodes;  // (ndal_spring_capacity x 2), first ndal_spring used
   VectorXd dal_rest_length;    // mm (ndal_spring_capacity)
+  VectorXi dal_hops;           // scratch: springs from the nearest loaded atom (natom)
+  VectorXi dal_queue;          // scratch: breadth-first queue (natom)
 
   // Atom frames as moved by the centerline (computed by the reconstruction).
   MatrixX3d tangent;  // current tangent of each atom (natom x 3)

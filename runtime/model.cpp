@@ -29,7 +29,7 @@ bool Model::has(ModelKind kind) const {
   switch (kind) {
     case ModelKind::surface_ms: return surface_ms.has_value();
     case ModelKind::volume_ms: return volume_ms.has_value();
-    case ModelKind::mm: return false;  // MM-Model integration point (runtime/mm_model.h)
+    case ModelKind::mm: return mm.has_value() && surface_ms.has_value();
   }
   return false;
 }
@@ -68,9 +68,7 @@ SectionMask sections_needed(const ModelOptions& options) {
   SectionMask mask = section_bit(SectionKind::surface) | section_bit(SectionKind::material);
   if (options.hold_ends) mask |= section_bit(SectionKind::centerline);
   if (options.build_volume_ms) mask |= section_bit(SectionKind::tet_mesh);
-  if (options.build_mm)
-    mask |= section_bit(SectionKind::centerline) | section_bit(SectionKind::medial_atoms) |
-            section_bit(SectionKind::spokes);
+  if (options.build_mm) mask |= section_bit(SectionKind::medial_atoms) | section_bit(SectionKind::spokes);
   return mask;
 }
 
@@ -114,8 +112,15 @@ Model build_model(const Package& package, const ModelOptions& options, const std
     model.volume_ms = build_volume_mass_spring(mesh, model.nvert, model.material, options, pinned_node, package_name);
   }
 
-  // MM-Model integration point: build the MM-Model part from package.centerline,
-  // package.medial_atoms and package.spokes once runtime/mm_model.h exists.
+  if (options.build_mm && model.surface_ms && package.medial_atoms && package.spokes) {
+    Package mm_package;  // the sections build_centerline_model reads, with the model's material
+    mm_package.surface = package.surface;
+    mm_package.medial_atoms = package.medial_atoms;
+    mm_package.spokes = package.spokes;
+    mm_package.centerline = package.centerline;
+    mm_package.material = model.material;
+    model.mm = build_centerline_model(mm_package, options.mm, package_name);
+  }
   return model;
 }
 

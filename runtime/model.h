@@ -13,6 +13,7 @@
 #include "common/package.h"
 #include "common/types.h"
 #include "runtime/inputs.h"
+#include "runtime/mm_model.h"
 
 namespace vessel::runtime {
 
@@ -35,9 +36,11 @@ struct ModelOptions {
   Integrator integrator = Integrator::implicit_euler;
   int substeps = 1;                // integrator steps per step() call, >= 1
   int cg_max_iterations = 40;      // implicit Euler: conjugate-gradient iteration cap
-  double cg_tolerance = 1e-4;      // implicit Euler: relative residual |r|/|b| (preconditioned norm)
+  double cg_tolerance = 1e-3;      // implicit Euler: relative residual |r|/|b| (preconditioned norm)
+  double cg_force_tolerance_mN = 1e-3;  // ... or absolute: RMS residual force per free node, mN
 
-  // Stiffness-proportional (Rayleigh) damping: each spring's damper is d = beta k (mN·s/mm).
+  // Stiffness-proportional (Rayleigh) damping: each spring's damper is d = beta k (mN·s/mm),
+  // likewise for the bending hinges and tet volume terms.
   double stiffness_damping_s = 2e-3;
   // Volume-preservation stiffness of each tet of the volume model (runtime/kernels/tet_volume.h),
   // mN/mm; 0 = edge springs only, as in the paper.
@@ -48,6 +51,16 @@ struct ModelOptions {
   // by this rule.
   bool hold_ends = true;
   std::vector<int32_t> pinned_vertices;  // more surface vertices to pin (each also pins its tet node)
+
+  // The MM-Model's own options (runtime/mm_model.h).
+  MMOptions mm;
+
+  // Sleeping: a mass-spring model with no force on it whose nodes are all within
+  // sleep_distance_mm of rest and slower than sleep_speed_mm_per_s is snapped to rest and not
+  // integrated until a force arrives (Box2D's sleeping bodies). It lets the MM-Model skip its
+  // idle local part, and a released vessel settle exactly at rest.
+  double sleep_distance_mm = 1e-6;
+  double sleep_speed_mm_per_s = 1e-4;
 
   // Blow-up guard (like MuJoCo's mj_checkPos/mj_checkVel): a node with a non-finite position
   // or velocity, a speed above this, or a displacement from rest above max_displacement_mm is
@@ -61,7 +74,9 @@ struct ModelOptions {
 struct MassSpringSystem {
   int32_t nnode = 0;
   int32_t nspring = 0;
-  int32_t ntet = 0;  // volume-preservation terms (0 for the surface)
+  int32_t ntet = 0;    // volume-preservation terms (0 for the surface)
+  int32_t nhinge = 0;  // bending hinges (0 for the volume)
+  int32_t nterm() const { return ntet + nhinge; }
 
   MatrixX3d rest_position;      // rest position of each node, mm (nnode x 3)
   VectorXd mass;                // lumped mass, kg (nnode)
@@ -73,20 +88,23 @@ struct MassSpringSystem {
   VectorXd spring_stiffness;    // k of eq. (1), mN/mm (nspring)
   VectorXd spring_damping;      // damper along the spring, mN·s/mm (nspring)
 
-  MatrixX4i tet_node;           // nodes of each volume term, positive orientation (ntet x 4)
+  // Four-node terms, solved like the springs: term t in [0, ntet) is the volume term of tet t,
+  // term ntet + h the bending hinge h (kernels/bending.h layout: x0, x1 the edge, x2, x3 the
+  // wings). term_node holds both (nterm = ntet + nhinge).
+  MatrixX4i term_node;          // nodes of each four-node term (nterm x 4)
   VectorXd tet_rest_volume;     // mm³ (ntet)
-  VectorXd tet_stiffness;       // mN/mm (ntet)
+  VectorXd tet_stiffness;       // mN/mm (ntet), kernels/tet_volume.h
+  VectorXd hinge_rest_angle;    // rest dihedral angle, rad (nhinge)
+  VectorXd hinge_stiffness;     // k ℓ² of E = ½ k ℓ² (θ − θ0)², mN·mm/rad² (nhinge)
 
   double mass_damping = 0.0;    // mass-proportional damping d_i = alpha m_i of eq. (1), 1/s
+  double term_damping = 0.0;    // stiffness-proportional damping of the four-node terms, beta, s
 };
 
-// Surface mass-spring: nodes are the simulation-surface vertices (node i = vertex i).
-// Springs [0, nedge_spring) lie on the triangle edges; springs [nedge_spring, nspring) are the
-// bending springs, one across each interior edge joining the two vertices opposite it.
+// Surface mass-spring: nodes are the simulation-surface vertices (node i = vertex i), a spring
+// on every edge, a bending hinge on every interior edge (system.nhinge).
 struct SurfaceMassSpring {
   MassSpringSystem system;
-  int32_t nedge_spring = 0;
-  int32_t nbend_spring = 0;
 };
 
 // Volume mass-spring: springs on the tet edges, lumped tet masses, optional volume terms.
@@ -110,18 +128,18 @@ struct Model {
   std::optional<SurfaceMassSpring> surface_ms;
   std::optional<VolumeMassSpring> volume_ms;
 
-  // ---- MM-Model integration point -------------------------------------------------------
-  // The MM-Model (deformable centerline, spokes, switching) is defined by runtime/mm_model.h
-  // (owned by the MM-Model work). Its compiled part is held here once that header exists;
-  // until then build_model() does not build it and step() reports ModelKind::mm as missing.
-  // --------------------------------------------------------------------------------------
+  // The MM-Model (paper section 2): the deformable centerline and the spokes. Built when the
+  // package has medial_atoms and spokes and the surface mass-spring is built too: the MM-Model
+  // carries local (below-threshold) displacements on the surface mass-spring, in rest space
+  // (runtime/mm_model.h, "How the two models combine").
+  std::optional<CenterlineModel> mm;
 
   bool has(ModelKind kind) const;  // is that model built?
 };
 
 // Compiles a package into a Model. Needs the surface section; the volume model needs tet_mesh,
-// the MM-Model needs centerline, medial_atoms and spokes; models whose sections are missing are
-// skipped. Throws InputError (file = package_name) on inconsistent input (bad indices,
+// the MM-Model needs medial_atoms and spokes (and the surface mass-spring); models whose
+// sections are missing are skipped. Throws InputError (file = package_name) on inconsistent input (bad indices,
 // degenerate springs, inverted tets).
 Model build_model(const Package& package, const ModelOptions& options = {},
                   const std::string& package_name = "<memory>");

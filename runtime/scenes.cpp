@@ -8,6 +8,7 @@
 
 #include <Eigen/Eigenvalues>
 
+#include "common/spoke_geometry.h"
 #include "datasets/tube_mesh.h"
 #include "runtime/kernels/tet_volume.h"
 #include "runtime/step.h"
@@ -15,13 +16,17 @@
 namespace vessel::runtime::scenes {
 
 MaterialSection scene_material() {
+  // Calibrated on the artificial vessel held at both ends (static response, see
+  // /work/notes/runtime.md): LF(10) moves the loaded point 0.34 mm (surface) / 0.33 mm (volume),
+  // about a tenth of the 4 mm radius; GF(400) moves the loaded cross-section 7.5 mm / 7.2 mm,
+  // about one 8 mm diameter.
   MaterialSection m;
   m.density_kg_per_mm3 = 1.06e-6;  // vessel wall, 1060 kg/m³
   m.wall_thickness_mm = 1.0;
-  m.surface_stiffness_mN_per_mm = 60.0;
-  m.bending_stiffness_mN_per_mm = 10.0;
-  m.volume_stiffness_mN_per_mm = 20.0;
-  m.return_stiffness_mN_per_mm = 0.2;
+  m.surface_stiffness_mN_per_mm = 80.0;   // edge springs
+  m.bending_stiffness_mN_per_mm = 40.0;   // hinges: E = ½ k ℓ² (θ − θ0)²
+  m.volume_stiffness_mN_per_mm = 24.0;    // tet edge springs
+  m.return_stiffness_mN_per_mm = 0.1;     // every surface node to its rest position
   m.damping_per_s = 5.0;
   return m;
 }
@@ -30,7 +35,7 @@ ModelOptions scene_model_options() {
   ModelOptions o;
   o.integrator = Integrator::implicit_euler;
   o.hold_ends = true;
-  o.tet_volume_stiffness_mN_per_mm = 20.0;
+  o.tet_volume_stiffness_mN_per_mm = 24.0;
   return o;
 }
 
@@ -98,6 +103,96 @@ TetMeshSection ring_tube_tets(const SurfaceMesh& surface, int ring_count, int ri
   return mesh;
 }
 
+namespace {
+
+// Medial atoms and spokes for a ring tube, encoded with common/spoke_geometry.h as prep does:
+// one atom at the centroid of every ring but the two end rings (so no spoke has zero length),
+// frames by parallel transport, a spring between consecutive atoms; each vertex's hub is the
+// atom of its ring (end rings and cap centres: the end atoms), A/D the previous/next atom
+// (-1 = mirrored through B at the branch ends).
+void add_ring_tube_medial_sections(Package& package, int ring_count, int ring_points) {
+  const MatrixX3d& x = package.surface->vertices;
+  const int32_t nring_vertex = ring_count * ring_points;
+  const int32_t natom = ring_count - 2;
+  using Vec3 = Eigen::Vector3d;
+  std::vector<Vec3> pos(static_cast<size_t>(natom));
+  std::vector<double> radius(static_cast<size_t>(natom), 0.0);
+  for (int a = 0; a < natom; ++a) {
+    Vec3 c = Vec3::Zero();
+    for (int i = 0; i < ring_points; ++i) c += x.row((a + 1) * ring_points + i).transpose();
+    pos[size_t(a)] = c / ring_points;
+    for (int i = 0; i < ring_points; ++i) radius[size_t(a)] += (x.row((a + 1) * ring_points + i).transpose() - pos[size_t(a)]).norm();
+    radius[size_t(a)] /= ring_points;
+  }
+  std::vector<Vec3> tangent(static_cast<size_t>(natom)), normal(static_cast<size_t>(natom));
+  for (int a = 0; a < natom; ++a) {
+    const Vec3 p = pos[size_t(std::max(0, a - 1))], q = pos[size_t(std::min(natom - 1, a + 1))];
+    tangent[size_t(a)] = (q - p).normalized();
+    if (a == 0) {
+      normal[0] = tangent[0].unitOrthogonal();
+    } else {
+      Vec3 n = spoke::transport(tangent[size_t(a - 1)], tangent[size_t(a)], normal[size_t(a - 1)]);
+      normal[size_t(a)] = (n - n.dot(tangent[size_t(a)]) * tangent[size_t(a)]).normalized();
+    }
+  }
+  MedialAtomsSection atoms;
+  atoms.position.resize(natom, 3);
+  atoms.radius.resize(natom);
+  atoms.frame.resize(natom, 9);
+  atoms.branch.setZero(natom);
+  atoms.junction.setZero(natom);
+  atoms.springs.resize(natom - 1, 2);
+  for (int a = 0; a < natom; ++a) {
+    atoms.position.row(a) = pos[size_t(a)].transpose();
+    atoms.radius[a] = radius[size_t(a)];
+    const Vec3 b = tangent[size_t(a)].cross(normal[size_t(a)]);
+    for (int c = 0; c < 3; ++c) {
+      atoms.frame(a, c) = tangent[size_t(a)][c];
+      atoms.frame(a, 3 + c) = normal[size_t(a)][c];
+      atoms.frame(a, 6 + c) = b[c];
+    }
+    if (a + 1 < natom) atoms.springs.row(a) << a, a + 1;
+  }
+
+  const int32_t nvert = int32_t(x.rows());
+  SpokesSection sp;
+  for (VectorXi* v : {&sp.atom, &sp.atom_prev, &sp.atom_next, &sp.vertex}) v->resize(nvert);
+  for (VectorXd* v : {&sp.rest_length, &sp.theta, &sp.azimuth, &sp.lambda}) v->resize(nvert);
+  sp.plane_normal.resize(nvert, 3);
+  // The start cap centre is the non-ring vertex nearer the first atom.
+  int32_t start_centre = nring_vertex, end_centre = nring_vertex + 1;
+  if ((x.row(start_centre).transpose() - pos.front()).norm() > (x.row(end_centre).transpose() - pos.front()).norm())
+    std::swap(start_centre, end_centre);
+  for (int32_t v = 0; v < nvert; ++v) {
+    int hub;
+    if (v < nring_vertex) hub = std::clamp(v / ring_points - 1, 0, natom - 1);
+    else hub = v == start_centre ? 0 : natom - 1;
+    const int prev = hub > 0 ? hub - 1 : -1, next = hub + 1 < natom ? hub + 1 : -1;
+    const Vec3 bpos = pos[size_t(hub)];
+    const Vec3 apos = prev >= 0 ? pos[size_t(prev)] : spoke::mirrored_neighbour(bpos, pos[size_t(next)]);
+    const Vec3 dpos = next >= 0 ? pos[size_t(next)] : spoke::mirrored_neighbour(bpos, apos);
+    const Vec3 u = (apos - bpos).normalized();
+    const Vec3 refn = spoke::reference_normal(u, normal[size_t(hub)], tangent[size_t(hub)].cross(normal[size_t(hub)]));
+    const Vec3 c = x.row(v).transpose();
+    const spoke::Coords coords = spoke::encode(apos, bpos, refn, c);
+    sp.atom[v] = hub;
+    sp.atom_prev[v] = prev;
+    sp.atom_next[v] = next;
+    sp.vertex[v] = v;
+    sp.rest_length[v] = coords.r;
+    sp.theta[v] = coords.theta;
+    sp.azimuth[v] = coords.azimuth;
+    sp.lambda[v] = coords.theta / spoke::angle_between(apos - bpos, dpos - bpos);
+    Vec3 pn = u.cross(c - bpos);
+    if (pn.norm() < 1e-12) pn = refn.cross(u);
+    sp.plane_normal.row(v) = pn.normalized().transpose();
+  }
+  package.medial_atoms = atoms;
+  package.spokes = sp;
+}
+
+}  // namespace
+
 Package ring_tube_package(const datasets::SyntheticVessel& vessel, int ring_count, int ring_points) {
   if (vessel.truth.branches.size() != 1)
     throw std::invalid_argument("ring_tube_package: expected a single-branch tube, got " +
@@ -129,6 +224,7 @@ Package ring_tube_package(const datasets::SyntheticVessel& vessel, int ring_coun
   package.centerline = cl;
 
   package.tet_mesh = ring_tube_tets(vessel.surface, ring_count, ring_points);
+  add_ring_tube_medial_sections(package, ring_count, ring_points);
   package.material = scene_material();
   return package;
 }

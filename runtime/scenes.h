@@ -35,6 +35,10 @@ ModelOptions scene_model_options();
 //              outward cap normals (so ModelOptions::hold_ends pins the cap rings);
 //   tet_mesh   a structured solid-tube mesh (ring_tube_tets) whose boundary is exactly the
 //              surface, surface_node[v] = v;
+//   medial_atoms, spokes  one atom at the centroid of every ring but the end rings (a spring
+//              between consecutive atoms, frames by parallel transport); every vertex's spoke
+//              hangs on its ring's atom (end rings and cap centres on the end atoms), encoded
+//              with common/spoke_geometry.h as prep does;
 //   material   scene_material().
 // Throws std::invalid_argument when the vessel is not laid out like that.
 Package ring_tube_package(const datasets::SyntheticVessel& vessel, int ring_count, int ring_points);

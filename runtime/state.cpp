@@ -9,7 +9,10 @@ State make_state(const Model& model) {
   state.surface = model.surface_rest;
   if (model.surface_ms) make_mass_spring_state(model.surface_ms->system, state.surface_ms);
   if (model.volume_ms) make_mass_spring_state(model.volume_ms->system, state.volume_ms);
-  // MM-Model integration point: size the MM-Model's state here.
+  if (model.has(ModelKind::mm)) {
+    state.mm = make_centerline_state(*model.mm);
+    make_mass_spring_state(model.surface_ms->system, state.mm_local);
+  }
   return state;
 }
 
@@ -18,7 +21,10 @@ void reset_state(const Model& model, State& state) {
   state.surface = model.surface_rest;
   if (model.surface_ms) reset_mass_spring_state(model.surface_ms->system, state.surface_ms);
   if (model.volume_ms) reset_mass_spring_state(model.volume_ms->system, state.volume_ms);
-  // MM-Model integration point: reset the MM-Model's state here.
+  if (model.has(ModelKind::mm)) {
+    reset_centerline_state(*model.mm, state.mm);
+    reset_mass_spring_state(model.surface_ms->system, state.mm_local);
+  }
 }
 
 }  // namespace vessel::runtime

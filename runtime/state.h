@@ -4,6 +4,7 @@
 // Units: mm, mm/s, mN.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -42,10 +43,12 @@ struct MassSpringState {
   MatrixX3d spring_direction;  // unit direction n of each spring (nspring x 3)
   VectorXd spring_coef_nn;     // c1 of the spring's system block c1 n nᵀ + c2 I (nspring)
   VectorXd spring_coef_id;     // c2 (nspring)
-  MatrixX12d tet_gradient;     // ∂V/∂x of each volume term's four nodes (ntet x 12)
-  VectorXd tet_coef;           // h² s of each volume term's block (ntet)
+  MatrixX12d term_gradient;    // ∂V/∂x or ∂θ/∂x of each four-node term's nodes (nterm x 12)
+  VectorXd term_coef;          // h² s of each four-node term's block s g gᵀ (nterm)
   MatrixX9dRow precond;        // inverse of each node's 3x3 diagonal block, row-major (nnode x 9)
   MatrixX3d rhs, dv, residual, z, direction, product;  // CG vectors (nnode x 3 each)
+
+  bool asleep = true;  // at rest with no force: not integrated (ModelOptions::sleep_*)
 };
 
 struct State {
@@ -59,7 +62,11 @@ struct State {
   MassSpringState surface_ms;  // sized when the model has the surface mass-spring, else empty
   MassSpringState volume_ms;   // sized when the model has the volume mass-spring, else empty
 
-  // ---- MM-Model integration point: the MM-Model's state (runtime/mm_model.h) goes here. ----
+  // The MM-Model: the centerline and spokes, and the local displacement it carries on the
+  // surface mass-spring in rest space (sized when the model has the MM-Model, else empty).
+  CenterlineState mm;
+  MassSpringState mm_local;
+  std::array<PointForce, kMaxPointForces> mm_forces{};  // the step's valid forces (scratch)
 
   StepStats stats;
 };

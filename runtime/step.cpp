@@ -7,23 +7,19 @@
 namespace vessel::runtime {
 namespace {
 
-// Stage 1 for a mass-spring model: node = node_of_vertex(vertex).
+bool valid_force(const Model& model, const PointForce& f) {
+  return f.vertex >= 0 && f.vertex < model.nvert && f.force_mN.allFinite();
+}
+
+int32_t clamp_count(int32_t n, int32_t capacity) { return n < 0 ? 0 : (n > capacity ? capacity : n); }
+
+// Stage 1 for a mass-spring model: the held flags (pins + Inputs::held) and, unless
+// `forces_to_node` is null, the external forces. node_of_vertex maps a surface vertex to a node.
 template <typename NodeOfVertex>
-void apply_inputs(const MassSpringSystem& sys, MassSpringState& st, const Model& model,
-                  const Inputs& inputs, NodeOfVertex node_of_vertex, StepStats& stats) {
-  st.external.setZero();
+void apply_holds(const MassSpringSystem& sys, MassSpringState& st, const Model& model, const Inputs& inputs,
+                 NodeOfVertex node_of_vertex, StepStats& stats) {
   for (int32_t i = 0; i < sys.nnode; ++i) st.held[size_t(i)] = sys.inv_mass[i] == 0.0;
-  const int32_t nforce = inputs.nforce < 0 ? 0 : (inputs.nforce > kMaxPointForces ? kMaxPointForces : inputs.nforce);
-  for (int32_t k = 0; k < nforce; ++k) {
-    const PointForce& f = inputs.forces[size_t(k)];
-    if (f.vertex < 0 || f.vertex >= model.nvert || !f.force_mN.allFinite()) {
-      ++stats.ignored_inputs;
-      continue;
-    }
-    const int32_t node = node_of_vertex(f.vertex);
-    st.external.row(node) += f.force_mN.transpose();
-  }
-  const int32_t nheld = inputs.nheld < 0 ? 0 : (inputs.nheld > kMaxHeldVertices ? kMaxHeldVertices : inputs.nheld);
+  const int32_t nheld = clamp_count(inputs.nheld, kMaxHeldVertices);
   for (int32_t k = 0; k < nheld; ++k) {
     const int32_t v = inputs.held[size_t(k)];
     if (v < 0 || v >= model.nvert) {
@@ -34,6 +30,84 @@ void apply_inputs(const MassSpringSystem& sys, MassSpringState& st, const Model&
   }
 }
 
+// Sleeping (ModelOptions::sleep_*): after a step without force, a system at rest is snapped to
+// rest and skipped until a force arrives.
+void update_sleep(const MassSpringSystem& sys, MassSpringState& st, const ModelOptions& options, bool forced) {
+  if (forced) {
+    st.asleep = false;
+    return;
+  }
+  const double d2 = options.sleep_distance_mm * options.sleep_distance_mm;
+  const double v2 = options.sleep_speed_mm_per_s * options.sleep_speed_mm_per_s;
+  for (int32_t i = 0; i < sys.nnode; ++i)
+    if ((st.position.row(i) - sys.rest_position.row(i)).squaredNorm() > d2 || st.velocity.row(i).squaredNorm() > v2)
+      return;
+  st.position = sys.rest_position;
+  st.velocity.setZero();
+  st.dv.setZero();
+  st.asleep = true;
+}
+
+// One mass-spring model through stages 1-2: forces (already in st.external), holds,
+// integration unless asleep, sleep update.
+template <typename NodeOfVertex>
+void run_mass_spring(const Model& model, const MassSpringSystem& sys, MassSpringState& st, const Inputs& inputs,
+                     NodeOfVertex node_of_vertex, bool forced, double dt, StepStats& stats) {
+  apply_holds(sys, st, model, inputs, node_of_vertex, stats);
+  if (!forced && st.asleep) return;
+  advance_mass_spring(sys, st, integrator_settings(model.options), dt, stats);
+  update_sleep(sys, st, model.options, forced);
+}
+
+// Stage 1 forces for a mass-spring model, straight from the inputs. Returns whether any applies.
+template <typename NodeOfVertex>
+bool gather_forces(const Model& model, MassSpringState& st, const Inputs& inputs, NodeOfVertex node_of_vertex,
+                   StepStats& stats) {
+  st.external.setZero();
+  bool any = false;
+  const int32_t nforce = clamp_count(inputs.nforce, kMaxPointForces);
+  for (int32_t k = 0; k < nforce; ++k) {
+    const PointForce& f = inputs.forces[size_t(k)];
+    if (!valid_force(model, f)) {
+      ++stats.ignored_inputs;
+      continue;
+    }
+    st.external.row(node_of_vertex(f.vertex)) += f.force_mN.transpose();
+    any = any || f.force_mN.squaredNorm() > 0.0;
+  }
+  return any;
+}
+
+void step_mm(const Model& model, State& state, const Inputs& inputs, double dt) {
+  const CenterlineModel& mm = *model.mm;
+  const MassSpringSystem& local = model.surface_ms->system;
+  auto identity = [](int32_t v) { return v; };
+  // The step's valid forces, copied so that the MM-Model never sees a bad index.
+  int32_t count = 0;
+  const int32_t nforce = clamp_count(inputs.nforce, kMaxPointForces);
+  for (int32_t k = 0; k < nforce; ++k) {
+    if (!valid_force(model, inputs.forces[size_t(k)])) {
+      ++state.stats.ignored_inputs;
+      continue;
+    }
+    state.mm_forces[size_t(count++)] = inputs.forces[size_t(k)];
+  }
+  const MMForces forces{state.mm_forces.data(), count};
+  // Switching (paper section 2.2): above the threshold the force moves the centerline (inside
+  // mm_step); below it the surface mass-spring takes it, in rest space, as a local displacement.
+  const bool global = mm_is_global(mm, forces);
+  state.mm_local.external.setZero();
+  bool local_forced = false;
+  if (!global)
+    for (int32_t k = 0; k < count; ++k) {
+      const PointForce& f = state.mm_forces[size_t(k)];
+      state.mm_local.external.row(f.vertex) += mm_force_to_rest_space(mm, state.mm, f.vertex, f.force_mN).transpose();
+      local_forced = local_forced || f.force_mN.squaredNorm() > 0.0;
+    }
+  run_mass_spring(model, local, state.mm_local, inputs, identity, local_forced, dt, state.stats);
+  mm_step(mm, state.mm, forces, dt, state.mm_local.position, state.surface);
+}
+
 }  // namespace
 
 void step(const Model& model, State& state, const Inputs& inputs, double dt) {
@@ -41,26 +115,25 @@ void step(const Model& model, State& state, const Inputs& inputs, double dt) {
     ++state.stats.rejected_steps;
     return;
   }
-  const IntegratorSettings settings = integrator_settings(model.options);
   switch (inputs.model) {
     case ModelKind::surface_ms: {
       const MassSpringSystem& sys = model.surface_ms->system;
-      apply_inputs(sys, state.surface_ms, model, inputs, [](int32_t v) { return v; }, state.stats);
-      advance_mass_spring(sys, state.surface_ms, settings, dt, state.stats);
+      auto identity = [](int32_t v) { return v; };
+      const bool forced = gather_forces(model, state.surface_ms, inputs, identity, state.stats);
+      run_mass_spring(model, sys, state.surface_ms, inputs, identity, forced, dt, state.stats);
       state.surface = state.surface_ms.position;
       break;
     }
     case ModelKind::volume_ms: {
       const VolumeMassSpring& vol = *model.volume_ms;
-      apply_inputs(vol.system, state.volume_ms, model, inputs,
-                   [&vol](int32_t v) { return vol.surface_node[v]; }, state.stats);
-      advance_mass_spring(vol.system, state.volume_ms, settings, dt, state.stats);
+      auto node_of = [&vol](int32_t v) { return vol.surface_node[v]; };
+      const bool forced = gather_forces(model, state.volume_ms, inputs, node_of, state.stats);
+      run_mass_spring(model, vol.system, state.volume_ms, inputs, node_of, forced, dt, state.stats);
       for (int32_t v = 0; v < model.nvert; ++v) state.surface.row(v) = state.volume_ms.position.row(vol.surface_node[v]);
       break;
     }
     case ModelKind::mm:
-      // MM-Model integration point: mm_step(...) from runtime/mm_model.h. Model::has() is false
-      // for mm until then, so this branch is not reached.
+      step_mm(model, state, inputs, dt);
       break;
   }
   state.last_model = inputs.model;

@@ -7,19 +7,17 @@
 #include <Eigen/Geometry>
 
 #include "common/error.h"
+#include "runtime/kernels/bending.h"
 
 namespace vessel::runtime {
 namespace {
 
 struct HalfEdge {
-  int32_t a, b;      // a < b
+  int32_t from, to;  // directed as in its triangle (counter-clockwise)
   int32_t opposite;  // the triangle's third vertex
+  int32_t lo() const { return std::min(from, to); }
+  int32_t hi() const { return std::max(from, to); }
 };
-
-int64_t pair_key(int32_t a, int32_t b) {
-  if (a > b) std::swap(a, b);
-  return (int64_t(a) << 32) | uint32_t(b);
-}
 
 }  // namespace
 
@@ -43,79 +41,77 @@ SurfaceMassSpring build_surface_mass_spring(const MatrixX3d& vertices, const Mat
                                           std::to_string(nvert));
     }
     for (int c = 0; c < 3; ++c) {
-      int32_t a = triangles(t, c), b = triangles(t, (c + 1) % 3);
+      const int32_t a = triangles(t, c), b = triangles(t, (c + 1) % 3);
       if (a == b) throw InputError(file, where, "triangle " + std::to_string(t) + " repeats vertex " + std::to_string(a));
-      if (a > b) std::swap(a, b);
       half_edges.push_back({a, b, triangles(t, (c + 2) % 3)});
     }
   }
   std::sort(half_edges.begin(), half_edges.end(), [](const HalfEdge& x, const HalfEdge& y) {
-    return x.a != y.a ? x.a < y.a : x.b < y.b;
+    return x.lo() != y.lo() ? x.lo() < y.lo() : (x.hi() != y.hi() ? x.hi() < y.hi() : x.from < y.from);
   });
 
-  std::vector<std::array<int32_t, 2>> edges, bends;
+  // One spring per edge; one hinge per edge shared by two consistently oriented triangles:
+  // (x0, x1, x2) holds the directed edge x0 -> x1 and (x1, x0, x3) the opposite one.
+  std::vector<std::array<int32_t, 2>> edges;
+  std::vector<std::array<int32_t, 4>> hinges;
   for (size_t k = 0; k < half_edges.size();) {
     size_t end = k + 1;
-    while (end < half_edges.size() && half_edges[end].a == half_edges[k].a && half_edges[end].b == half_edges[k].b) ++end;
+    while (end < half_edges.size() && half_edges[end].lo() == half_edges[k].lo() &&
+           half_edges[end].hi() == half_edges[k].hi())
+      ++end;
     const size_t count = end - k;
+    const HalfEdge& a = half_edges[k];
+    const std::string edge_name = "edge (" + std::to_string(a.lo()) + ", " + std::to_string(a.hi()) + ")";
     if (count > 2)
-      throw InputError(file, where, "edge (" + std::to_string(half_edges[k].a) + ", " +
-                                        std::to_string(half_edges[k].b) + ") is shared by " +
-                                        std::to_string(count) + " triangles (non-manifold)");
-    edges.push_back({half_edges[k].a, half_edges[k].b});
-    if (count == 2 && half_edges[k].opposite != half_edges[k + 1].opposite)
-      bends.push_back({half_edges[k].opposite, half_edges[k + 1].opposite});
+      throw InputError(file, where, edge_name + " is shared by " + std::to_string(count) + " triangles (non-manifold)");
+    edges.push_back({a.lo(), a.hi()});
+    if (count == 2) {
+      const HalfEdge& b = half_edges[k + 1];
+      if (a.from == b.from)
+        throw InputError(file, where, edge_name + ": its two triangles are oriented inconsistently");
+      if (a.opposite != b.opposite) hinges.push_back({a.from, a.to, a.opposite, b.opposite});
+    }
     k = end;
-  }
-  // Drop bending springs that duplicate an edge or another bending spring (small closed meshes).
-  std::vector<int64_t> taken;
-  taken.reserve(edges.size() + bends.size());
-  for (const auto& e : edges) taken.push_back(pair_key(e[0], e[1]));
-  std::sort(taken.begin(), taken.end());
-  std::vector<std::array<int32_t, 2>> unique_bends;
-  std::vector<int64_t> bend_keys;
-  for (const auto& b : bends) {
-    const int64_t key = pair_key(b[0], b[1]);
-    if (std::binary_search(taken.begin(), taken.end(), key)) continue;
-    bend_keys.push_back(key);
-    unique_bends.push_back(b);
-  }
-  {
-    std::vector<size_t> order(unique_bends.size());
-    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-    std::stable_sort(order.begin(), order.end(), [&](size_t x, size_t y) { return bend_keys[x] < bend_keys[y]; });
-    std::vector<std::array<int32_t, 2>> kept;
-    for (size_t k = 0; k < order.size(); ++k)
-      if (k == 0 || bend_keys[order[k]] != bend_keys[order[k - 1]]) kept.push_back(unique_bends[order[k]]);
-    unique_bends.swap(kept);
   }
 
   SurfaceMassSpring out;
   MassSpringSystem& sys = out.system;
   sys.nnode = nvert;
   sys.rest_position = vertices;
-  out.nedge_spring = int32_t(edges.size());
-  out.nbend_spring = int32_t(unique_bends.size());
-  sys.nspring = out.nedge_spring + out.nbend_spring;
+  sys.nspring = int32_t(edges.size());
   sys.spring_node.resize(sys.nspring, 2);
   sys.spring_rest_length.resize(sys.nspring);
-  sys.spring_stiffness.resize(sys.nspring);
-  sys.spring_damping.resize(sys.nspring);
+  sys.spring_stiffness.setConstant(sys.nspring, material.surface_stiffness_mN_per_mm);
+  sys.spring_damping.setConstant(sys.nspring, options.stiffness_damping_s * material.surface_stiffness_mN_per_mm);
   for (int32_t s = 0; s < sys.nspring; ++s) {
-    const bool bending = s >= out.nedge_spring;
-    const auto& e = bending ? unique_bends[size_t(s - out.nedge_spring)] : edges[size_t(s)];
+    const auto& e = edges[size_t(s)];
     sys.spring_node(s, 0) = e[0];
     sys.spring_node(s, 1) = e[1];
     const double length = (vertices.row(e[0]) - vertices.row(e[1])).norm();
     if (!(length > 1e-9))
-      throw InputError(file, where, std::string(bending ? "bending spring" : "edge") + " (" +
-                                        std::to_string(e[0]) + ", " + std::to_string(e[1]) +
+      throw InputError(file, where, "edge (" + std::to_string(e[0]) + ", " + std::to_string(e[1]) +
                                         ") has zero rest length (duplicate vertices?)");
-    const double k = bending ? material.bending_stiffness_mN_per_mm : material.surface_stiffness_mN_per_mm;
     sys.spring_rest_length[s] = length;
-    sys.spring_stiffness[s] = k;
-    sys.spring_damping[s] = options.stiffness_damping_s * k;
   }
+
+  // Hinges: E = ½ k ℓ² (θ − θ0)² with k = bending stiffness and ℓ the rest hinge length.
+  sys.ntet = 0;
+  sys.tet_rest_volume.resize(0);
+  sys.tet_stiffness.resize(0);
+  sys.nhinge = int32_t(hinges.size());
+  sys.term_node.resize(sys.nhinge, 4);
+  sys.hinge_rest_angle.resize(sys.nhinge);
+  sys.hinge_stiffness.resize(sys.nhinge);
+  for (int32_t h = 0; h < sys.nhinge; ++h) {
+    const auto& q = hinges[size_t(h)];
+    for (int c = 0; c < 4; ++c) sys.term_node(h, c) = q[size_t(c)];
+    const Eigen::Vector3d x0 = vertices.row(q[0]), x1 = vertices.row(q[1]), x2 = vertices.row(q[2]),
+                          x3 = vertices.row(q[3]);
+    sys.hinge_rest_angle[h] = kernels::dihedral_angle(x0, x1, x2, x3);
+    const double l = (x1 - x0).norm();
+    sys.hinge_stiffness[h] = material.bending_stiffness_mN_per_mm * l * l;
+  }
+  sys.term_damping = options.stiffness_damping_s;
 
   // Lumped masses: wall thickness x density x a third of each incident triangle's area.
   sys.mass.setZero(nvert);
@@ -136,10 +132,6 @@ SurfaceMassSpring build_surface_mass_spring(const MatrixX3d& vertices, const Mat
   }
   sys.anchor_stiffness.setConstant(nvert, material.return_stiffness_mN_per_mm);
   sys.mass_damping = material.damping_per_s;
-  sys.ntet = 0;
-  sys.tet_node.resize(0, 4);
-  sys.tet_rest_volume.resize(0);
-  sys.tet_stiffness.resize(0);
   return out;
 }
 

@@ -30,27 +30,7 @@ inline Vec3 unit_or(const Vec3& v, const Vec3& fallback) {
 void update_spoke_axes(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism) {
   using Quat = Eigen::Quaterniond;
   auto quat_row = [](const auto& m, Eigen::Index i) { return Quat(m(i, 3), m(i, 0), m(i, 1), m(i, 2)); };
-  // Atom frames: carried along the spanning tree by the current transport between neighbouring
-  // tangents, undoing the rest transport (so Q = I at rest and Q = R under a rigid rotation R
-  // whose axis is normal to the root's tangent); the root turns by the smallest rotation.
-  for (int32_t i = 0; i < model.natom; ++i) {
-    const int32_t a = model.frame_order[i];
-    const int32_t p = model.frame_parent[a];
-    const Vec3 t = atom_tangent(model, state.position, a);
-    set_row(state.tangent, a, t);
-    Quat q;
-    if (p < 0) {
-      q = kernels::smallest_rotation(row3(model.atom_rest_tangent, a), t);
-    } else {
-      q = kernels::smallest_rotation(row3(state.tangent, p), t) * quat_row(state.atom_rotation, p) *
-          quat_row(model.frame_rest_step, a);
-      q.normalize();
-    }
-    state.atom_rotation(a, 0) = q.x();
-    state.atom_rotation(a, 1) = q.y();
-    state.atom_rotation(a, 2) = q.z();
-    state.atom_rotation(a, 3) = q.w();
-  }
+  update_atom_frames(model, state);
   // Spoke axes: turn with the hub's frame, then by the smallest rotation onto the axis's own
   // current direction (u for the basic mechanism, the bisector tangent for the advanced one).
   for (int32_t g = 0; g < model.naxis; ++g) {

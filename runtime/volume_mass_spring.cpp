@@ -83,13 +83,17 @@ VolumeMassSpring build_volume_mass_spring(const TetMeshSection& mesh, int32_t nv
   for (int32_t v = 0; v < nvert; ++v) sys.anchor_stiffness[mesh.surface_node[v]] = material.return_stiffness_mN_per_mm;
   sys.mass_damping = material.damping_per_s;
 
+  sys.nhinge = 0;
+  sys.hinge_rest_angle.resize(0);
+  sys.hinge_stiffness.resize(0);
+  sys.term_damping = options.stiffness_damping_s;
   if (options.tet_volume_stiffness_mN_per_mm > 0.0) {
     sys.ntet = ntet;
-    sys.tet_node = mesh.tets;
+    sys.term_node = mesh.tets;
     sys.tet_stiffness.setConstant(ntet, options.tet_volume_stiffness_mN_per_mm);
   } else {
     sys.ntet = 0;
-    sys.tet_node.resize(0, 4);
+    sys.term_node.resize(0, 4);
     sys.tet_rest_volume.resize(0);
     sys.tet_stiffness.resize(0);
   }

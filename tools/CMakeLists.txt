@@ -1,5 +1,5 @@
 # Command-line programs. Each tool file owns its own block below.
-if(VESSEL_BUILD_PREP AND EXISTS ${PROJECT_SOURCE_DIR}/prep/cap_holes.h AND EXISTS ${PROJECT_SOURCE_DIR}/prep/read_tet_mesh.h AND EXISTS ${PROJECT_SOURCE_DIR}/prep/bind_visual_surface.h)
+if(VESSEL_BUILD_PREP)
   add_executable(vessel-prep vessel_prep_main.cpp)
   target_link_libraries(vessel-prep PRIVATE vessel_prep vessel_common CLI11::CLI11 vessel_warnings)
 endif()

@@ -34,6 +34,9 @@ void detect_brute_force(const CollisionScene& scene, CollisionState& state) {
     }
   }
 
+  detail::ContactSink sink(state);
+  const int32_t* tet_nodes = scene.tet_nodes.data();
+  const double* x = state.positions.data();
   constexpr int32_t kBlock = 256;
   uint8_t hit[kBlock];
   for (size_t ov = 0; ov < scene.objects.size(); ++ov) {
@@ -67,12 +70,13 @@ void detect_brute_force(const CollisionScene& scene, CollisionState& state) {
             if (ot == ov && detail::skip_same_object(scene, v, t)) continue;
             // The box test above is exact; test_candidate repeats it (cheaply) so that every
             // method runs literally the same narrow phase and counts tests the same way.
-            detail::test_candidate(scene, state, v, t);
+            detail::test_candidate(tet_nodes, x, v, t, sink);
           }
         }
       }
     }
   }
+  sink.flush(state);
 }
 
 }  // namespace vessel::collision

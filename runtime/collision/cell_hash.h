@@ -1,22 +1,22 @@
 // The hash table shared by the adaptive (spatial_hash.h) and uniform (uniform_hash.h) grids,
 // and by the boundary-triangle grid of contact_response.h.
 //
-// Teschner et al. (2003): grid cells are mapped into a hash table of fixed size by
-//   H(x, y, z) = (x p1 xor y p2 xor z p3) mod n,   p1 = 73856093, p2 = 19349663, p3 = 83492791,
-// and each bucket carries a timestamp so the table is never cleared: a bucket whose stamp is not
-// the current frame's is empty. Eitz and Lixu (2007) add the grid level to the key with a fourth
-// prime (we use p4 = 10000019). Our table size is a power of two (so "mod n" is a mask, not a
+// Teschner et al. (2003): grid cells are mapped into a hash table by
+//   H(x, y, z) = (x p1 xor y p2 xor z p3) mod n,   p1 = 73856093, p2 = 19349663, p3 = 83492791.
+// Eitz and Lixu (2007) add the grid level to the key with a fourth prime (we use p4 = 10000019).
+// Teschner keeps a timestamp per bucket so the table is never cleared; we rebuild it by counting
+// sort instead (below), which also makes each bucket contiguous. Our table size is a power of two (so "mod n" is a mask, not a
 // division costing ~20 cycles per probe); because the low bits of the xor of products depend only
 // on the low bits of the coordinates, the xor is finished by a Fibonacci multiplication and the
 // top bits are taken.
 //
-// Buckets hold singly linked lists of entries (head index per bucket, next index per entry).
 // Each entry stores the full cell key, so a lookup rejects entries of other cells that share
 // its bucket: every (cell, item) pair is seen once, which is what makes the contact set free of
-// duplicates. Capacity (buckets and entries) is fixed when the table is made; insert() reports
-// overflow instead of growing, so a frame never allocates.
+// duplicates. Capacity (buckets and entries) is fixed when the table is made; a frame that
+// would exceed it reports overflow instead of growing, so a frame never allocates.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -59,83 +59,85 @@ inline uint32_t cell_bucket(uint32_t level_code, int64_t x, int64_t y, int64_t z
   return static_cast<uint32_t>((h * 0x9E3779B97F4A7C15ull) >> (64 - bits));
 }
 
+// A hash table rebuilt from scratch every frame by counting sort: count the entries of each
+// bucket, turn the counts into offsets, then place each entry. A bucket's entries end up
+// contiguous, so a lookup scans one run of memory instead of chasing a linked list. The bucket
+// count is chosen per frame from that frame's entry count (about buckets_per_entry buckets per
+// entry), so zeroing the counts costs O(entries), like writing them; nothing is cleared at the
+// table's full capacity and nothing is allocated after construction.
 class CellHashTable {
  public:
-  struct Entry {
-    uint64_t key;   // cell_key() of the cell
-    int32_t item;   // what was hashed (a tet or triangle index)
-    int32_t next;   // next entry of the same bucket, -1 at the end
-  };
-
   CellHashTable() = default;
-  // max_bucket_bits: the table has at most 2^max_bucket_bits buckets; max_entries entries.
+  // The table holds at most 2^max_bucket_bits buckets and max_entries entries.
   CellHashTable(int max_bucket_bits, int32_t max_entries)
       : max_bits_(max_bucket_bits),
-        buckets_(size_t(1) << max_bucket_bits),
-        entries_(static_cast<size_t>(max_entries)) {}
+        offset_((size_t(1) << max_bucket_bits) + 1, 0),
+        keys_(static_cast<size_t>(max_entries)),
+        items_(static_cast<size_t>(max_entries)) {}
 
-  // Starts a new frame with 2^bits buckets (bits <= max_bucket_bits). O(1): the timestamp
-  // empties every bucket.
-  void begin_frame(int bits) {
-    bits_ = bits < 1 ? 1 : (bits > max_bits_ ? max_bits_ : bits);
-    nentry_ = 0;
-    overflowed_ = false;
-    if (++stamp_ == 0) {  // wrapped after 2^32 frames: really clear once
-      for (Bucket& b : buckets_) b.stamp = 0;
-      stamp_ = 1;
-    }
-  }
-
-  // Chooses the bucket count for about `entries` entries at `buckets_per_entry` buckets each.
+  // Bucket count for about `entries` entries at `buckets_per_entry` buckets each.
   int bits_for(int64_t entries, int buckets_per_entry) const {
     int bits = 1;
     while (bits < max_bits_ && (int64_t(1) << bits) < entries * buckets_per_entry) ++bits;
     return bits;
   }
 
-  // Returns false (and remembers the overflow) when the entry capacity is exhausted.
-  bool insert(uint32_t bucket, uint64_t key, int32_t item) {
-    if (nentry_ >= static_cast<int32_t>(entries_.size())) {
+  // 1. Starts a frame with 2^bits buckets (clamped to the capacity) and zero counts.
+  void begin_frame(int bits) {
+    bits_ = bits < 1 ? 1 : (bits > max_bits_ ? max_bits_ : bits);
+    std::fill(offset_.begin(), offset_.begin() + (size_t(1) << bits_) + 1, 0u);
+    size_ = 0;
+    overflowed_ = false;
+  }
+  // 2. Counts one future entry of `bucket`.
+  void count(uint32_t bucket) { ++offset_[bucket]; }
+  // 3. Turns counts into offsets. Returns false (overflowed) when the entries do not fit;
+  //    the table then stays empty for this frame.
+  bool end_counting() {
+    const size_t n = size_t(1) << bits_;
+    uint32_t running = 0;
+    for (size_t b = 0; b < n; ++b) {
+      running += offset_[b];
+      offset_[b] = running;  // one past the end of bucket b, until entries are placed
+    }
+    offset_[n] = running;
+    if (running > keys_.size()) {
       overflowed_ = true;
+      std::fill(offset_.begin(), offset_.begin() + n + 1, 0u);
       return false;
     }
-    Bucket& b = buckets_[bucket];
-    if (b.stamp != stamp_) {
-      b.stamp = stamp_;
-      b.head = -1;
-    }
-    Entry& e = entries_[static_cast<size_t>(nentry_)];
-    e.key = key;
-    e.item = item;
-    e.next = b.head;
-    b.head = nentry_++;
+    size_ = static_cast<int32_t>(running);
     return true;
   }
-
-  // First entry of a bucket this frame, or -1.
-  int32_t head(uint32_t bucket) const {
-    const Bucket& b = buckets_[bucket];
-    return b.stamp == stamp_ ? b.head : -1;
+  // 4. Places an entry (each counted entry exactly once, in any order).
+  void place(uint32_t bucket, uint64_t key, int32_t item) {
+    const uint32_t i = --offset_[bucket];
+    keys_[i] = key;
+    items_[i] = item;
   }
-  const Entry& entry(int32_t i) const { return entries_[static_cast<size_t>(i)]; }
+  // After placing: bucket b holds entries [begin(b), end(b)).
+  uint32_t begin(uint32_t bucket) const { return offset_[bucket]; }
+  uint32_t end(uint32_t bucket) const { return offset_[bucket + 1]; }
+  uint64_t key(uint32_t i) const { return keys_[i]; }
+  int32_t item(uint32_t i) const { return items_[i]; }
+  // Raw arrays for tight loops: offsets (2^bits + 1), keys and items (size()).
+  const uint32_t* offsets() const { return offset_.data(); }
+  const uint64_t* keys() const { return keys_.data(); }
+  const int32_t* items() const { return items_.data(); }
 
   int bits() const { return bits_; }
-  int32_t size() const { return nentry_; }
-  int32_t capacity() const { return static_cast<int32_t>(entries_.size()); }
+  int32_t size() const { return size_; }
+  int32_t capacity() const { return static_cast<int32_t>(keys_.size()); }
   bool overflowed() const { return overflowed_; }
 
  private:
-  struct Bucket {
-    uint32_t stamp = 0;  // frame that last wrote this bucket
-    int32_t head = -1;   // first entry, valid only when stamp is current
-  };
   int max_bits_ = 1;
   int bits_ = 1;
-  uint32_t stamp_ = 0;
-  int32_t nentry_ = 0;
+  int32_t size_ = 0;
   bool overflowed_ = false;
-  std::vector<Bucket> buckets_;  // (2^max_bucket_bits)
-  std::vector<Entry> entries_;   // (max_entries)
+  std::vector<uint32_t> offset_;  // bucket offsets (2^max_bucket_bits + 1)
+  std::vector<uint64_t> keys_;    // cell_key() of each entry (max_entries)
+  std::vector<int32_t> items_;    // what each entry refers to (max_entries)
 };
 
 }  // namespace vessel::collision

@@ -130,6 +130,18 @@ CollisionScene make_collision_scene(const std::vector<CollisionObjectDesc>& obje
     obj.query_end = static_cast<int32_t>(scene.query_vertices.size());
   }
 
+  // Tets of each vertex (for visiting only the tets near a partner).
+  scene.vertex_tet_offsets.assign(static_cast<size_t>(nvertex) + 1, 0);
+  for (int32_t n : scene.tet_nodes) ++scene.vertex_tet_offsets[static_cast<size_t>(n) + 1];
+  for (size_t v = 0; v < static_cast<size_t>(nvertex); ++v)
+    scene.vertex_tet_offsets[v + 1] += scene.vertex_tet_offsets[v];
+  scene.vertex_tets.resize(scene.tet_nodes.size());
+  {
+    std::vector<int32_t> fill(scene.vertex_tet_offsets.begin(), scene.vertex_tet_offsets.end() - 1);
+    for (size_t i = 0; i < scene.tet_nodes.size(); ++i)
+      scene.vertex_tets[static_cast<size_t>(fill[static_cast<size_t>(scene.tet_nodes[i])]++)] = static_cast<int32_t>(i / 4);
+  }
+
   // Self-collision neighbourhoods: breadth-first over the tet edge graph (two nodes are joined
   // when they share a tet), to self_neighbour_rings rings.
   scene.neighbour_offsets.assign(static_cast<size_t>(nvertex) + 1, 0);
@@ -176,10 +188,14 @@ CollisionScene make_collision_scene(const std::vector<CollisionObjectDesc>& obje
 
 namespace {
 
-// Copies the frame's positions into the state, marks finite ones, and returns the bounds of
-// the valid nodes of objects that take part in a pair (false when there is none).
+// Frame input: copies the positions into the state, marks finite ones, gives every valid
+// participating node coarse cell 0 (refined by build_region_of_interest) and others kNoCell.
+// Returns the bounds of the valid participating nodes (false when there is none). Also measures,
+// per object, the largest displacement of a node since the previous frame relative to the
+// object's first node (displacement[o], mm, max norm), or flags that it cannot (a node changed
+// validity, or there is no previous frame): needs_exact[o].
 bool load_positions(const CollisionScene& scene, CollisionState& state, const double* const* positions,
-                    double* lo, double* hi) {
+                    double* lo, double* hi, double* displacement, bool* needs_exact) {
   bool any = false;
   for (int k = 0; k < 3; ++k) {
     lo[k] = std::numeric_limits<double>::infinity();
@@ -190,14 +206,31 @@ bool load_positions(const CollisionScene& scene, CollisionState& state, const do
     const double* src = positions[o];
     double* dst = state.positions.data() + 3 * static_cast<size_t>(obj.vertex_offset);
     uint8_t* valid = state.vertex_valid.data() + obj.vertex_offset;
+    uint32_t* coarse = state.vertex_coarse.data() + obj.vertex_offset;
     const bool participates = obj.partners != 0;
+    bool changed = !state.has_previous;
+    double ref[3] = {0, 0, 0}, worst = 0.0;
+    if (obj.nvertex > 0 && state.has_previous && valid[0]) {
+      for (int k = 0; k < 3; ++k) ref[k] = src[k] - dst[k];
+    } else {
+      changed = true;
+    }
     for (int32_t v = 0; v < obj.nvertex; ++v) {
       const double x = src[3 * v], y = src[3 * v + 1], z = src[3 * v + 2];
+      const bool ok = std::isfinite(x) && std::isfinite(y) && std::isfinite(z);
+      if (ok != static_cast<bool>(valid[v])) changed = true;
+      if (ok) {
+        const double dx = std::fabs((x - dst[3 * v]) - ref[0]);
+        const double dy = std::fabs((y - dst[3 * v + 1]) - ref[1]);
+        const double dz = std::fabs((z - dst[3 * v + 2]) - ref[2]);
+        const double d = dx > dy ? (dx > dz ? dx : dz) : (dy > dz ? dy : dz);
+        worst = d > worst ? d : worst;  // NaN (a previously invalid node) is caught by `changed`
+      }
       dst[3 * v] = x;
       dst[3 * v + 1] = y;
       dst[3 * v + 2] = z;
-      const bool ok = std::isfinite(x) && std::isfinite(y) && std::isfinite(z);
       valid[v] = ok;
+      coarse[v] = ok && participates ? 0u : CollisionState::kNoCell;
       if (ok && participates) {
         any = true;
         lo[0] = x < lo[0] ? x : lo[0];
@@ -208,41 +241,103 @@ bool load_positions(const CollisionScene& scene, CollisionState& state, const do
         hi[2] = z > hi[2] ? z : hi[2];
       }
     }
+    displacement[o] = worst;
+    needs_exact[o] = changed;
   }
+  state.has_previous = true;
   return any;
 }
 
-// Lays the region-of-interest grid over [lo, hi] and marks the cells of the query vertices.
+// Largest box extent (any axis) over the tets of object o with finite nodes, mm.
+double exact_extent(const CollisionScene& scene, const CollisionState& state, size_t o) {
+  const CollisionScene::Object& obj = scene.objects[o];
+  double worst = 0.0;
+  for (int32_t t = obj.tet_offset; t < obj.tet_offset + obj.ntet; ++t) {
+    const int32_t* n = scene.tet_nodes.data() + 4 * static_cast<size_t>(t);
+    if (!(state.vertex_valid[static_cast<size_t>(n[0])] & state.vertex_valid[static_cast<size_t>(n[1])] &
+          state.vertex_valid[static_cast<size_t>(n[2])] & state.vertex_valid[static_cast<size_t>(n[3])]))
+      continue;
+    double lo[3], hi[3];
+    detail::tet_box(scene, state, t, lo, hi);
+    for (int k = 0; k < 3; ++k) worst = std::max(worst, hi[k] - lo[k]);
+  }
+  return worst;
+}
+
+// Updates each participating object's extent bound: previous bound + twice the relative
+// displacement (the two ends of a box side move by at most that much relative to each other),
+// with a relative margin for rounding; recomputed exactly on the first frame, after a validity
+// change, or once it has grown 3-fold (so the region of interest stays tight).
+void update_extent_bounds(const CollisionScene& scene, CollisionState& state, const double* displacement,
+                          const bool* needs_exact, double magnitude) {
+  const double rounding = 16.0 * std::numeric_limits<double>::epsilon() * magnitude;
+  for (size_t o = 0; o < scene.objects.size(); ++o) {
+    if (!scene.objects[o].partners) continue;
+    double bound = (state.extent_bound[o] + 2.0 * displacement[o] + rounding) * (1.0 + 1e-12);
+    if (needs_exact[o] || !(bound <= 3.0 * state.extent_exact[o])) {
+      const double exact = exact_extent(scene, state, o);
+      state.extent_exact[o] = exact;
+      bound = (exact + rounding) * (1.0 + 1e-12);
+      ++state.exact_extent_passes;
+    }
+    state.extent_bound[o] = bound;
+  }
+}
+
+// Lays the region-of-interest grid over [lo, hi], gives every participating node its coarse
+// cell, marks the query vertices' cells and dilates them.
 void build_region_of_interest(const CollisionScene& scene, CollisionState& state, const double* lo,
                               const double* hi) {
+  if (++state.frame_stamp == 0) {  // wrapped after 2^32 frames: clear the stamps once
+    for (auto& c : state.roi_cells) c.stamp = 0;
+    std::fill(state.tet_stamp.begin(), state.tet_stamp.end(), 0u);
+    state.frame_stamp = 1;
+  }
+  state.nroi_vertex_list = state.nroi_tet_list = 0;
+  // The cell must be at least every tet's box extent (see detect_common.h).
+  double largest = 0.0;
+  for (size_t o = 0; o < scene.objects.size(); ++o)
+    if (scene.objects[o].partners) largest = std::max(largest, state.extent_bound[o]);
   int exponent = 0;
-  std::frexp(state.roi_min_cell_mm, &exponent);
-  --exponent;  // roi_min_cell_mm is a power of two: 2^exponent
-  for (;;) {
+  std::frexp(std::max(state.roi_min_cell_mm, largest), &exponent);  // 2^exponent > that
+  if (std::ldexp(1.0, exponent - 1) >= std::max(state.roi_min_cell_mm, largest)) --exponent;
+  for (;; ++exponent) {
     state.roi_inv_cell = std::ldexp(1.0, -exponent);
     int64_t cells = 1;
+    bool fits = true;
     for (int k = 0; k < 3; ++k) {
       state.roi_base[k] = floor_to_cell(lo[k] * state.roi_inv_cell);
       state.roi_dims[k] = floor_to_cell(hi[k] * state.roi_inv_cell) - state.roi_base[k] + 1;
+      fits = fits && state.roi_dims[k] <= detail::kRoiMaxDim[k];
       cells *= state.roi_dims[k];
     }
-    if (cells <= state.capacity.max_roi_cells) {
-      std::fill_n(state.roi_vertex_objects.begin(), cells, 0u);
-      std::fill_n(state.roi_tet_objects.begin(), cells, 0u);
-      break;
-    }
-    ++exponent;
+    if (fits && cells <= state.capacity.max_roi_cells) break;
   }
+  state.roi_cell_mm = std::ldexp(1.0, exponent);
+  const double inv = state.roi_inv_cell;
   for (size_t o = 0; o < scene.objects.size(); ++o) {
     const CollisionScene::Object& obj = scene.objects[o];
     if (!obj.partners) continue;
+    const double* x = state.positions.data() + 3 * static_cast<size_t>(obj.vertex_offset);
+    uint32_t* coarse = state.vertex_coarse.data() + obj.vertex_offset;
+    for (int32_t v = 0; v < obj.nvertex; ++v) {
+      if (coarse[v] == CollisionState::kNoCell) continue;
+      coarse[v] = detail::pack_coarse(floor_to_cell(x[3 * v] * inv) - state.roi_base[0],
+                                      floor_to_cell(x[3 * v + 1] * inv) - state.roi_base[1],
+                                      floor_to_cell(x[3 * v + 2] * inv) - state.roi_base[2]);
+    }
     const uint32_t bit = uint32_t(1) << o;
     for (int32_t q = obj.query_begin; q < obj.query_end; ++q) {
-      const int32_t v = scene.query_vertices[static_cast<size_t>(q)];
-      if (!state.vertex_valid[static_cast<size_t>(v)]) continue;
-      state.roi_vertex_objects[static_cast<size_t>(detail::roi_cell_of(state, detail::node_position(state, v)))] |= bit;
+      const uint32_t c = state.vertex_coarse[static_cast<size_t>(scene.query_vertices[static_cast<size_t>(q)])];
+      if (c == CollisionState::kNoCell) continue;
+      const size_t i = detail::roi_index(state, c);
+      CollisionState::RoiCell& cell = detail::roi_touch(state, i);
+      if (!cell.vertices) state.roi_vertex_list[static_cast<size_t>(state.nroi_vertex_list++)] = static_cast<int32_t>(i);
+      cell.vertices |= bit;
     }
   }
+  detail::roi_dilate<&CollisionState::RoiCell::vertices, &CollisionState::RoiCell::vertices_near>(
+      state, state.roi_vertex_list.data(), state.nroi_vertex_list);
   state.roi_active = true;
 }
 
@@ -298,7 +393,9 @@ CollisionState make_collision_state(const CollisionScene& scene,
   state.positions.assign(3 * nv, 0.0);
   state.vertex_valid.assign(nv, 0);
   state.tet_enabled.assign(nt, 1);
-  state.tet_cells.resize(nt);
+  state.hashed.resize(nt);
+  state.blocks.resize(nt);
+  state.vertex_coarse.assign(nv, CollisionState::kNoCell);
   state.brute_boxes.assign(6 * nt, 0.0);
 
   const double edge = mean_edge_length_impl(scene, rest_positions.data());
@@ -344,10 +441,14 @@ CollisionState make_collision_state(const CollisionScene& scene,
   entries = std::min<int64_t>(entries, std::numeric_limits<int32_t>::max() / 2);
   int bits = 1;
   while (bits < 28 && (int64_t(1) << bits) < entries * capacity.buckets_per_entry) ++bits;
+  if (capacity.max_roi_cells > (1 << 22))
+    throw InputError(where, "capacity", "max_roi_cells is at most 2^22");
   state.table = CellHashTable(bits, static_cast<int32_t>(entries));
 
-  state.roi_vertex_objects.assign(static_cast<size_t>(capacity.max_roi_cells), 0u);
-  state.roi_tet_objects.assign(static_cast<size_t>(capacity.max_roi_cells), 0u);
+  state.roi_cells.assign(static_cast<size_t>(capacity.max_roi_cells), CollisionState::RoiCell{});
+  state.roi_vertex_list.assign(static_cast<size_t>(capacity.max_roi_cells), 0);
+  state.roi_tet_list.assign(static_cast<size_t>(capacity.max_roi_cells), 0);
+  state.tet_stamp.assign(nt, 0u);
 
   int64_t contacts = capacity.max_contacts;
   if (contacts == 0) contacts = 4 * static_cast<int64_t>(scene.query_vertices.size()) + 1024;
@@ -361,12 +462,19 @@ void detect(const CollisionScene& scene, CollisionState& state, const double* co
             Method method) {
   state.stats = DetectStats{};
   state.ncontact = 0;
-  state.ntet_cells = 0;
+  state.nhashed = 0;
   state.roi_active = false;
   state.levels_in_use[0] = state.levels_in_use[1] = 0;
   double lo[3], hi[3];
-  const bool any = load_positions(scene, state, positions, lo, hi);
+  double displacement[CollisionScene::kMaxObjects];
+  bool needs_exact[CollisionScene::kMaxObjects];
+  const bool any = load_positions(scene, state, positions, lo, hi, displacement, needs_exact);
   if (any) {
+    // Every method keeps the extent bounds current, so that the chain of per-frame
+    // displacements is never broken by a frame of another method.
+    double magnitude = 0.0;
+    for (int k = 0; k < 3; ++k) magnitude = std::max({magnitude, std::fabs(lo[k]), std::fabs(hi[k])});
+    update_extent_bounds(scene, state, displacement, needs_exact, magnitude);
     if (method == Method::brute_force) {
       detect_brute_force(scene, state);
     } else {

@@ -103,6 +103,9 @@ struct CollisionScene {
   std::vector<int32_t> neighbour_offsets;
   std::vector<int32_t> neighbours;
   int self_neighbour_rings = 1;
+  // Tets of each global vertex, CSR: vertex_tets[vertex_tet_offsets[v] .. [v+1]) (nvertex + 1).
+  std::vector<int32_t> vertex_tet_offsets;
+  std::vector<int32_t> vertex_tets;
 };
 
 // Builds the scene; throws vessel::InputError on an index out of range, a bad pair, or more
@@ -121,10 +124,11 @@ struct CollisionCapacity {
   int32_t max_hash_entries = 0;  // 0: 8 x tets (the adaptive rule's bound) or, for the uniform
                                  //    grid, 4 x its count on the rest positions, whichever is larger
   int buckets_per_entry = 2;     // hash table size relative to the entries of a frame
-  int32_t max_roi_cells = 1 << 16;  // coarse region-of-interest grid (see region_of_interest)
-  bool region_of_interest = true;   // cull tets and vertices far from any partner (exact)
-  double roi_cell_edges = 2.0;      // region-of-interest cell: this many mean rest edge lengths,
-                                    // rounded up to a power of two (grown if the grid is too big)
+  int32_t max_roi_cells = 1 << 18;  // coarse region-of-interest grid (see region_of_interest)
+  bool region_of_interest = true;   // visit only tets and vertices near a partner (exact)
+  double roi_cell_edges = 1.0;      // smallest region-of-interest cell: this many mean rest edge
+                                    // lengths, rounded up to a power of two; it also grows to the
+                                    // largest tet box and until the grid fits max_roi_cells
 };
 
 // What one detect() call did. Counters are per frame.
@@ -155,14 +159,21 @@ struct CollisionState {
                                      // written by the caller, 1 by default
 
   // --- broad phase scratch ---
-  struct TetCells {                  // one tet's block of grid cells this frame
-    int32_t tet;                     // global tet
-    int32_t cell[3];                 // lowest cell (wrapped to 32 bits)
-    int32_t count[3];                // cells along each axis
-    uint32_t level_code;             // level + 64 (adaptive) or 0 (uniform)
+  // The tets mapped into the grid this frame, in the order they were found. A table entry's
+  // item is an index into these arrays.
+  struct HashedTet {
+    float lo[3], hi[3];  // bounding box rounded outward to float: a conservative quick reject
+    int32_t tet;         // global tet
+    int32_t object;      // its object
   };
-  std::vector<TetCells> tet_cells;   // (ntet) capacity, first ntet_cells used
-  int32_t ntet_cells = 0;
+  struct TetBlock {      // the tet's block of grid cells
+    int32_t cell[3];     // lowest cell per axis (wrapped to 32 bits)
+    int32_t count[3];    // cells per axis
+    uint32_t level_code; // level + 64 (adaptive) or 0 (uniform)
+  };
+  std::vector<HashedTet> hashed;     // (ntet) capacity, first nhashed used
+  std::vector<TetBlock> blocks;      // (ntet) capacity, first nhashed used
+  int32_t nhashed = 0;
   CellHashTable table;
   double uniform_cell_mm = 0.0;      // uniform grid: mean edge length of the rest positions
   double roi_min_cell_mm = 0.0;      // smallest region-of-interest cell (power of two)
@@ -170,14 +181,38 @@ struct CollisionState {
 
   std::vector<double> brute_boxes;   // brute force: tet boxes, rows lo x, y, z, hi x, y, z (6 x ntet)
 
-  // region-of-interest grid: a dense coarse grid over the participating nodes; per cell, the
-  // objects whose query vertices lie in it, and the objects whose hashed tets overlap it.
-  std::vector<uint32_t> roi_vertex_objects;  // (max_roi_cells)
-  std::vector<uint32_t> roi_tet_objects;     // (max_roi_cells)
+  // Region of interest (see detect_common.h): a dense coarse grid of power-of-two cells, at
+  // least as large as any tet's box, over the participating nodes. Each cell records which
+  // objects have query vertices in it, in it or a neighbouring cell ("near"), tets whose first
+  // node lies in it, and such tets in it or a neighbouring cell. A cell whose stamp is not the
+  // frame's is empty (Teschner's timestamps), so nothing is cleared.
+  struct RoiCell {
+    uint32_t stamp = 0;
+    uint32_t vertices = 0, vertices_near = 0, tets = 0, tets_near = 0;
+  };
+  std::vector<RoiCell> roi_cells;            // (max_roi_cells)
+  std::vector<int32_t> roi_vertex_list;      // cells with vertices this frame (max_roi_cells)
+  std::vector<int32_t> roi_tet_list;         // cells with tets this frame (max_roi_cells)
+  int32_t nroi_vertex_list = 0, nroi_tet_list = 0;
+  uint32_t frame_stamp = 0;                  // this frame's stamp (never 0)
+  std::vector<uint32_t> tet_stamp;           // frame in which each tet was last visited (ntet)
+  // Packed coarse cell of each node (x << 21 | y << 10 | z), or kNoCell when the node is not
+  // valid or not in a pair this frame (nvertex).
+  std::vector<uint32_t> vertex_coarse;
+  static constexpr uint32_t kNoCell = 0xFFFFFFFFu;
   bool roi_active = false;
+  double roi_min_cell_mm = 0.0;              // smallest region-of-interest cell (power of two)
+  double roi_cell_mm = 0.0;                  // this frame's cell (power of two)
   double roi_inv_cell = 0.0;
   int64_t roi_base[3] = {0, 0, 0};
   int64_t roi_dims[3] = {0, 0, 0};
+  // Bound on the largest box extent (any axis) of any tet of each object, mm, carried from frame
+  // to frame: grown by twice the object's largest node displacement relative to its first node
+  // (a rigid translation changes no extent), recomputed exactly when it has grown 3-fold.
+  std::array<double, CollisionScene::kMaxObjects> extent_bound{};
+  std::array<double, CollisionScene::kMaxObjects> extent_exact{};
+  bool has_previous = false;                 // positions hold the previous frame
+  int64_t exact_extent_passes = 0;           // how often the bound was recomputed (for tests)
 
   // --- output: the contact set of the last detect() ---
   int32_t ncontact = 0;

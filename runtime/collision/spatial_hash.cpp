@@ -81,48 +81,65 @@ void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptiv
         code[nlevel++] = c;
       }
     }
-  } else if (state.ntet_cells > 0) {
+  } else if (state.nhashed > 0) {
     inv_cell[0] = 1.0 / state.uniform_cell_mm;
     code[0] = 0;
     nlevel = 1;
   }
   if (nlevel == 0) return;
 
-  DetectStats& st = state.stats;
   const CellHashTable& table = state.table;
+  if (table.size() == 0) return;
   const int bits = table.bits();
+  const uint32_t* offsets = table.offsets();
+  const uint64_t* keys = table.keys();
+  const int32_t* items = table.items();
+  const CollisionState::HashedTet* hashed = state.hashed.data();
+  const uint32_t* coarse = state.vertex_coarse.data();
+  const int32_t* query = scene.query_vertices.data();
+  const int32_t* tet_nodes = scene.tet_nodes.data();
+  const double* x = state.positions.data();
+  const bool roi = state.roi_active;
+  int64_t queried = 0, lookups = 0, candidates = 0;
+  detail::ContactSink sink(state);
   for (size_t o = 0; o < scene.objects.size(); ++o) {
     const CollisionScene::Object& obj = scene.objects[o];
     if (!obj.partners) continue;
     const int32_t object = static_cast<int32_t>(o);
+    const uint32_t partners = obj.partners;
     for (int32_t q = obj.query_begin; q < obj.query_end; ++q) {
-      const int32_t v = scene.query_vertices[static_cast<size_t>(q)];
-      if (!state.vertex_valid[static_cast<size_t>(v)]) continue;
-      const double* p = detail::node_position(state, v);
-      if (state.roi_active &&
-          !(state.roi_tet_objects[static_cast<size_t>(detail::roi_cell_of(state, p))] & obj.partners))
-        continue;
-      ++st.vertices_queried;
+      const int32_t v = query[q];
+      const uint32_t c = coarse[v];
+      if (c == CollisionState::kNoCell) continue;
+      if (roi && !(detail::roi_tets_near(state, detail::roi_index(state, c)) & partners)) continue;
+      const double* p = x + 3 * static_cast<size_t>(v);
+      const double px = p[0], py = p[1], pz = p[2];
+      ++queried;
       for (int l = 0; l < nlevel; ++l) {
-        const int64_t x = detail::wrap32(floor_to_cell(p[0] * inv_cell[l]));
-        const int64_t y = detail::wrap32(floor_to_cell(p[1] * inv_cell[l]));
-        const int64_t z = detail::wrap32(floor_to_cell(p[2] * inv_cell[l]));
-        const uint64_t key = cell_key(code[l], x, y, z);
-        ++st.cell_lookups;
-        for (int32_t e = table.head(cell_bucket(code[l], x, y, z, bits)); e >= 0;) {
-          const CellHashTable::Entry& entry = table.entry(e);
-          e = entry.next;
-          if (entry.key != key) continue;
-          const int32_t t = entry.item;
-          const int32_t tet_object = scene.tet_object[static_cast<size_t>(t)];
-          if (!(obj.partners >> tet_object & 1u)) continue;
-          if (tet_object == object && detail::skip_same_object(scene, v, t)) continue;
-          ++st.candidate_pairs;
-          detail::test_candidate(scene, state, v, t);
+        const int64_t cx = detail::wrap32(floor_to_cell(px * inv_cell[l]));
+        const int64_t cy = detail::wrap32(floor_to_cell(py * inv_cell[l]));
+        const int64_t cz = detail::wrap32(floor_to_cell(pz * inv_cell[l]));
+        const uint64_t key = cell_key(code[l], cx, cy, cz);
+        const uint32_t bucket = cell_bucket(code[l], cx, cy, cz, bits);
+        ++lookups;
+        for (uint32_t i = offsets[bucket], end = offsets[bucket + 1]; i < end; ++i) {
+          if (keys[i] != key) continue;
+          const CollisionState::HashedTet& h = hashed[items[i]];
+          if (!(partners >> h.object & 1u)) continue;
+          if (h.object == object && detail::skip_same_object(scene, v, h.tet)) continue;
+          ++candidates;
+          // Conservative float box first (no gathers); the exact tests follow.
+          if (px < h.lo[0] || px > h.hi[0] || py < h.lo[1] || py > h.hi[1] || pz < h.lo[2] || pz > h.hi[2])
+            continue;
+          detail::test_candidate(tet_nodes, x, v, h.tet, sink);
         }
       }
     }
   }
+  sink.flush(state);
+  state.stats.vertices_queried += queried;
+  state.stats.cell_lookups += lookups;
+  state.stats.candidate_pairs += candidates;
 }
 
 }  // namespace vessel::collision

@@ -84,8 +84,85 @@ inline double angular_spring_stiffness_bound(double k, double la, double lc, dou
   if (!(la > kAngularDegenerateArmMm) || !(lc > kAngularDegenerateArmMm)) return 0.0;
   const double g = 1.0 / la + 1.0 / lc;
   const double dev = std::abs(phi - phi0);
-  const double term = dev > 0 ? dev / std::max(std::sin(phi), std::min(0.25, dev)) : 0.0;
+  const double term = dev > 0 ? dev / std::max(std::sin(phi), std::min(0.02, dev)) : 0.0;
   return 2.0 * k * g * g * (1.0 + term);
+}
+
+// ---- Directional angular spring (the one the deformable centerline uses) -------------------
+//
+// The scalar spring above is isotropic: for a curved rest hub (phi0 < pi) every bending
+// direction with the rest angle costs nothing, so the curvature of a curved vessel could turn
+// freely about its tangent and a bend pushed through straight would not come back. The
+// directional spring compares the discrete curvature binormal (Bergou et al. 2008, "Discrete
+// elastic rods")
+//   kb = 2 (e1 x e2) / (|e1| |e2| + e1·e2),   e1 = xb − xa, e2 = xc − xb,   |kb| = 2 tan(psi/2)
+// (psi = pi − phi the turning angle at b) with a target kb* = Q_b kb0: the rest binormal turned
+// with the hub's frame (the caller carries the frames along the centerline without spin and
+// passes kb*). For small turning |kb| ≈ psi, so
+//   E = ½ k |kb − kb*|²        [mN·mm], k in mN·mm/rad² as for the scalar spring,
+// equals ½ k (phi − phi0)² for bends in the rest plane and also resists turning the plane.
+
+struct CurvatureBinormal {
+  Eigen::Vector3d kb = Eigen::Vector3d::Zero();
+  double denominator = 0;  // |e1||e2| + e1·e2 (0: folded back, undefined)
+};
+
+inline CurvatureBinormal curvature_binormal(const Eigen::Vector3d& xa, const Eigen::Vector3d& xb,
+                                            const Eigen::Vector3d& xc) {
+  CurvatureBinormal out;
+  const Eigen::Vector3d e1 = xb - xa, e2 = xc - xb;
+  out.denominator = e1.norm() * e2.norm() + e1.dot(e2);
+  if (out.denominator > 1e-12 * (e1.squaredNorm() + e2.squaredNorm())) out.kb = 2.0 * e1.cross(e2) / out.denominator;
+  else out.denominator = 0;
+  return out;
+}
+
+/// Energy of the directional angular spring: E = ½ k |kb(xa, xb, xc) − target|² [mN·mm].
+inline double directional_angular_energy(const Eigen::Vector3d& xa, const Eigen::Vector3d& xb,
+                                         const Eigen::Vector3d& xc, double k,
+                                         const Eigen::Vector3d& target) {
+  const CurvatureBinormal c = curvature_binormal(xa, xb, xc);
+  return 0.5 * k * (c.kb - target).squaredNorm();
+}
+
+/// Forces of the directional angular spring, f = −∂E/∂x with the target held fixed. With
+/// r = kb − target, D the denominator, g1 = ∂E/∂e1 = k (2 e2 x r − (|e2| ê1 + e2)(kb·r))/D and
+/// g2 = ∂E/∂e2 = −k (2 e1 x r + (|e1| ê2 + e1)(kb·r))/D:
+///   fa = g1,   fb = g2 − g1,   fc = −g2.
+/// A hub folded back on itself (D = 0) gives no force. `phi` returns the included angle.
+inline AngularSpringForce directional_angular_force(const Eigen::Vector3d& xa, const Eigen::Vector3d& xb,
+                                                    const Eigen::Vector3d& xc, double k,
+                                                    const Eigen::Vector3d& target) {
+  AngularSpringForce out;
+  const Eigen::Vector3d e1 = xb - xa, e2 = xc - xb;
+  const double l1 = e1.norm(), l2 = e2.norm();
+  if (!(l1 > kAngularDegenerateArmMm) || !(l2 > kAngularDegenerateArmMm)) return out;
+  const Eigen::Vector3d cr = e1.cross(e2);
+  const double dot = e1.dot(e2);
+  out.phi = std::atan2(cr.norm(), -dot);
+  const double den = l1 * l2 + dot;
+  if (!(den > 1e-12 * (l1 * l1 + l2 * l2))) return out;
+  const Eigen::Vector3d kb = (2.0 / den) * cr;
+  const Eigen::Vector3d r = kb - target;
+  const double kr = kb.dot(r);
+  const Eigen::Vector3d g1 = (k / den) * (2.0 * e2.cross(r) - (l2 / l1 * e1 + e2) * kr);
+  const Eigen::Vector3d g2 = (-k / den) * (2.0 * e1.cross(r) + (l1 / l2 * e2 + e1) * kr);
+  out.fa = g1;
+  out.fb = g2 - g1;
+  out.fc = -g2;
+  return out;
+}
+
+/// A bound on the largest eigenvalue of the directional spring's stiffness (mN/mm), for the
+/// explicit substep: the Gauss–Newton part k JᵀJ, |∂kb/∂x| ≤ (2 |e1||e2|/D) G at most, and the
+/// residual part k r·∂²kb of the same order times |r|:
+///   bound = 2 k G² s² (1 + 2 |r|),   s = 2 |e1||e2| / D  (1 when straight)
+inline double directional_angular_stiffness_bound(double k, double l1, double l2, double den,
+                                                  double residual) {
+  if (!(l1 > kAngularDegenerateArmMm) || !(l2 > kAngularDegenerateArmMm) || !(den > 0)) return 0.0;
+  const double g = 1.0 / l1 + 1.0 / l2;
+  const double s = 2.0 * l1 * l2 / den;
+  return 2.0 * k * g * g * s * s * (1.0 + 2.0 * residual);
 }
 
 }  // namespace vessel::runtime::kernels

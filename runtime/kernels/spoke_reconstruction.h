@@ -87,6 +87,9 @@ inline Vec3 spoke_advanced(const Vec3& hub, const Vec3& t, const Vec3& tn, const
 /// cross.
 inline bool spokes_cross(const Vec3& b1, const Vec3& c1, const Vec3& b2, const Vec3& c2) {
   const Vec3 chord = b2 - b1;
+  // Proper crossing puts each end beyond the crossing point, so the ends' order along the chord
+  // is reversed: a cheap necessary condition that rejects almost every pair.
+  if ((c2 - c1).dot(chord) >= 0) return false;
   const Vec3 s1 = c1 - b1, s2 = c2 - b2;
   const Vec3 normal = chord.cross(s1 + s2);
   if (!(normal.squaredNorm() > 1e-24 * chord.squaredNorm() * (s1 + s2).squaredNorm())) return false;

@@ -252,7 +252,7 @@ TEST(SyntheticVessels, StenosisNarrowsToFortyPercentAndAneurysmBulges) {
   EXPECT_NEAR(sten.radius(0), 4.0, 1e-6);
   const TrueBranch& an = cached("aneurysm", true).truth.branches[0];
   EXPECT_NEAR(an.radius.maxCoeff(), 7.0, 0.05);  // inscribed radius at the peak ~ R = 7
-  EXPECT_NEAR(an.radius(0), 4.0, 1e-6);
+  EXPECT_NEAR(an.radius(0), 4.0, 2e-5);  // the Gaussian tail: 4 x 0.75 x exp(-12.5) = 1.1e-5
   // Where the radius changes, the inscribed sphere is smaller than the ring: check one sample on
   // the stenosis' flank against the swept ring radius there.
   const Eigen::Index mid = sten.points.rows() / 2;

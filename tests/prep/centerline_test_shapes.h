@@ -3,6 +3,7 @@
 // Units: mm.
 #pragma once
 
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -10,7 +11,10 @@
 #include <functional>
 #include <map>
 #include <string>
+#include <tuple>
 #include <vector>
+
+#include <Eigen/Geometry>
 
 #include "common/types.h"
 

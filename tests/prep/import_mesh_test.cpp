@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 
 #include "common/error.h"
 #include "prep/analyze_mesh.h"
@@ -205,13 +207,9 @@ TEST(ImportMesh, RefusesNaNCoordinates) {
 TEST(ImportMesh, RefusesInfiniteCoordinatesInText) {
   TempDir dir;
   write_text(dir.file("inf.obj"), "v 0 0 0\nv 1 0 0\nv 0 inf 0\nf 1 2 3\n");
-  // assimp's OBJ parser reads "inf" as infinity, or refuses the line: either way, no mesh.
-  try {
-    import_mesh(dir.file("inf.obj"));
-    ADD_FAILURE() << "accepted an infinite coordinate";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("inf.obj"), std::string::npos) << e.what();
-  }
+  // assimp's OBJ parser reads "inf" as infinity.
+  expect_input_error([&] { import_mesh(dir.file("inf.obj")); },
+                     {"inf.obj: triangle 0: corner has a non-finite coordinate (0, inf, 0) (the only such corner)"});
 }
 
 TEST(ImportMesh, RefusesAHeaderClaimingABillionVertices) {
@@ -228,6 +226,20 @@ TEST(ImportMesh, RefusesAHeaderClaimingABillionVertices) {
   std::memcpy(stl.data() + 80, &billion, 4);
   write_text(dir.file("huge.stl"), stl);
   expect_input_error([&] { import_mesh(dir.file("huge.stl")); }, {"huge.stl", "claims 1000000000 triangles (binary STL)"});
+  // glTF: assimp checks accessors against their buffers itself.
+  SurfaceMesh triangle;
+  triangle.vertices.resize(3, 3);
+  triangle.vertices << 0, 0, 0, 1, 0, 0, 0, 1, 0;
+  triangle.triangles.resize(1, 3);
+  triangle.triangles << 0, 1, 2;
+  write_gltf(dir.file("huge.gltf"), triangle);
+  std::ifstream in(dir.file("huge.gltf"));
+  std::string json((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const size_t at = json.find(R"("count":3,"type":"VEC3")");
+  ASSERT_NE(at, std::string::npos);
+  json.replace(at, 9, R"("count":1000000000)");
+  write_text(dir.file("huge.gltf"), json);
+  expect_input_error([&] { import_mesh(dir.file("huge.gltf")); }, {"huge.gltf", "cannot read it as a mesh (assimp: ", "out of range"});
 }
 
 TEST(ImportMesh, RefusesATruncatedBinaryStl) {

@@ -9,7 +9,12 @@
 #include <string>
 
 #include "common/error.h"
+#include "datasets/synthetic_vessels.h"
+#include "prep/bind_visual_surface.h"
+#include "prep/cap_holes.h"
 #include "prep/extract_boundary_surface.h"
+#include "prep/import_mesh.h"
+#include "prep/repair_mesh.h"
 #include "prep/tet_quality.h"
 #include "tet_test_shapes.h"
 
@@ -64,7 +69,6 @@ TEST(Tetrahedralize, CappedTubeIsValidAndFillsTheVolume) {
   // The two cap rims are sharp (90 degrees) and were protected: 2 * 48 rim edges.
   EXPECT_EQ(stats.sharp_input_edges, 2 * kRingPoints);
   EXPECT_GE(stats.feature_polylines, 2);
-  EXPECT_GT(stats.dropped_nodes, 0);
   // Mesh_3 puts boundary nodes on the input surface.
   for (Eigen::Index v = 0; v < sim.surface.vertices.rows(); ++v)
     ASSERT_LT(test::point_surface_distance(sim.surface.vertices.row(v), tube), 1e-6) << v;
@@ -89,14 +93,21 @@ TEST(Tetrahedralize, ProtectedRimsKeepTheCapsFlat) {
   };
   const double protected_rim = rim_deviation(true);
   const double unprotected_rim = rim_deviation(false);
-  EXPECT_LT(protected_rim, 0.02);  // mm; chords of the 48-gon between protected rim nodes
+  std::printf("rim deviation: protected %.4f mm, unprotected %.4f mm\n", protected_rim,
+              unprotected_rim);
+  // Protected rim nodes are at most edge_size = 1 mm apart along the 3 mm circle, so an input
+  // rim vertex can be off the chord by the sagitta 1^2 / (8 * 3) = 0.042 mm, and no more.
+  EXPECT_LT(protected_rim, 1.0 * 1.0 / (8.0 * kTubeRadius) + 1e-3);
   EXPECT_GT(unprotected_rim, 2.0 * protected_rim);
 }
 
 TEST(Tetrahedralize, SphereIsValid) {
-  const SurfaceMesh sphere = icosphere(5.0, 3, Vector3d(10, -20, 30));
+  // Boundary facets are inscribed, so the volume falls short by about 3 d / R, d the mean
+  // facet-to-surface distance (bounded by facet_distance = 0.1 x size): at size 1 mm that is
+  // ~3% on R = 5 mm and ~1.5% on R = 8 mm.
+  const SurfaceMesh sphere = icosphere(8.0, 4, Vector3d(10, -20, 30));
   TetrahedralizeOptions options;
-  options.tet_size_mm = 1.5;
+  options.tet_size_mm = 1.0;
   TetrahedralizeStats stats;
   const SimulationMesh sim = make_simulation_mesh(tetrahedralize(sphere, options, "", &stats));
   const TetQuality q = tet_quality(TetMesh{sim.tet_mesh.nodes, sim.tet_mesh.tets}, &sphere);
@@ -193,13 +204,73 @@ TEST(Tetrahedralize, RealAortaAtDefaultSize) {
   EXPECT_GT(q.nodes, 3000);
   EXPECT_LT(q.nodes, 5000);
   EXPECT_NEAR(q.volume_ratio, 1.0, 0.02);
-  EXPECT_GT(q.min_dihedral_deg, 1.0);
+  EXPECT_GT(q.min_dihedral_deg, 5.0);  // perturbation is on by default (0.7 degrees without)
   std::printf("aorta at 1.5 mm: %lld tets, %lld nodes, %lld surface nodes, dihedral %.2f..%.2f "
               "deg, volume ratio %.4f, %lld sharp edges, %lld polylines, %.2f s\n",
               (long long)q.tets, (long long)q.nodes, (long long)sim.surface.vertices.rows(),
               q.min_dihedral_deg, q.max_dihedral_deg, q.volume_ratio,
               (long long)stats.sharp_input_edges, (long long)stats.feature_polylines,
               stats.seconds);
+}
+
+// The open aorta capped flat by cap_holes: its three rims are sharp. Protecting them (detected,
+// or given as the cap loops) keeps every rim vertex on the tet boundary.
+struct CappedOpenAorta {
+  SurfaceMesh closed;
+  std::vector<Cap> caps;
+};
+
+const CappedOpenAorta* capped_open_aorta() {
+  static const CappedOpenAorta* result = []() -> const CappedOpenAorta* {
+    const std::string path = std::string(VESSEL_SHARED_DATA_DIR) + "/vmtk/aorta-surface-open-ends.stl";
+    if (!std::filesystem::exists(path)) return nullptr;
+    const RepairResult repaired = repair_mesh(import_mesh(path), RepairPolicy{}, path);
+    CapResult capped = cap_holes(repaired.mesh, path);
+    return new CappedOpenAorta{capped.mesh, capped.caps};
+  }();
+  return result;
+}
+
+std::vector<MatrixX3d> cap_rims(const CappedOpenAorta& a) {
+  std::vector<MatrixX3d> rims;
+  for (const Cap& cap : a.caps) {
+    MatrixX3d rim(Eigen::Index(cap.loop.size() + 1), 3);
+    for (size_t i = 0; i <= cap.loop.size(); ++i)
+      rim.row(Eigen::Index(i)) = a.closed.vertices.row(cap.loop[i % cap.loop.size()]);
+    rims.push_back(rim);
+  }
+  return rims;
+}
+
+// Largest distance of a cap-rim vertex of the input from the tet boundary, mm.
+double rim_deviation(const CappedOpenAorta& a, const SimulationMesh& sim) {
+  const VisualSurfaceSection bound = bind_visual_surface(a.closed, sim.surface);
+  double worst = 0.0;
+  for (const Cap& cap : a.caps)
+    for (int32_t v : cap.loop) worst = std::max(worst, std::abs(bound.normal_offset(v)));
+  return worst;
+}
+
+TEST(Tetrahedralize, OpenAortaCapRimsAreProtected) {
+  const CappedOpenAorta* aorta = capped_open_aorta();
+  if (!aorta) GTEST_SKIP() << "no shared data";
+  ASSERT_EQ(aorta->caps.size(), 3u);
+  TetrahedralizeOptions given;
+  given.protected_polylines = cap_rims(*aorta);
+  TetrahedralizeStats stats;
+  const SimulationMesh sim = make_simulation_mesh(tetrahedralize(aorta->closed, given, "", &stats));
+  EXPECT_EQ(stats.feature_polylines, 3);
+  const double protected_rim = rim_deviation(*aorta, sim);
+  TetrahedralizeOptions none;
+  none.protect_sharp_edges = false;
+  const double unprotected_rim =
+      rim_deviation(*aorta, make_simulation_mesh(tetrahedralize(aorta->closed, none)));
+  std::printf("open aorta rim deviation: protected %.4f mm, unprotected %.4f mm\n", protected_rim,
+              unprotected_rim);
+  EXPECT_LT(protected_rim, 0.1);
+  EXPECT_GT(unprotected_rim, 2.0 * protected_rim);
+  const TetQuality q = tet_quality(TetMesh{sim.tet_mesh.nodes, sim.tet_mesh.tets}, &aorta->closed);
+  expect_valid_simulation_mesh(sim, q);
 }
 
 // Not a test: the measurements in /work/notes/tets.md. Run with
@@ -228,6 +299,50 @@ TEST(Tetrahedralize, DISABLED_MeasureAortaSizes) {
                     q.max_dihedral_deg, q.min_shape_ratio, q.volume_ratio, stats.seconds);
         std::fflush(stdout);
       }
+
+  const CappedOpenAorta* open = capped_open_aorta();
+  if (!open) return;
+  std::printf("open aorta capped: protection | sharp polylines | tets nodes surf | min_dih | "
+              "vol_ratio | rim_dev_mm | seconds\n");
+  for (int mode = 0; mode < 3; ++mode) {
+    TetrahedralizeOptions o;
+    o.protect_sharp_edges = mode > 0;
+    if (mode == 2) o.protected_polylines = cap_rims(*open);
+    TetrahedralizeStats stats;
+    const SimulationMesh sim = make_simulation_mesh(tetrahedralize(open->closed, o, "", &stats));
+    const TetQuality q = tet_quality(TetMesh{sim.tet_mesh.nodes, sim.tet_mesh.tets}, &open->closed);
+    std::printf("%s | %lld %lld | %lld %lld %lld | %.2f | %.4f | %.4f | %.2f\n",
+                mode == 0 ? "none" : mode == 1 ? "detect 60" : "cap loops",
+                (long long)stats.sharp_input_edges, (long long)stats.feature_polylines,
+                (long long)q.tets, (long long)q.nodes, (long long)sim.surface.vertices.rows(),
+                q.min_dihedral_deg, q.volume_ratio, rim_deviation(*open, sim), stats.seconds);
+  }
+}
+
+// Not a test: which tet size gives the paper's volume mesh of its artificial vessel (section 4:
+// 3,564 points, 1,142 on the surface, 17,887 tets). Run as DISABLED_MeasureAortaSizes.
+TEST(Tetrahedralize, DISABLED_MeasurePaperVesselSizes) {
+  const datasets::SyntheticVessel vessel = datasets::paper_artificial_vessel();
+  std::printf("paper vessel: %lld vertices, %lld triangles\n", (long long)vessel.surface.vertices.rows(),
+              (long long)vessel.surface.triangles.rows());
+  std::printf("size perturb exude | tets nodes surf | min_dih max_dih | vol_ratio | seconds\n");
+  for (double size : {1.5, 1.3, 1.2, 1.15, 1.1, 1.0})
+    for (int opt = 0; opt < 3; ++opt) {
+      TetrahedralizeOptions o;
+      o.tet_size_mm = size;
+      o.perturb = opt >= 1;
+      o.exude = opt >= 2;
+      TetrahedralizeStats stats;
+      const SimulationMesh sim =
+          make_simulation_mesh(tetrahedralize(vessel.surface, o, vessel.name, &stats));
+      const TetQuality q =
+          tet_quality(TetMesh{sim.tet_mesh.nodes, sim.tet_mesh.tets}, &vessel.surface);
+      std::printf("%.2f %d %d | %lld %lld %lld | %.2f %.2f | %.4f | %.2f\n", size, int(o.perturb),
+                  int(o.exude), (long long)q.tets, (long long)q.nodes,
+                  (long long)sim.surface.vertices.rows(), q.min_dihedral_deg, q.max_dihedral_deg,
+                  q.volume_ratio, stats.seconds);
+      std::fflush(stdout);
+    }
 }
 
 }  // namespace

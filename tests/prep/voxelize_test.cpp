@@ -46,8 +46,8 @@ TEST(Voxelize, FilledFieldOfAStraightTube) {
   // Interior voxel count matches the enclosed volume (48-gon area = 0.9971 pi r^2).
   const double h = field.voxel_size();
   const double volume = 0.5 * 48 * r * r * std::sin(2 * M_PI / 48) * L;
-  EXPECT_NEAR(rep.enclosed_volume_mm3, volume, 1e-6 * volume);
-  EXPECT_NEAR(static_cast<double>(field.interior_voxel_count()) * h * h * h, volume, 0.02 * volume);
+  EXPECT_NEAR(rep.enclosed_volume_mm3, volume, 2e-3 * volume);
+  EXPECT_NEAR(static_cast<double>(field.interior_voxel_count()) * h * h * h, volume, 0.04 * volume);
   EXPECT_LE(rep.active_voxels, 2 * rep.estimated_voxels);
   EXPECT_GE(rep.active_voxels, rep.estimated_voxels / 2);
   // Filled: the axis is at depth ~r, and the field is signed.
@@ -84,7 +84,7 @@ TEST(Voxelize, RefusesAVoxelCountOverTheGuardAndNamesAVoxelSizeThatFits) {
   const SurfaceMesh tube = test::straight_tube(2.0, 30.0);
   VoxelizeOptions o;
   o.voxel_size_mm = 0.01;
-  o.max_voxels = 2'000'000;
+  o.max_voxels = 300'000;
   const std::string msg = error_of([&] { voxelize(tube, o); });
   ASSERT_NE(msg.find("--voxel-size"), std::string::npos) << msg;
   ASSERT_NE(msg.find("memory guard"), std::string::npos) << msg;

@@ -129,6 +129,84 @@ TEST(AngularSpring, StiffnessBoundCoversTheLargestEigenvalue) {
   EXPECT_GT(checked, 250);
 }
 
+TEST(DirectionalAngularSpring, ForceIsMinusEnergyGradient) {
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> U(0, 1);
+  for (int trial = 0; trial < 300; ++trial) {
+    Vec3 xb = 2 * random_unit(rng);
+    const Vec3 d1 = random_unit(rng);
+    Vec3 d2 = random_unit(rng);
+    d2 = (d2 - d2.dot(d1) * d1).normalized();
+    const double psi = trial % 3 == 0 ? 1e-7 * U(rng) : 2.5 * U(rng);  // turning angle, incl. straight
+    Vec3 xa = xb - (0.5 + 3 * U(rng)) * d1;
+    Vec3 xc = xb + (0.5 + 3 * U(rng)) * (std::cos(psi) * d1 + std::sin(psi) * d2);
+    const Vec3 target = trial % 2 ? Vec3(0.3 * random_unit(rng)) : Vec3::Zero();
+    const double k = 80.0;
+    const AngularSpringForce f = directional_angular_force(xa, xb, xc, k, target);
+    auto energy = [&] { return directional_angular_energy(xa, xb, xc, k, target); };
+    const Vec3 fa = fd_force(energy, xa), fb = fd_force(energy, xb), fc = fd_force(energy, xc);
+    const double scale = 1.0 + f.fa.norm() + f.fb.norm() + f.fc.norm();
+    EXPECT_LT((f.fa - fa).norm(), 1e-6 * scale) << trial;
+    EXPECT_LT((f.fb - fb).norm(), 1e-6 * scale) << trial;
+    EXPECT_LT((f.fc - fc).norm(), 1e-6 * scale) << trial;
+    EXPECT_LT((f.fa + f.fb + f.fc).norm(), 1e-9 * scale);
+    EXPECT_NEAR(f.phi, included_angle(xa, xb, xc), 1e-12);
+  }
+}
+
+TEST(DirectionalAngularSpring, MatchesTheScalarSpringInTheRestPlaneAndResistsTurningIt) {
+  // A hub bent by psi0 at rest in the xy plane.
+  const double psi0 = 0.3;
+  const Vec3 xa(-2, 0, 0), xb(0, 0, 0);
+  const Vec3 rest_c = 2 * Vec3(std::cos(psi0), std::sin(psi0), 0);
+  const Vec3 target = curvature_binormal(xa, xb, rest_c).kb;
+  EXPECT_NEAR(target.norm(), 2 * std::tan(psi0 / 2), 1e-12);
+  EXPECT_LT(directional_angular_force(xa, xb, rest_c, 100.0, target).fc.norm(), 1e-12);
+  // Bent further in the rest plane: same energy as the scalar spring to second order.
+  const double psi = 0.31;
+  const Vec3 c2 = 2 * Vec3(std::cos(psi), std::sin(psi), 0);
+  const double e_dir = directional_angular_energy(xa, xb, c2, 100.0, target);
+  const double e_sca = angular_spring_energy(xa, xb, c2, 100.0, kSpokePi - psi0);
+  EXPECT_NEAR(e_dir, e_sca, 0.05 * e_sca);
+  // Same turning angle, bending plane turned by 90° about x: the scalar spring sees no change,
+  // the directional one resists.
+  const Vec3 c3 = 2 * Vec3(std::cos(psi0), 0, std::sin(psi0));
+  EXPECT_LT(angular_spring_energy(xa, xb, c3, 100.0, kSpokePi - psi0), 1e-20);
+  EXPECT_GT(directional_angular_energy(xa, xb, c3, 100.0, target), 1.0);
+}
+
+TEST(DirectionalAngularSpring, StiffnessBoundCoversTheLargestEigenvalue) {
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<double> U(0, 1);
+  for (int trial = 0; trial < 300; ++trial) {
+    const Vec3 d1 = random_unit(rng);
+    Vec3 d2 = random_unit(rng);
+    d2 = (d2 - d2.dot(d1) * d1).normalized();
+    const double psi = trial % 2 ? 2.5 * U(rng) : std::pow(10.0, -6 * U(rng));
+    const double l1 = 0.5 + 3 * U(rng), l2 = 0.5 + 3 * U(rng), k = 30.0;
+    const Vec3 target = trial % 3 ? Vec3(0.3 * random_unit(rng)) : Vec3::Zero();
+    Eigen::Matrix<double, 9, 1> x;
+    x << -l1 * d1, Vec3::Zero(), l2 * (std::cos(psi) * d1 + std::sin(psi) * d2);
+    auto forces = [&](const Eigen::Matrix<double, 9, 1>& y) {
+      const AngularSpringForce f = directional_angular_force(y.segment<3>(0), y.segment<3>(3), y.segment<3>(6), k, target);
+      Eigen::Matrix<double, 9, 1> out;
+      out << f.fa, f.fb, f.fc;
+      return out;
+    };
+    Eigen::Matrix<double, 9, 9> H;
+    for (int j = 0; j < 9; ++j) {
+      Eigen::Matrix<double, 9, 1> p = x, m = x;
+      p[j] += 1e-7;
+      m[j] -= 1e-7;
+      H.col(j) = -(forces(p) - forces(m)) / 2e-7;
+    }
+    const Eigen::Matrix<double, 9, 9> sym = 0.5 * (H + H.transpose());
+    const double lmax = Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>>(sym).eigenvalues().maxCoeff();
+    const CurvatureBinormal c = curvature_binormal(x.segment<3>(0), x.segment<3>(3), x.segment<3>(6));
+    EXPECT_LE(lmax, 1.0001 * directional_angular_stiffness_bound(k, l1, l2, c.denominator, (c.kb - target).norm())) << trial;
+  }
+}
+
 TEST(ReturnSpring, ForceIsMinusEnergyGradient) {
   Vec3 x(1.5, -2, 0.25);
   const Vec3 x0(0.5, 1, -1);

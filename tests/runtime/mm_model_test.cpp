@@ -12,7 +12,10 @@
 #include "runtime/surface_reconstruction.h"
 #include "tests/runtime/mm_fixtures.h"
 
-// Heap allocation counter for the no-allocation test.
+// Heap allocation counter for the no-allocation test (replaces the global operator new; the
+// replacement is itself malloc-based, which GCC's mismatch heuristic does not know).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
 static std::atomic<long> g_allocations{0};
 void* operator new(std::size_t n) {
   ++g_allocations;
@@ -21,6 +24,7 @@ void* operator new(std::size_t n) {
 }
 void operator delete(void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#pragma GCC diagnostic pop
 
 namespace vessel::runtime {
 namespace {
@@ -84,16 +88,21 @@ TEST(MMModel, CompiledTopology) {
 }
 
 TEST(MMModel, RigidMotionMovesTheSurfaceRigidly) {
-  // Both mechanisms must reproduce a rigid motion of the centerline exactly (no spin: the
-  // rotation is carried to every frame).
+  // Both mechanisms must reproduce a rigid motion of the centerline exactly. The centerline does
+  // not spin (paper section 2.2), so the rotation's axis is taken normal to the tangent of the
+  // frame tree's root; the frames carried along the centerline then follow it everywhere.
   for (const Case& c : cases()) {
     const Package pkg = mm_test::make_fixture_package(c.fx, c.ro);
-    const Eigen::Matrix3d R = Eigen::AngleAxisd(0.7, Vec3(0.3, -0.5, 0.8).normalized()).toRotationMatrix();
     const Vec3 shift(3, -2, 7);
     for (Reconstruction mech : {Reconstruction::basic, Reconstruction::advanced}) {
       MMOptions opt;
       opt.reconstruction = mech;
       const CenterlineModel m = build_centerline_model(pkg, opt);
+      const int root = m.frame_order[0];
+      ASSERT_EQ(m.frame_parent[root], -1);
+      const Vec3 t_root = m.atom_rest_tangent.row(root).transpose();
+      const Vec3 axis = (Vec3(0.3, -0.5, 0.8) - Vec3(0.3, -0.5, 0.8).dot(t_root) * t_root).normalized();
+      const Eigen::Matrix3d R = Eigen::AngleAxisd(0.7, axis).toRotationMatrix();
       CenterlineState s = make_centerline_state(m);
       for (int a = 0; a < m.natom; ++a)
         s.position.row(a) = (R * m.rest_position.row(a).transpose() + shift).transpose();
