@@ -129,23 +129,25 @@ class Remesher {
   }
 
   // Is the triangle with corners q a decent triangle facing out of the surface? Judged against
-  // the implicit surface's normal, not the old triangle's, which for a marching-tetrahedra
-  // sliver may point anywhere.
-  bool acceptable(const std::array<Vector3d, 3>& q) const {
+  // the implicit surface's normal where the operation happens (`outward`, unit), not the old
+  // triangle's, which for a marching-tetrahedra sliver may point anywhere. Triangles are about
+  // an edge long, so the surface turns by far less than the 60 degrees allowed across them.
+  bool acceptable(const std::array<Vector3d, 3>& q, const Vector3d& outward) const {
     const Vector3d n = (q[1] - q[0]).cross(q[2] - q[0]);
     const double twice_area = n.norm();
     if (twice_area < 1e-4 * target_ * target_) return false;
-    return n.dot(surface_normal((q[0] + q[1] + q[2]) / 3.0)) > 0.5 * twice_area;  // within 60 deg
+    return n.dot(outward) > 0.5 * twice_area;  // within 60 degrees
   }
 
   // Is triangle t, with vertex `moved` (and `replaced`) at `p`, still acceptable?
-  bool stays_valid(const Triangle& t, int32_t moved, const Vector3d& p, int32_t replaced = -1) const {
+  bool stays_valid(const Triangle& t, int32_t moved, const Vector3d& p, const Vector3d& outward,
+                   int32_t replaced = -1) const {
     std::array<Vector3d, 3> q;
     for (int k = 0; k < 3; ++k) {
       const int32_t v = t[size_t(k)];
       q[size_t(k)] = (v == moved || v == replaced) ? p : x_[size_t(v)];
     }
-    return acceptable(q);
+    return acceptable(q, outward);
   }
 
   bool inside_half_spaces(const Vector3d& p) const {
@@ -179,18 +181,24 @@ class Remesher {
     return int32_t(x_.size() - 1);
   }
 
-  // All edges (a < b) currently alive, sorted.
+  // Every alive edge once, as (a, b) with a < b, in triangle order (deterministic). An interior
+  // edge is traversed both ways, so it is taken where it runs upwards; a boundary edge running
+  // downwards has no upward twin and is taken there.
   std::vector<std::pair<int32_t, int32_t>> edges() const {
     std::vector<std::pair<int32_t, int32_t>> e;
+    e.reserve(tri_.size() * 3 / 2 + 16);
+    std::array<int32_t, 2> et{};
     for (size_t t = 0; t < tri_.size(); ++t) {
       if (!tri_alive_[t]) continue;
       for (int k = 0; k < 3; ++k) {
         const int32_t a = tri_[t][size_t(k)], b = tri_[t][size_t((k + 1) % 3)];
-        e.emplace_back(std::min(a, b), std::max(a, b));
+        if (a < b) {
+          e.emplace_back(a, b);
+        } else if (is_boundary(a) && is_boundary(b) && edge_triangles(a, b, et) == 1) {
+          e.emplace_back(b, a);
+        }
       }
     }
-    std::sort(e.begin(), e.end());
-    e.erase(std::unique(e.begin(), e.end()), e.end());
     return e;
   }
 
@@ -273,11 +281,12 @@ class Remesher {
     for (int32_t v : na) if (v != b && (p - x_[size_t(v)]).norm() > high) return false;
     for (int32_t v : nb) if (v != a && (p - x_[size_t(v)]).norm() > high) return false;
     if (!circles_.empty() && !is_boundary(keep) && !inside_half_spaces(p)) return false;
+    const Vector3d outward = surface_normal(p);
     for (int32_t v : {a, b}) {
       for (int32_t t : vertex_tris_[size_t(v)]) {
         const Triangle& tr = tri_[size_t(t)];
         if (has(tr, a) && has(tr, b)) continue;
-        if (!stays_valid(tr, a, p, b)) return false;
+        if (!stays_valid(tr, a, p, outward, b)) return false;
       }
     }
     // Collapse gone -> keep.
@@ -324,8 +333,10 @@ class Remesher {
   }
 
   bool flip_is_sound(const Triangle& n1, const Triangle& n2) const {
+    // n1 and n2 share the new diagonal (their vertices 2 and 0/1): judge at its midpoint.
+    const Vector3d outward = surface_normal(0.5 * (x_[size_t(n1[1])] + x_[size_t(n1[2])]));
     for (const Triangle& t : {n1, n2}) {
-      if (!acceptable({x_[size_t(t[0])], x_[size_t(t[1])], x_[size_t(t[2])]})) return false;
+      if (!acceptable({x_[size_t(t[0])], x_[size_t(t[1])], x_[size_t(t[2])]}, outward)) return false;
     }
     return normal_of(n1).normalized().dot(normal_of(n2).normalized()) > 0.5;
   }
@@ -356,8 +367,9 @@ class Remesher {
         p = project_to_surface(f_, x_[vi] + step * move);
         if (!circles_.empty() && !inside_half_spaces(p)) continue;
       }
+      const Vector3d outward = surface_normal(p);
       bool ok = true;
-      for (int32_t t : vertex_tris_[vi]) ok = ok && stays_valid(tri_[size_t(t)], v, p);
+      for (int32_t t : vertex_tris_[vi]) ok = ok && stays_valid(tri_[size_t(t)], v, p, outward);
       if (ok) x_[vi] = p;
     }
   }

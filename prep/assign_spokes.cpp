@@ -69,6 +69,12 @@ void check_inputs(const SurfaceMesh& surface, const PlacedMedialAtoms& placed, c
       throw InputError(file, "medial atoms",
                        "branch_atoms names atom " + std::to_string(placed.branch_atoms[i]) +
                            " but there are " + std::to_string(natom));
+  // A spoke's axis is the direction to a neighbour atom: consecutive atoms must not coincide.
+  for (Eigen::Index b = 0; b + 1 < off.size(); ++b)
+    for (int32_t i = off[b] + 1; i < off[b + 1]; ++i)
+      if (a.position.row(placed.branch_atoms[i]) == a.position.row(placed.branch_atoms[i - 1]))
+        throw InputError(file, "medial atoms",
+                         "branch " + std::to_string(b) + " has two consecutive atoms at the same position");
 }
 
 // A segment touching the surface within this fraction of the atom radius of B touches it at B.
@@ -185,18 +191,20 @@ SpokesSection assign_spokes(const SurfaceMesh& surface, const PlacedMedialAtoms&
   spokes.plane_normal.resize(nvert, 3);
 
   t0 = Clock::now();
-  std::vector<std::pair<double, Candidate>> by_branch(static_cast<size_t>(nbranch));
-  std::vector<double> branch_distance(static_cast<size_t>(nbranch));
-  std::vector<std::pair<double, int32_t>> by_atom;
+  std::vector<double> branch_distance(static_cast<size_t>(nbranch));  // squared, mm^2
+  std::vector<std::pair<double, int32_t>> by_atom;                      // (squared distance, atom)
   std::vector<Candidate> candidates;
   const size_t max_candidates = options.max_candidates > 0 ? size_t(options.max_candidates)
                                                            : std::numeric_limits<size_t>::max();
   for (int32_t v = 0; v < nvert; ++v) {
     const Vec3 c = surface.vertices.row(v).transpose();
-    // 1-2: the cross-section hub of each branch: nearer end of the nearest atom-polyline segment.
+    // 1: the cross-section hub: on the branch whose atom polyline passes nearest to C, the nearer
+    // end of the nearest segment.
+    Candidate first{-1, -1};
+    double first_distance = std::numeric_limits<double>::infinity();
     for (int32_t b = 0; b < nbranch; ++b) {
       double best = std::numeric_limits<double>::infinity();
-      Candidate hub{b, 0};
+      int32_t index = 0;
       for (int32_t i = 0; i + 1 < chain_size(b); ++i) {
         const Vec3 p = atom_pos(chain_atom(b, i)), q = atom_pos(chain_atom(b, i + 1));
         const Vec3 pq = q - p;
@@ -205,37 +213,31 @@ SpokesSection assign_spokes(const SurfaceMesh& surface, const PlacedMedialAtoms&
         const double d2 = (p + t * pq - c).squaredNorm();
         if (d2 < best) {
           best = d2;
-          hub.index = t < 0.5 ? i : i + 1;
+          index = t < 0.5 ? i : i + 1;
         }
       }
-      by_branch[size_t(b)] = {best, hub};
       branch_distance[size_t(b)] = best;
-    }
-    std::stable_sort(by_branch.begin(), by_branch.end(),
-                     [](const auto& x, const auto& y) { return x.first < y.first; });
-    candidates.clear();
-    for (const auto& e : by_branch) candidates.push_back(e.second);
-
-    int32_t chosen = -1;
-    for (size_t k = 0; k < candidates.size() && k < max_candidates; ++k)
-      if (visible(chain_atom(candidates[k].branch, candidates[k].index), v)) {
-        chosen = int32_t(k);
-        break;
+      if (best < first_distance) {
+        first_distance = best;
+        first = {b, index};
       }
-    // 3: every atom by distance to C, on the branch (of those it lies on) nearest to C.
-    if (chosen < 0 && candidates.size() < max_candidates) {
+    }
+    candidates.assign(1, first);
+    int32_t chosen = visible(chain_atom(first.branch, first.index), v) ? 0 : -1;
+    // 2: every other atom by distance to C (short spokes first: the next atom inwards for a cap
+    // rim, the node's own branch for a wall hidden from the nearest branch), each on the branch
+    // (of those it lies on) that passes nearest to C.
+    if (chosen < 0 && max_candidates > 1) {
       by_atom.clear();
       for (int32_t a = 0; a < natom; ++a) by_atom.emplace_back((atom_pos(a) - c).squaredNorm(), a);
       std::sort(by_atom.begin(), by_atom.end());
+      const int32_t first_atom = chain_atom(first.branch, first.index);
       for (const auto& [d2, a] : by_atom) {
         if (candidates.size() >= max_candidates) break;
+        if (a == first_atom) continue;
         Candidate best = places[size_t(a)].front();
         for (const Candidate& p : places[size_t(a)])
           if (branch_distance[size_t(p.branch)] < branch_distance[size_t(best.branch)]) best = p;
-        const bool tried = std::any_of(candidates.begin(), candidates.end(), [&](const Candidate& x) {
-          return chain_atom(x.branch, x.index) == a;
-        });
-        if (tried) continue;
         candidates.push_back(best);
         if (visible(a, v)) {
           chosen = int32_t(candidates.size() - 1);
@@ -250,7 +252,7 @@ SpokesSection assign_spokes(const SurfaceMesh& surface, const PlacedMedialAtoms&
       chosen = 0;
     }
     const Candidate hub = candidates[size_t(chosen)];
-    if (hub.branch != candidates[0].branch) ++rep.other_branch;
+    if (hub.branch != first.branch) ++rep.other_branch;
 
     // Encode (common/spoke_geometry.h), with neighbours along the hub's branch.
     const int32_t atom_b = chain_atom(hub.branch, hub.index);

@@ -37,13 +37,9 @@ struct AssignSpokesReport {
 // Hub choice, in order (the first candidate that can see C wins):
 //   1. the cross-section hub: the nearest point to C on the atom polylines of all branches gives
 //      a branch and a segment; its nearer atom is the hub;
-//   2. the cross-section hub on every other branch, by increasing distance to that branch;
-//   3. every atom by increasing distance to C (up to options.max_candidates in all).
-// A junction atom is on several branches; a candidate is always a pair (atom, branch), and the
-// branch gives the spoke's neighbours A = the atom before B and D = the atom after B along it
-// (atom_prev / atom_next; -1 where B ends the branch: the runtime mirrors the other one
-// through B).
-//
+//   2. every other atom by increasing distance to C (short spokes first: for a cap rim node the
+//      next atom inwards, for a wall node near a junction that its nearest branch cannot see, an
+//      atom of its own branch), up to options.max_candidates candidates in all.
 // Visibility: the segment BC must lie inside the vessel. A CGAL AABB tree of the surface
 // triangles finds every triangle the closed segment BC meets (exact predicates). Triangles
 // around C are allowed (BC ends there), and so are triangles that pass within 1e-6 x the atom

@@ -26,8 +26,12 @@ struct CenterlineOptions {
   // TEASAR penalty (Bitter et al. 2001; kimimaro's trace.py): the cost of a unit of path length
   // through a voxel is 1 + penalty_scale x (1 - DBF/M)^penalty_power, with DBF the voxel's
   // distance from the boundary and M = 1.01 x the largest DBF.
+  // Plus ridge_weight x (M/DBF)^2 (the 1/R^2 of VMTK-style costs): TEASAR's term is flat where
+  // DBF > ~M/2, so in a wide or flattened trunk two paths could run side by side; this term
+  // keeps every path on the ridge of the distance field there.
   double penalty_scale = 5000.0;
   double penalty_power = 16.0;
+  double ridge_weight = 1.0;
   // A free end (an extremity without a cap) becomes a branch only when its excess length (its
   // geodesic distance from the skeleton minus the inscribed radius where it attaches) is at least
   // min_branch_over_parent_radius x that radius and min_branch_over_radius x its own radius.

@@ -31,8 +31,9 @@ struct PlacedMedialAtoms {
 };
 
 // Length-weighted mean radius of the centerline times `factor`, mm: the automatic atom spacing.
-// On the VMTK aorta (mean radius ~ 4 mm, see /work/notes/atoms.md) factor 0.5 gives ~2 mm,
-// comparable to the default tet size, so each atom carries a ring or two of surface nodes.
+// On the VMTK aorta (length-weighted mean radius 5.1 mm with prep's centerline) factor 0.5 gives
+// 2.6 mm and 59 atoms on 3 branches: a spacing comparable to the default tet size, so each atom
+// carries one or two rings of surface nodes, and theta stays within ~15 degrees of 90.
 double default_atom_spacing(const CenterlineSection& centerline, double factor = 0.5);
 
 // Places atoms evenly (by arc length) along each branch of `centerline`, always including the
@@ -47,11 +48,14 @@ double default_atom_spacing(const CenterlineSection& centerline, double factor =
 //               tangent is the central difference of the neighbouring atoms (one-sided at a
 //               branch end); the normal is carried from atom to atom by parallel transport, the
 //               smallest rotation taking one tangent to the next (spoke::transport), so the frame
-//               does not twist about the centerline (rotation-minimizing, discrete). The first
-//               branch that reaches an atom sets its frame: a branch starting at an atom that
-//               already has a frame (a junction) starts from that frame transported onto its own
-//               tangent; any other branch starts from the world axis least aligned with its
-//               tangent, projected (deterministic).
+//               does not twist about the centerline (rotation-minimizing, discrete: the twist
+//               error against the exact rotation-minimizing frame of a helix is O(spacing^2),
+//               4e-3 rad over 1.5 turns at 1 mm). Branches are framed in index order, and the
+//               first branch that reaches an atom sets its frame. A branch with an end atom that
+//               already has a frame (a junction) is walked from that end, starting from that
+//               frame transported onto its own tangent, so frames continue through junctions;
+//               any other branch starts at its first atom from the world axis least aligned with
+//               its tangent, projected (deterministic).
 //   branch    : the first branch (lowest index) the atom lies on;
 //   junction  : 1 if the atom is a centerline junction point;
 //   springs   : one per pair of consecutive atoms of a branch (no duplicates).

@@ -290,9 +290,12 @@ CenterlineSection refine_centerline(const DistanceField& field,
     auto cap_depth = [&](int k, const Vector3d& p) {
       return (side[k]->position - p).dot(side[k]->normal);
     };
-    auto in_cap_zone = [&](const Vector3d& p, int* which) {
+    // (`arc` and `length`: the point's arc length along the polyline and the polyline's; only
+    // the stretch next to the cap counts: a curved vessel can come back across the cap's plane.)
+    auto in_cap_zone = [&](const Vector3d& p, double arc, double length, int* which) {
       for (int k = 0; k < 2; ++k)
-        if (side[k]->type == EndType::cap && cap_depth(k, p) < 1.2 * side[k]->radius) {
+        if (side[k]->type == EndType::cap && (k == 0 ? arc : length - arc) < 2.0 * side[k]->radius &&
+            cap_depth(k, p) < 1.2 * side[k]->radius) {
           if (which) *which = k;
           return true;
         }
@@ -317,7 +320,7 @@ CenterlineSection refine_centerline(const DistanceField& field,
       const size_t hi = side[1]->type == EndType::free ? poly.size() : poly.size() - 1;
       for (size_t i = lo; i < hi; ++i) {
         int k = -1;
-        if (in_cap_zone(poly[i], &k)) {
+        if (in_cap_zone(poly[i], s[i], s.back(), &k)) {
           next[i] = side[k]->position - std::max(0.0, cap_depth(k, poly[i])) * side[k]->normal;
           continue;
         }
@@ -329,26 +332,41 @@ CenterlineSection refine_centerline(const DistanceField& field,
       poly.swap(next);
     }
 
-    // (d) Free ends: extend along the end tangent to the surface.
-    double zone[2] = {0.0, 0.0};  // arc length of each free end's extension, mm
+    // (d) Free ends: march outward from the trimmed end, a quarter radius per step, each new
+    //     point refined in its normal plane (a move of at most a quarter step, so the march
+    //     follows a curved vessel), while the distance there stays above 85% of the previous
+    //     point's: below that the end itself limits the inscribed sphere (within ~one radius
+    //     of a flat end). From there, straight along the tangent to the surface.
+    double zone[2] = {0.0, 0.0};  // arc length of each free end's straight last stretch, mm
     for (int k = 0; k < 2; ++k) {
       if (side[k]->type != EndType::free) continue;
-      Vector3d end_pt = k == 0 ? poly.front() : poly.back();
-      Vector3d dir;
-      if (poly.size() >= 2) {
+      // Work on the polyline oriented so that the free end is at the back.
+      if (k == 0) std::reverse(poly.begin(), poly.end());
+      auto end_tangent = [&]() -> Vector3d {
+        if (poly.size() < 2) return k == 0 ? Vector3d(-raw_chord) : raw_chord;
         const std::vector<double> s = arc_lengths(poly);
-        const double r = field.surface_distance(end_pt);
+        const double r = field.surface_distance(poly.back());
         const double back = std::min(s.back(), std::max(r, 4.0 * h));
-        const Vector3d inner = k == 0 ? point_at(poly, s, back) : point_at(poly, s, s.back() - back);
-        dir = (end_pt - inner).normalized();
-      } else {
-        dir = k == 0 ? Vector3d(-raw_chord) : raw_chord;
+        return (poly.back() - point_at(poly, s, s.back() - back)).normalized();
+      };
+      Vector3d dir = end_tangent();
+      double r_ref = field.surface_distance(poly.back());
+      for (int it = 0; it < 10000; ++it) {
+        const double step = std::max(0.25 * r_ref, h);
+        const Vector3d q = poly.back() + step * dir;
+        if (!field.inside(q)) break;
+        const Vector3d q2 = maximize_in_normal_plane(field, q, dir, 0.25 * step);
+        const double d2 = field.surface_distance(q2);
+        if (d2 < 0.85 * r_ref) break;
+        poly.push_back(q2);
+        r_ref = d2;
+        dir = end_tangent();
       }
-      const double limit = (std::isfinite(trim[k]) ? 2.0 * trim[k] : 2.0 * field.max_interior_distance()) + 4.0 * h;
-      const Vector3d x = exit_point(field, end_pt, dir, limit);
-      zone[k] = (x - end_pt).norm();
-      if (k == 0) poly.insert(poly.begin(), x);
-      else poly.push_back(x);
+      const Vector3d last = poly.back();
+      const Vector3d x = exit_point(field, last, dir, 2.0 * r_ref + 4.0 * h);
+      zone[k] = (x - last).norm();
+      poly.push_back(x);
+      if (k == 0) std::reverse(poly.begin(), poly.end());
     }
 
     // (e) Light smoothing ([1 2 1] / 4, ends fixed) and the final uniform resampling.
@@ -360,19 +378,33 @@ CenterlineSection refine_centerline(const DistanceField& field,
     if (poly.size() >= 2) poly = resample(poly, spacing);
     if (poly.size() < 2) poly.push_back(poly.front());  // cannot happen; keeps indices valid
 
-    // (f) Radii and the shared node points.
+    // (f) Radii: the exact distance to the surface (the maximal inscribed sphere). In an end
+    //     zone the end itself limits that sphere, so the zone gets the radius of the nearest
+    //     point outside it (the vessel's, as a distance field of the uncut vessel would give).
     const std::vector<double> s = arc_lengths(poly);
     std::vector<double> rad(poly.size(), 0.0);
+    std::vector<char> zoned(poly.size(), 0);
     for (size_t i = 0; i < poly.size(); ++i) {
-      const Vector3d t = tangent_at(poly, s, i, std::max(spacing, 2.0 * h));
-      const bool free_zone = (side[0]->type == EndType::free && s[i] < zone[0]) ||
-                             (side[1]->type == EndType::free && s.back() - s[i] < zone[1]);
-      if (in_cap_zone(poly[i], nullptr) || free_zone) rad[i] = in_plane_radius(field, poly[i], t);
-      else rad[i] = field.surface_distance(poly[i]);
+      const bool free_zone = (side[0]->type == EndType::free && s[i] <= zone[0] + 1e-9) ||
+                             (side[1]->type == EndType::free && s.back() - s[i] <= zone[1] + 1e-9);
+      zoned[i] = in_cap_zone(poly[i], s[i], s.back(), nullptr) || free_zone ||
+                 (i == 0 && side[0]->type != EndType::junction) ||
+                 (i + 1 == poly.size() && side[1]->type != EndType::junction);
+      rad[i] = field.surface_distance(poly[i]);
     }
-    // End points lie on the surface: give them their neighbour's radius.
-    if (side[0]->type != EndType::junction && poly.size() > 1) rad.front() = rad[1];
-    if (side[1]->type != EndType::junction && poly.size() > 1) rad.back() = rad[rad.size() - 2];
+    {
+      size_t a = 0, z = poly.size();
+      while (a < poly.size() && zoned[a]) ++a;  // first point outside the start zone
+      while (z > a && zoned[z - 1]) --z;        // one past the last point outside the end zone
+      if (a >= z) {  // all in end zones: a stub; the in-plane radius at its middle
+        const size_t m = poly.size() / 2;
+        const double r = in_plane_radius(field, poly[m], tangent_at(poly, s, m, std::max(spacing, 2.0 * h)));
+        std::fill(rad.begin(), rad.end(), r);
+      } else {
+        for (size_t i = 0; i < a; ++i) rad[i] = rad[a];
+        for (size_t i = z; i < poly.size(); ++i) rad[i] = rad[z - 1];
+      }
+    }
     if (side[0]->type == EndType::junction) rad.front() = side[0]->radius;
     if (side[1]->type == EndType::junction) rad.back() = side[1]->radius;
 

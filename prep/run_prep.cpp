@@ -17,12 +17,14 @@
 #include "prep/cap_holes.h"
 #include "prep/extract_boundary_surface.h"
 #include "prep/extract_centerline.h"
+#include "prep/find_flat_caps.h"
 #include "prep/import_mesh.h"
 #include "prep/place_medial_atoms.h"
 #include "prep/read_tet_mesh.h"
 #include "prep/repair_mesh.h"
 #include "prep/tet_quality.h"
 #include "prep/tetrahedralize.h"
+#include "prep/tetrahedralize_keeping_surface.h"
 #include "prep/voxelize.h"
 
 namespace vessel::prep {
@@ -164,9 +166,13 @@ PrepResult run_prep(const std::string& input_path, const PrepOptions& options) {
     closed = capped.mesh;
     caps = capped.caps;
     warn("capped " + std::to_string(caps.size()) + " open end(s) flat");
+  } else {
+    // A closed vessel whose ends were already capped flat: its caps are where the centerline ends.
+    caps = find_flat_caps(closed);
+    if (!caps.empty()) clock.say("  found " + std::to_string(caps.size()) + " flat end cap(s) in the closed surface");
   }
   clock.end(std::to_string(closed.triangles.rows()) + " triangles, closed, " + std::to_string(caps.size()) +
-            " cap(s) added");
+            " cap(s)");
 
   // 3. Voxelize ----------------------------------------------------------------------------
   clock.begin("voxelize");
@@ -197,8 +203,13 @@ PrepResult run_prep(const std::string& input_path, const PrepOptions& options) {
   if (tet_size <= 0) tet_size = default_tet_size(centerline);
   TetMesh tets;
   TetrahedralizeStats tet_stats;
+  KeepSurfaceStats keep_stats;
   if (user_tets) {
     tets = std::move(*user_tets);
+  } else if (options.keep_surface) {
+    KeepSurfaceOptions keep_options;
+    keep_options.interior_spacing_mm = tet_size;
+    tets = tetrahedralize_keeping_surface(closed, keep_options, input_path, &keep_stats);
   } else {
     TetrahedralizeOptions tet_options;
     tet_options.tet_size_mm = tet_size;
@@ -209,7 +220,10 @@ PrepResult run_prep(const std::string& input_path, const PrepOptions& options) {
   if (quality.inverted_tets > 0 || quality.degenerate_tets > 0)
     throw InputError(input_path, "tet mesh", std::to_string(quality.inverted_tets) + " inverted and " +
                                                  std::to_string(quality.degenerate_tets) + " degenerate tets");
-  clock.end(std::string(user_tets ? "user mesh: " : "Mesh_3 at " + fmt("%.2f", tet_size) + " mm: ") +
+  const std::string tet_method = user_tets ? std::string("user mesh: ")
+                                 : options.keep_surface ? "Delaunay keeping the surface, interior " + fmt("%.2f", tet_size) + " mm: "
+                                                        : "Mesh_3 at " + fmt("%.2f", tet_size) + " mm: ";
+  clock.end(tet_method +
             std::to_string(sim.tet_mesh.tets.rows()) + " tets, " + std::to_string(sim.tet_mesh.nodes.rows()) +
             " nodes, " + std::to_string(sim.surface.vertices.rows()) + " surface nodes; dihedral " +
             fmt("%.1f", quality.min_dihedral_deg) + " to " + fmt("%.1f", quality.max_dihedral_deg) + " deg");
@@ -255,6 +269,7 @@ PrepResult run_prep(const std::string& input_path, const PrepOptions& options) {
       {"tet_size_mm", user_tets ? 0.0 : tet_size},
       {"tet_size_automatic", options.tet_size_mm <= 0},
       {"tet_input", tet_input},
+      {"keep_surface", options.keep_surface},
       {"centerline_spacing_mm", cl_report.spacing_mm},
       {"centerline_penalty_scale", cl_options.penalty_scale},
       {"centerline_penalty_power", cl_options.penalty_power},
@@ -285,6 +300,7 @@ PrepResult run_prep(const std::string& input_path, const PrepOptions& options) {
       {"input_vertices", input_surface.vertices.rows()},
       {"input_triangles", input_surface.triangles.rows()},
       {"caps", caps.size()},
+      {"caps_added", repaired.report.boundary_loops.size()},
       {"voxels", vox_report.active_voxels},
       {"interior_voxels", vox_report.interior_voxels},
       {"end_points", cl_report.end_points},

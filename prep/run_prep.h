@@ -16,6 +16,9 @@ struct PrepOptions {
   double voxel_size_mm = 0.0;   // 0 = automatic: a fraction of the smallest vessel radius
   double atom_spacing_mm = 0.0; // 0 = automatic: from the mean radius (prep/place_medial_atoms.h)
   double tet_size_mm = 0.0;     // 0 = automatic: from the smallest vessel radius
+  // Keep the input surface as the tet mesh's boundary (prep/tetrahedralize_keeping_surface.h)
+  // instead of letting Mesh_3 re-sample it; tet_size_mm is then the interior lattice spacing.
+  bool keep_surface = false;
   double max_voxels = 80e6;     // memory guard of the voxelization (about 40 bytes a voxel)
   bool keep_largest_component = true;   // otherwise several components are refused
   bool allow_self_intersections = false;  // refused by default: OpenVDB tolerates them, physics does not

@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <functional>
 #include <limits>
 #include <queue>
@@ -31,6 +32,12 @@ std::string fmt(double x) {
 
 std::string point_str(const Vector3d& p) {
   return "(" + fmt(p.x()) + ", " + fmt(p.y()) + ", " + fmt(p.z()) + ")";
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+  return v[v.size() / 2];
 }
 
 // The 26 neighbours of a voxel and their distances in voxels.
@@ -97,6 +104,13 @@ class Dijkstra {
   explicit Dijkstra(const Interior& in)
       : in_(in), dist(in.coord.size(), kInf), pred(in.coord.size(), -1),
         origin(in.coord.size(), -1) {}
+
+  void reset() {
+    std::fill(dist.begin(), dist.end(), kInf);
+    std::fill(pred.begin(), pred.end(), -1);
+    std::fill(origin.begin(), origin.end(), -1);
+    heap_ = {};
+  }
 
   void seed(int32_t v, double d) {
     if (d < dist[v]) {
@@ -289,38 +303,69 @@ VoxelSkeleton trace_skeleton(const DistanceField& field, const CenterlineCaps& c
   // Penalized distance from the source (TEASAR's PDRF as a per-length cost).
   std::vector<int32_t> parent;  // shortest-path tree of the penalized cost (n)
   std::vector<double> cost_to_source;
+  std::vector<float> weight(in.coord.size());  // cost per mm through each voxel (n)
   {
     const double M = 1.01 * in.max_dbf;
-    std::vector<float> weight(in.coord.size());
     for (int32_t v = 0; v < in.size(); ++v)
       weight[v] = static_cast<float>(
-          1.0 + options.penalty_scale * std::pow(std::max(0.0, 1.0 - in.dbf[v] / M), options.penalty_power));
+          1.0 + options.penalty_scale * std::pow(std::max(0.0, 1.0 - in.dbf[v] / M), options.penalty_power) +
+          options.ridge_weight * std::pow(M / std::max(static_cast<double>(in.dbf[v]), 1e-3 * h), 2.0));
+  }
+  auto penalized_tree = [&](int32_t from) {
     Dijkstra pdrf(in);
-    pdrf.seed(source, 0.0);
+    pdrf.seed(from, 0.0);
     pdrf.run([&](int32_t u, int32_t v, double len) { return len * 0.5 * (weight[u] + weight[v]); });
     parent = std::move(pdrf.pred);
     cost_to_source = std::move(pdrf.dist);
-  }
+  };
+  penalized_tree(source);
 
-  // The skeleton tree: voxels on a traced path.
+  // The skeleton tree. Like TEASAR, a new path is traced along the penalized tree only until it
+  // enters the inscribed sphere of a skeleton voxel, and is then attached to that voxel (the
+  // one whose sphere it is deepest in). Following the penalized tree all the way instead would
+  // let two paths run side by side through a wide trunk, where the penalty is flat, and merge
+  // far from the bifurcation. excess(v) = min over skeleton voxels s of (geodesic(v, s) -
+  // DBF(s)) is <= 0 inside the spheres; `origin` names that s.
   std::vector<char> in_tree(in.coord.size(), 0);
-  in_tree[source] = 1;
+  std::vector<int32_t> tree_parent(in.coord.size(), -1);  // next voxel towards the root (n)
   std::vector<std::vector<int32_t>> paths;  // each traced path, from its end to the tree
   std::vector<int32_t> end_voxel;           // voxel of each end (order of out.ends)
-  // Walks from v towards the source until the first voxel already in the tree (included).
+  Dijkstra excess(in);
+  auto euclid = [](int32_t, int32_t, double len) { return len; };
+  auto reset_tree = [&](int32_t root) {
+    std::fill(in_tree.begin(), in_tree.end(), 0);
+    std::fill(tree_parent.begin(), tree_parent.end(), -1);
+    paths.clear();
+    in_tree[root] = 1;
+    excess.reset();
+    excess.seed(root, -static_cast<double>(in.dbf[root]));
+    excess.run(euclid);
+  };
+  // From v along the penalized tree to the skeleton: ends with the skeleton voxel it attaches to.
   auto trace = [&](int32_t v) {
     std::vector<int32_t> path;
-    while (v >= 0) {
+    while (v >= 0 && !in_tree[v] && excess.dist[v] > 0.0) {
       path.push_back(v);
-      if (in_tree[v]) break;
       v = parent[v];
     }
+    if (v >= 0 && !in_tree[v]) {  // entered a sphere: attach to its centre
+      path.push_back(v);
+      v = excess.origin[v];
+    }
+    if (v >= 0) path.push_back(v);
+    if (std::getenv("VESSEL_DEBUG")) { std::fprintf(stderr, "trace len %zu:", path.size()); for (size_t i = 0; i < path.size(); i += 10) std::fprintf(stderr, " %.2f", excess.dist[path[i]]); std::fprintf(stderr, "\n"); }
     return path;
   };
   auto add_path = [&](const std::vector<int32_t>& path) {
-    for (int32_t v : path) in_tree[v] = 1;
+    for (size_t i = 0; i + 1 < path.size(); ++i) {
+      tree_parent[path[i]] = path[i + 1];
+      in_tree[path[i]] = 1;
+      excess.seed(path[i], -static_cast<double>(in.dbf[path[i]]));
+    }
+    excess.run(euclid);
     paths.push_back(path);
   };
+  reset_tree(source);
 
   // Ends: the caps in input order, then free ends.
   for (Eigen::Index c = 0; c < ncap; ++c) {
@@ -364,12 +409,6 @@ VoxelSkeleton trace_skeleton(const DistanceField& field, const CenterlineCaps& c
   }
 
   // Free ends: the voxel farthest outside the skeleton's inscribed spheres, while it is no spur.
-  // excess(v) = min over skeleton voxels s of (geodesic(v, s) - DBF(s)).
-  Dijkstra excess(in);
-  auto euclid = [](int32_t, int32_t, double len) { return len; };
-  for (int32_t v = 0; v < in.size(); ++v)
-    if (in_tree[v]) excess.seed(v, -static_cast<double>(in.dbf[v]));
-  excess.run(euclid);
   for (;;) {
     int32_t cand = -1;
     double best = 0.0;
@@ -401,8 +440,6 @@ VoxelSkeleton trace_skeleton(const DistanceField& field, const CenterlineCaps& c
     e.position = in.position(cand);
     out.ends.push_back(e);
     end_voxel.push_back(cand);
-    for (int32_t v : path) excess.seed(v, -static_cast<double>(in.dbf[v]));
-    excess.run(euclid);
     if (!elongation_checked) {
       check_elongation();
       elongation_checked = true;
@@ -413,60 +450,87 @@ VoxelSkeleton trace_skeleton(const DistanceField& field, const CenterlineCaps& c
                      "no tube-like structure: no end is farther than two radii from another (a "
                      "blob, deepest point " + fmt(in.max_dbf) + " mm from the wall)");
 
-  // Graph: nodes are the ends and the voxels where paths merge.
-  std::vector<int32_t> children(in.coord.size(), 0);
-  for (int32_t v = 0; v < in.size(); ++v)
-    if (in_tree[v] && v != source) ++children[parent[v]];
-  std::unordered_map<int32_t, int32_t> node_of;  // voxel -> node
-  auto add_node = [&](int32_t v, int32_t end) {
-    auto it = node_of.find(v);
-    if (it != node_of.end()) {
-      if (end >= 0) out.nodes[it->second].end = end;
-      return it->second;
-    }
-    SkeletonNode n;
-    n.position = in.position(v);
-    n.dbf = in.dbf[v];
-    n.end = end;
-    out.nodes.push_back(n);
-    const int32_t id = static_cast<int32_t>(out.nodes.size() - 1);
-    node_of[v] = id;
-    return id;
-  };
-  for (size_t e = 0; e < out.ends.size(); ++e) {
-    out.ends[e].node = add_node(end_voxel[e], static_cast<int32_t>(e));
-  }
-  out.root_node = node_of.at(source);
-  std::vector<int32_t> tree_voxels;
-  for (int32_t v = 0; v < in.size(); ++v)
-    if (in_tree[v]) {
-      tree_voxels.push_back(v);
-      if (children[v] >= 2) add_node(v, -1);
-    }
-  // Branches: from each node but the root up to the next node.
+  // Graph: nodes are the ends and the voxels where paths merge; branches run between them.
   std::vector<SkeletonBranch> branches;
-  std::vector<std::pair<int32_t, int32_t>> node_voxels(node_of.begin(), node_of.end());
-  std::sort(node_voxels.begin(), node_voxels.end(),
-            [](const auto& a, const auto& b) { return a.second < b.second; });
-  for (const auto& [voxel, node] : node_voxels) {
-    if (voxel == source) continue;
-    std::vector<int32_t> chain{voxel};
-    int32_t v = parent[voxel];
-    while (v >= 0 && !node_of.count(v)) {
+  auto build_graph = [&]() {
+    out.nodes.clear();
+    branches.clear();
+    std::vector<int32_t> children(in.coord.size(), 0);
+    for (int32_t v = 0; v < in.size(); ++v)
+      if (in_tree[v] && v != source) ++children[tree_parent[v]];
+    std::unordered_map<int32_t, int32_t> node_of;  // voxel -> node
+    auto add_node = [&](int32_t v, int32_t end) {
+      auto it = node_of.find(v);
+      if (it != node_of.end()) {
+        if (end >= 0) out.nodes[it->second].end = end;
+        return it->second;
+      }
+      SkeletonNode n;
+      n.position = in.position(v);
+      n.dbf = in.dbf[v];
+      n.end = end;
+      out.nodes.push_back(n);
+      const int32_t id = static_cast<int32_t>(out.nodes.size() - 1);
+      node_of[v] = id;
+      return id;
+    };
+    for (size_t e = 0; e < out.ends.size(); ++e) {
+      out.ends[e].node = add_node(end_voxel[e], static_cast<int32_t>(e));
+    }
+    out.root_node = node_of.at(source);
+    for (int32_t v = 0; v < in.size(); ++v)
+      if (in_tree[v] && children[v] >= 2) add_node(v, -1);
+    // Branches: from each node but the root up to the next node.
+    std::vector<std::pair<int32_t, int32_t>> node_voxels(node_of.begin(), node_of.end());
+    std::sort(node_voxels.begin(), node_voxels.end(),
+              [](const auto& a, const auto& b) { return a.second < b.second; });
+    for (const auto& [voxel, node] : node_voxels) {
+      if (voxel == source) continue;
+      std::vector<int32_t> chain{voxel};
+      int32_t v = tree_parent[voxel];
+      while (v >= 0 && !node_of.count(v)) {
+        chain.push_back(v);
+        v = tree_parent[v];
+      }
+      if (v < 0) continue;  // cannot happen: every tree path reaches the source
       chain.push_back(v);
-      v = parent[v];
+      std::reverse(chain.begin(), chain.end());
+      SkeletonBranch b;
+      b.node_a = node_of.at(v);
+      b.node_b = node;
+      for (int32_t c : chain) {
+        b.points.push_back(in.position(c));
+        b.dbf.push_back(in.dbf[c]);
+      }
+      branches.push_back(std::move(b));
     }
-    if (v < 0) continue;  // cannot happen: every tree path reaches the source
-    chain.push_back(v);
-    std::reverse(chain.begin(), chain.end());
-    SkeletonBranch b;
-    b.node_a = node_of.at(v);
-    b.node_b = node;
-    for (int32_t c : chain) {
-      b.points.push_back(in.position(c));
-      b.dbf.push_back(in.dbf[c]);
+  };
+  build_graph();
+
+  // Free ends only: re-root at the widest end. TEASAR's root is an arbitrary extremity, and the
+  // voxels where traced paths merge (the junctions) sit on the root's side of a bifurcation;
+  // rooted at the trunk, the daughters' paths merge where they separate. Width = median DBF
+  // of the end's branch; a change of root needs a 5% wider end.
+  if (source_cap < 0) {
+    std::vector<double> width(out.ends.size(), 0.0);
+    for (const SkeletonBranch& b : branches)
+      for (int32_t n : {b.node_a, b.node_b})
+        if (out.nodes[static_cast<size_t>(n)].end >= 0) {
+          const size_t e = static_cast<size_t>(out.nodes[static_cast<size_t>(n)].end);
+          width[e] = std::max(width[e], median(b.dbf));
+        }
+    size_t best = 0;  // the root is end 0
+    for (size_t e = 1; e < width.size(); ++e)
+      if (width[e] > width[best]) best = e;
+    if (best != 0 && width[best] > 1.05 * width[0]) {
+      std::swap(out.ends[0], out.ends[best]);
+      std::swap(end_voxel[0], end_voxel[best]);
+      source = end_voxel[0];
+      penalized_tree(source);
+      reset_tree(source);
+      for (size_t e = 1; e < end_voxel.size(); ++e) add_path(trace(end_voxel[e]));
+      build_graph();
     }
-    branches.push_back(std::move(b));
   }
 
   // Merge junctions joined by a branch shorter than their radius (one bifurcation resolved as

@@ -57,7 +57,7 @@ void centerline_forces(const CenterlineModel& model, CenterlineState& state) {
         model.angular_directional[g]
             ? kernels::directional_angular_force(row(state.position, a), row(state.position, b), row(state.position, c),
                                                  model.angular_stiffness[g], row(state.angular_target, g))
-            : kernels::angular_spring_force(row(state.position, a), row(state.position, b), row(state.position, c),
+            : kernels::cosine_angular_force(row(state.position, a), row(state.position, b), row(state.position, c),
                                             model.angular_stiffness[g], model.angular_rest_angle[g]);
     state.angular_phi[g] = f.phi;
     state.force.row(a) += f.fa.transpose();
@@ -115,12 +115,12 @@ double centerline_stable_substep(const CenterlineModel& model, const CenterlineS
                                                             (xc - xb).norm(), kb.denominator,
                                                             (kb.kb - row(state.angular_target, g)).norm());
     } else {
-      rowsum = kernels::angular_spring_stiffness_bound(model.angular_stiffness[g], (xa - xb).norm(), (xc - xb).norm(),
-                                                       kernels::included_angle(xa, xb, xc), model.angular_rest_angle[g]);
+      const Vec3 p = xa - xb, q = xc - xb;
+      const double lp = p.norm(), lq = q.norm();
+      const double cosphi = lp > 0 && lq > 0 ? p.dot(q) / (lp * lq) : 1.0;
+      rowsum = kernels::cosine_angular_stiffness_bound(model.angular_stiffness[g], lp, lq, cosphi, model.angular_rest_angle[g]);
     }
-    // A node is the hub of v(v−1)/2 angular springs and an end of at most one per neighbour.
-    const int32_t vb = std::max({valence(a), valence(b), valence(c)});
-    const double count = double(vb * (vb - 1) / 2 + vb);
+    const double count = double(std::max({model.angular_count[a], model.angular_count[b], model.angular_count[c]}));
     const double im = std::max({model.inv_mass[a], model.inv_mass[b], model.inv_mass[c]});
     worst_angular = std::max(worst_angular, rowsum * count * im);
   }
@@ -210,7 +210,7 @@ int32_t advance_centerline(const CenterlineModel& model, CenterlineState& state,
   // The bound uses the current configuration: evaluate the forces (the first substep's) first.
   // It is re-evaluated every kReboundEvery substeps, because a large step can change the
   // stiffness a lot (compressed arms stiffen the angular springs).
-  constexpr int32_t kReboundEvery = 8;
+  constexpr int32_t kReboundEvery = 4;
   centerline_forces(model, state);
   const int32_t nlive = live_nodes(model, state);
   const double damping = model.damping_per_s;
@@ -342,7 +342,7 @@ void build_dal(const CenterlineModel& model, CenterlineState& state, const Vec3&
       state.position.row(v) = state.position.row(a) + (sign * offset) * e.transpose();
       state.velocity.row(v) = state.velocity.row(a);
       state.force.row(v).setZero();
-      state.node_inv_mass[v] = model.inv_mass[a] / model.options.dal_mass_factor;
+      state.node_inv_mass[v] = 1.0 / (model.options.dal_mass_factor * model.mass[a]);
       add_spring(a, v);
     }
   }
@@ -386,7 +386,7 @@ CenterlineEnergy centerline_energy(const CenterlineModel& model, const Centerlin
                xc = row(state.position, model.angular_atoms(g, 2));
     e.angular += model.angular_directional[g]
                      ? kernels::directional_angular_energy(xa, xb, xc, model.angular_stiffness[g], row(state.angular_target, g))
-                     : kernels::angular_spring_energy(xa, xb, xc, model.angular_stiffness[g], model.angular_rest_angle[g]);
+                     : kernels::cosine_angular_energy(xa, xb, xc, model.angular_stiffness[g], model.angular_rest_angle[g]);
   }
   for (int32_t a = 0; a < model.natom; ++a)
     e.ret += kernels::return_spring_energy(row(state.position, a), row(model.rest_position, a),

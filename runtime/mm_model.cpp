@@ -128,6 +128,8 @@ CenterlineModel build_centerline_model(const Package& package, const MMOptions& 
     m.angular_atoms.resize(m.nangular, 3);
     m.angular_rest_angle.resize(m.nangular);
     m.angular_stiffness.setConstant(m.nangular, m.material.angular_stiffness_mN_mm_per_rad);
+    m.angular_count.setZero(natom);
+    for (const auto& tr : triplets) for (int32_t x : tr) ++m.angular_count[x];
     m.angular_rest_binormal.resize(m.nangular, 3);
     m.angular_directional.resize(m.nangular);
     for (int32_t g = 0; g < m.nangular; ++g) {
@@ -400,6 +402,13 @@ CenterlineModel build_centerline_model(const Package& package, const MMOptions& 
       if (!(m.mass[a] > 0)) m.mass[a] = 1e-9;
     }
     m.inv_mass = m.mass.cwiseInverse();
+    for (int32_t a = 0; a < natom; ++a)
+      if (options.pin_end_atoms && adj[a].size() == 1) m.inv_mass[a] = 0.0;
+    for (int32_t a : options.pinned_atoms) {
+      if (a < 0 || a >= natom)
+        check.fail("medial_atoms", "pinned atom " + std::to_string(a) + " does not exist (there are " + std::to_string(natom) + ")");
+      m.inv_mass[a] = 0.0;
+    }
   }
 
   // ---- surface lines ----

@@ -69,6 +69,11 @@ struct MMOptions {
   // section 2.1; and return springs on every atom. Set to false to study Fig. 2(A).
   bool use_angular_springs = true;
   bool use_return_springs = true;
+
+  // Atoms held at their rest position (inverse mass 0), e.g. where the vessel is held: the end
+  // atoms (one spring only) when pin_end_atoms is set, plus the listed atom indices.
+  bool pin_end_atoms = false;
+  std::vector<int32_t> pinned_atoms;
 };
 
 // The compiled MM-Model: everything the package's medial_atoms, spokes, surface and material
@@ -83,7 +88,7 @@ struct CenterlineModel {
   VectorXd radius;          // inscribed radius at the atom, mm (natom)
   MatrixX9dMM rest_frame;   // package rest frame (tangent, normal, binormal) (natom x 9)
   VectorXd mass;            // lumped mass: the wall mass its spokes carry, kg (natom)
-  VectorXd inv_mass;        // 1/mass, 1/kg (natom)
+  VectorXd inv_mass;        // 1/mass, 1/kg; 0 = pinned (MMOptions::pin_end_atoms, pinned_atoms) (natom)
   VectorXi junction;        // 1 if the atom sits on a centerline junction (natom)
   VectorXi atom_branch;     // branch of the atom (package medial_atoms.branch) (natom)
   VectorXi neighbour_offsets;  // atom a's spring neighbours: neighbours[offsets[a]..offsets[a+1]) (natom + 1)
@@ -112,9 +117,10 @@ struct CenterlineModel {
   MatrixX3i angular_atoms;      // (a, b, c): the angle is at hub b between b->a and b->c (nangular x 3)
   VectorXd angular_rest_angle;  // phi0, rad (nangular)
   MatrixX3d angular_rest_binormal;  // rest curvature binormal kb0 of (a, b, c), world rest coordinates (nangular x 3)
-  VectorXi angular_directional;  // 1: directional spring (chain hub); 0: scalar angle spring (junction hub, whose
+  VectorXi angular_directional;  // 1: directional spring (chain hub); 0: cosine spring (junction hub, whose
                                  // three pairwise angles already fix the arms' plane) (nangular)
   VectorXd angular_stiffness;   // mN·mm/rad² (nangular)
+  VectorXi angular_count;       // angular springs each atom takes part in (as hub or end), for the substep bound (natom)
 
   // ---- return springs (kernels/return_spring.h): each atom to its rest position ----
   VectorXd return_stiffness;  // mN/mm (natom); 0 = none

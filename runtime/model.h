@@ -42,6 +42,10 @@ struct ModelOptions {
   // Stiffness-proportional (Rayleigh) damping: each spring's damper is d = beta k (mN·s/mm),
   // likewise for the bending hinges and tet volume terms.
   double stiffness_damping_s = 2e-3;
+  // Return ("anchor") spring from every surface node of the mass-spring models to its rest
+  // position, mN/mm: the tissue around the vessel, and what brings a released surface back to
+  // rest. (MaterialSection::return_stiffness_mN_per_mm is the MM-Model's atom return spring.)
+  double anchor_stiffness_mN_per_mm = 0.1;
   // Volume-preservation stiffness of each tet of the volume model (runtime/kernels/tet_volume.h),
   // mN/mm; 0 = edge springs only, as in the paper.
   double tet_volume_stiffness_mN_per_mm = 0.0;

@@ -26,7 +26,6 @@ MaterialSection scene_material() {
   m.surface_stiffness_mN_per_mm = 80.0;   // edge springs
   m.bending_stiffness_mN_per_mm = 40.0;   // hinges: E = ½ k ℓ² (θ − θ0)²
   m.volume_stiffness_mN_per_mm = 24.0;    // tet edge springs
-  m.return_stiffness_mN_per_mm = 0.1;     // every surface node to its rest position
   m.damping_per_s = 5.0;
   return m;
 }
@@ -36,6 +35,7 @@ ModelOptions scene_model_options() {
   o.integrator = Integrator::implicit_euler;
   o.hold_ends = true;
   o.tet_volume_stiffness_mN_per_mm = 24.0;
+  o.anchor_stiffness_mN_per_mm = 0.1;  // every surface node to its rest position
   return o;
 }
 

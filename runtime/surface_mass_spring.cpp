@@ -130,7 +130,7 @@ SurfaceMassSpring build_surface_mass_spring(const MatrixX3d& vertices, const Mat
     const bool pin = unreferenced || (v < pinned.size() && pinned[v] != 0);
     sys.inv_mass[v] = pin ? 0.0 : 1.0 / sys.mass[v];
   }
-  sys.anchor_stiffness.setConstant(nvert, material.return_stiffness_mN_per_mm);
+  sys.anchor_stiffness.setConstant(nvert, options.anchor_stiffness_mN_per_mm);
   sys.mass_damping = material.damping_per_s;
   return out;
 }

@@ -18,7 +18,7 @@ namespace vessel::runtime {
 //   θ0 the rest dihedral angle. They keep the cross-section round under a local dent; springs
 //   across the edge would resist a dent only to second order where the wall is nearly flat;
 // - lumped masses: density x wall thickness x one third of the area of each incident triangle;
-// - return springs of stiffness material.return_stiffness_mN_per_mm from every node to its rest
+// - return springs of stiffness options.anchor_stiffness_mN_per_mm from every node to its rest
 //   position (the surrounding tissue; also what brings the surface back to rest);
 // - Rayleigh damping: mass part material.damping_per_s, stiffness part beta
 //   (options.stiffness_damping_s) on every spring and hinge;

@@ -142,23 +142,27 @@ int32_t respace_crossed_spokes(const CenterlineModel& model, CenterlineState& st
     const int32_t len = end - begin;
     bool ever_changed = false;
     int32_t line_crossings = 0;
-    for (int pass = 0; pass < 4; ++pass) {
+    for (int pass = 0; pass < 8; ++pass) {
       bool changed = false;
       int32_t k = 0;
       while (k + 1 < len) {
         if (!pair_crosses(model, atoms, surface, q[k], q[k + 1])) { ++k; continue; }
         if (pass == 0) ++line_crossings;
-        // V1 = q[k]; discard the following spokes that cross V1 until the first that does not.
-        int32_t m = k + 1;
-        while (m < len && spoke_hub(model, q[m]) != spoke_hub(model, q[k]) &&
-               pair_crosses(model, atoms, surface, q[k], q[m]))
+        // V1 = q[k0]: the first spoke of the crossing pair; on a retry (the chord from V1 still
+        // crosses) V1 backs off by one more spoke per pass. Its crossing partner q[k+1] is
+        // discarded, and so are the following spokes while they cross V1; V2 = the first that
+        // does not.
+        const int32_t k0 = std::max(0, k - pass);
+        int32_t m = k + 2;
+        while (m < len && spoke_hub(model, q[m]) != spoke_hub(model, q[k0]) &&
+               pair_crosses(model, atoms, surface, q[k0], q[m]))
           ++m;
-        if (m == len) m = len - 1;  // no clear spoke to the end: the last one is V2
-        if (m - k < 2) { ++k; continue; }  // nothing between V1 and V2 to move
-        const Vec3 c1 = row3(surface, model.spoke_vertex[q[k]]);
+        if (m >= len) m = len - 1;  // no clear spoke to the end: the last one is V2
+        if (m - k0 < 2) { ++k; continue; }  // nothing between V1 and V2 to move
+        const Vec3 c1 = row3(surface, model.spoke_vertex[q[k0]]);
         const Vec3 c2 = row3(surface, model.spoke_vertex[q[m]]);
-        for (int32_t i = k + 1; i < m; ++i) {
-          const double f = double(i - k) / double(m - k);
+        for (int32_t i = k0 + 1; i < m; ++i) {
+          const double f = double(i - k0) / double(m - k0);
           set_row(surface, model.spoke_vertex[q[i]], c1 + f * (c2 - c1));
           if (!state.spoke_respaced[q[i]]) { state.spoke_respaced[q[i]] = 1; ++respaced; }
         }

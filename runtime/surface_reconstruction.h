@@ -37,9 +37,11 @@ void reconstruct_surface(const CenterlineModel& model, CenterlineState& state,
 // The paper's re-spacing on every surface line of state.surface_base: at the first crossing
 // pair, the first spoke is V1; the following spokes that cross V1 are discarded until the first
 // one that does not (V2); the discarded spokes' ends are put at equal divisions of the segment
-// from V1's end to V2's end. Scanning resumes at V2; a line that was changed is scanned again
-// (at most 4 times). Sets state.last_crossings (pairs found in the first scan), last_respaced
-// and spoke_respaced. Returns the crossings still left.
+// from V1's end to V2's end. Scanning resumes at V2. A line that was changed is scanned again
+// (at most 8 passes); on pass p a crossing found again takes V1 p spokes further back (V1 itself
+// may lean into the bend, and the chord from it then still crosses). Sets
+// state.last_crossings (crossings that started a repair in the first pass), last_respaced and
+// spoke_respaced. Returns the crossings still left.
 int32_t respace_crossed_spokes(const CenterlineModel& model, CenterlineState& state);
 
 // Number of consecutive spoke pairs along the surface lines that intersect, for any surface

@@ -80,7 +80,7 @@ VolumeMassSpring build_volume_mass_spring(const TetMeshSection& mesh, int32_t nv
     sys.inv_mass[n] = pin ? 0.0 : 1.0 / sys.mass[n];
   }
   sys.anchor_stiffness.setZero(nnode);
-  for (int32_t v = 0; v < nvert; ++v) sys.anchor_stiffness[mesh.surface_node[v]] = material.return_stiffness_mN_per_mm;
+  for (int32_t v = 0; v < nvert; ++v) sys.anchor_stiffness[mesh.surface_node[v]] = options.anchor_stiffness_mN_per_mm;
   sys.mass_damping = material.damping_per_s;
 
   sys.nhinge = 0;

@@ -14,7 +14,7 @@ namespace vessel::runtime {
 // - a spring on each distinct tet edge, k = material.volume_stiffness_mN_per_mm, l0 = rest length;
 // - lumped masses: density x a quarter of the volume of each incident tet (the mesh fills the
 //   vessel, as the paper's 3,564-point, 17,887-tet mesh does);
-// - return springs (material.return_stiffness_mN_per_mm) on the nodes of the simulation surface
+// - return springs (options.anchor_stiffness_mN_per_mm) on the nodes of the simulation surface
 //   only: the surrounding tissue touches the outside;
 // - volume terms, one per tet, of stiffness options.tet_volume_stiffness_mN_per_mm when > 0;
 // - Rayleigh damping as in the surface model; nodes with pinned_node[n] != 0 get inverse mass 0.

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
 #include "common/atomic_file.h"
@@ -63,32 +64,37 @@ struct Options {
 
 // ---- scenes -------------------------------------------------------------------------------
 
-// Two copies of one tet mesh, overlapping and deforming every frame: B is A shifted along the
-// unit `direction` by a distance sweeping from shift_max (t = 0) to shift_min (t = 1/2) and back,
-// so the overlap goes from none to deep; both are deformed by the smooth field (amplitude
-// 0.5 mm, wavelength 40 mm) with different phases.
-Scene two_copies(const std::string& name, const TetMesh& mesh, const Vector3d& direction,
+// Two copies of one tet mesh crossing each other, deforming every frame. B is A turned by 90
+// degrees about the unit `normal` (through A's centroid), so the copies cross like an X instead
+// of lying on top of each other everywhere, then shifted along `normal` by a distance sweeping
+// from shift_max (t = 0, apart) to shift_min (t = 1/2, deep overlap at the crossing) and back.
+// Both are deformed by the smooth field (amplitude 0.5 mm, wavelength 40 mm), different phases.
+Scene two_copies(const std::string& name, const TetMesh& mesh, const Vector3d& normal,
                  double shift_min, double shift_max, int frames) {
   Scene s;
   s.name = name;
+  const Vector3d centre = mesh.nodes.colwise().mean().transpose();
+  const Eigen::Matrix3d turn = Eigen::AngleAxisd(0.5 * kPi, normal).toRotationMatrix();
   collision_scenes::SceneObject a;
   a.name = name + "-a";
   a.rest = mesh;
   collision_scenes::SceneObject b = a;
   b.name = name + "-b";
   for (Eigen::Index i = 0; i < b.rest.nodes.rows(); ++i)
-    b.rest.nodes.row(i) += (shift_max * direction).transpose();
+    b.rest.nodes.row(i) = (turn * (mesh.nodes.row(i).transpose() - centre) + centre + shift_max * normal).transpose();
   s.objects = {a, b};
   s.pairs = {{0, 1}};
   s.frames = frames;
-  const MatrixX3d rest = mesh.nodes;
-  s.pose = [rest, direction, shift_min, shift_max, frames](int f, std::vector<MatrixX3d>& x) {
+  const MatrixX3d rest_a = a.rest.nodes;
+  MatrixX3d rest_b = b.rest.nodes;
+  for (Eigen::Index i = 0; i < rest_b.rows(); ++i) rest_b.row(i) -= (shift_max * normal).transpose();
+  s.pose = [rest_a, rest_b, normal, shift_min, shift_max, frames](int f, std::vector<MatrixX3d>& x) {
     x.resize(2);
     const double t = static_cast<double>(f) / frames;
-    collision_scenes::smooth_deform(rest, t, 0.5, 40.0, x[0]);
-    collision_scenes::smooth_deform(rest, t + 0.41, 0.5, 40.0, x[1]);
+    collision_scenes::smooth_deform(rest_a, t, 0.5, 40.0, x[0]);
+    collision_scenes::smooth_deform(rest_b, t + 0.41, 0.5, 40.0, x[1]);
     const double shift = shift_min + (shift_max - shift_min) * 0.5 * (1.0 + std::cos(2.0 * kPi * t));
-    for (Eigen::Index i = 0; i < x[1].rows(); ++i) x[1].row(i) += (shift * direction).transpose();
+    for (Eigen::Index i = 0; i < x[1].rows(); ++i) x[1].row(i) += (shift * normal).transpose();
   };
   return s;
 }
@@ -106,10 +112,10 @@ Vector3d thinnest_direction(const MatrixX3d& nodes) {
 }
 
 // The stand-in for the aorta: a structured solid tube of 50,112 tets (radius 6 mm like the
-// aorta's trunk, 100 mm long), two copies side by side.
+// aorta's trunk, 100 mm long), two copies crossing at right angles.
 Scene tube_2x50k(int frames) {
   const TetMesh tube = collision_scenes::structured_tube(6.0, 100.0, 12, 58);
-  return two_copies("tube-2x50k", tube, Vector3d(1, 0, 0), 3.0, 14.0, frames);
+  return two_copies("tube-2x50k", tube, Vector3d(1, 0, 0), 4.0, 16.0, frames);
 }
 
 #ifdef VESSEL_BENCH_HAVE_PREP
@@ -128,8 +134,9 @@ TetMesh tetrahedralize_to_count(const SurfaceMesh& surface, double size, int64_t
 }
 #endif
 
-// The paper's case: the aorta tetrahedralized to about 49,848 tets, two copies overlapping
-// (shifted along the normal of the Y's plane). Empty name when it cannot be built.
+// The paper's case: the aorta tetrahedralized to about 49,848 tets, two copies crossing (the
+// second turned a quarter turn in the plane of the Y and moved along its normal, in and out of
+// overlap). Empty scene when it cannot be built.
 Scene paper_2x50k(const Options& opt) {
 #ifdef VESSEL_BENCH_HAVE_PREP
   const std::string path = opt.data_dir + "/vmtk/aorta-surface.stl";
@@ -139,7 +146,7 @@ Scene paper_2x50k(const Options& opt) {
   }
   const SurfaceMesh surface = prep::import_mesh(path);
   const TetMesh mesh = tetrahedralize_to_count(surface, 1.06, 49848, "aorta");
-  return two_copies("paper-2x50k", mesh, thinnest_direction(mesh.nodes), 3.0, 14.0, opt.frames);
+  return two_copies("paper-2x50k", mesh, thinnest_direction(mesh.nodes), 4.0, 16.0, opt.frames);
 #else
   (void)opt;
   std::fprintf(stderr, "paper-2x50k: skipped, vessel-bench was built without prep (Mesh_3)\n");

@@ -9,6 +9,7 @@ VESSEL_PACKAGES=(
   libeigen3-dev zlib1g-dev nlohmann-json3-dev libcli11-dev
   libcgal-dev libgmp-dev libmpfr-dev libboost-dev
   libopenvdb-dev libtbb-dev libassimp-dev libfcl-dev
+  libboost-iostreams-dev
   libgtest-dev libgmock-dev libbenchmark-dev
 )
 

@@ -24,6 +24,9 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   app.add_option("--tet-size", options.tet_size_mm, "target tetrahedron size, mm (default: automatic)")
       ->check(CLI::PositiveNumber);
+  app.add_flag("--keep-surface", options.keep_surface,
+               "keep the input surface as the tet mesh's boundary (Delaunay with interior points every --tet-size mm) "
+               "instead of Mesh_3's re-sampled one");
   app.add_option("--max-voxels", options.max_voxels, "memory guard: refuse a voxelization above this many voxels")
       ->check(CLI::PositiveNumber);
   app.add_flag("--allow-self-intersections", options.allow_self_intersections,

@@ -42,20 +42,26 @@ inline int64_t floor_to_cell(double x) {
   return i - static_cast<int64_t>(x < static_cast<double>(i));
 }
 
-// The full identity of a cell: 7 bits of level code and 19 bits per coordinate (coordinates
-// wrap modulo 2^19; two cells of one tet never alias because a tet spans fewer than 2^19 cells
-// per axis, and aliased cells of different tets are 2^19 cells apart, so the exact narrow phase
+// Which grid a cell belongs to: the grid level (7 bits: level + 64, or 0 for the uniform grid)
+// and the object whose tets it holds (5 bits). With the object in the key, a vertex looks up
+// only its partner objects' cells, so objects that are not a pair cost nothing at lookup.
+inline uint32_t grid_code(uint32_t level_code, uint32_t object) { return (level_code & 127u) << 5 | (object & 31u); }
+
+// The full identity of a cell: its grid code (12 bits) and 17 bits per coordinate (coordinates
+// wrap modulo 2^17; two cells of one tet never alias because a tet spans at most 2^16 cells per
+// axis, and aliased cells of different tets are 2^17 cells apart, so the exact narrow phase
 // rejects them).
-inline uint64_t cell_key(uint32_t level_code, int64_t x, int64_t y, int64_t z) {
-  constexpr uint64_t kMask = (uint64_t(1) << 19) - 1;
-  return (uint64_t(level_code & 127u) << 57) | ((uint64_t(x) & kMask) << 38) |
-         ((uint64_t(y) & kMask) << 19) | (uint64_t(z) & kMask);
+inline uint64_t cell_key(uint32_t code, int64_t x, int64_t y, int64_t z) {
+  constexpr uint64_t kMask = (uint64_t(1) << 17) - 1;
+  return (uint64_t(code & 4095u) << 51) | ((uint64_t(x) & kMask) << 34) |
+         ((uint64_t(y) & kMask) << 17) | (uint64_t(z) & kMask);
 }
 
-// Teschner's hash with Eitz's level term, finished for a power-of-two table of 2^bits buckets.
-inline uint32_t cell_bucket(uint32_t level_code, int64_t x, int64_t y, int64_t z, int bits) {
+// Teschner's hash with Eitz's level term (here the whole grid code), finished for a
+// power-of-two table of 2^bits buckets.
+inline uint32_t cell_bucket(uint32_t code, int64_t x, int64_t y, int64_t z, int bits) {
   const uint64_t h = (uint64_t(x) * kTeschnerPrime1) ^ (uint64_t(y) * kTeschnerPrime2) ^
-                     (uint64_t(z) * kTeschnerPrime3) ^ (uint64_t(level_code) * kLevelPrime);
+                     (uint64_t(z) * kTeschnerPrime3) ^ (uint64_t(code) * kLevelPrime);
   return static_cast<uint32_t>((h * 0x9E3779B97F4A7C15ull) >> (64 - bits));
 }
 
@@ -73,7 +79,15 @@ class CellHashTable {
       : max_bits_(max_bucket_bits),
         offset_((size_t(1) << max_bucket_bits) + 1, 0),
         keys_(static_cast<size_t>(max_entries)),
+        boxes_(static_cast<size_t>(max_entries)),
         items_(static_cast<size_t>(max_entries)) {}
+
+  // A float bounding box carried by each entry, so that a lookup can reject an entry whose
+  // item cannot contain the point while scanning the bucket's contiguous entries, without
+  // touching the item itself.
+  struct Box {
+    float lo[3], hi[3];
+  };
 
   // Bucket count for about `entries` entries at `buckets_per_entry` buckets each.
   int bits_for(int64_t entries, int buckets_per_entry) const {
@@ -110,9 +124,10 @@ class CellHashTable {
     return true;
   }
   // 4. Places an entry (each counted entry exactly once, in any order).
-  void place(uint32_t bucket, uint64_t key, int32_t item) {
+  void place(uint32_t bucket, uint64_t key, int32_t item, const Box& box) {
     const uint32_t i = --offset_[bucket];
     keys_[i] = key;
+    boxes_[i] = box;
     items_[i] = item;
   }
   // After placing: bucket b holds entries [begin(b), end(b)).
@@ -120,9 +135,10 @@ class CellHashTable {
   uint32_t end(uint32_t bucket) const { return offset_[bucket + 1]; }
   uint64_t key(uint32_t i) const { return keys_[i]; }
   int32_t item(uint32_t i) const { return items_[i]; }
-  // Raw arrays for tight loops: offsets (2^bits + 1), keys and items (size()).
+  // Raw arrays for tight loops: offsets (2^bits + 1), keys, boxes and items (size()).
   const uint32_t* offsets() const { return offset_.data(); }
   const uint64_t* keys() const { return keys_.data(); }
+  const Box* boxes() const { return boxes_.data(); }
   const int32_t* items() const { return items_.data(); }
 
   int bits() const { return bits_; }
@@ -137,6 +153,7 @@ class CellHashTable {
   bool overflowed_ = false;
   std::vector<uint32_t> offset_;  // bucket offsets (2^max_bucket_bits + 1)
   std::vector<uint64_t> keys_;    // cell_key() of each entry (max_entries)
+  std::vector<Box> boxes_;        // bounding box of each entry's item, mm (max_entries)
   std::vector<int32_t> items_;    // what each entry refers to (max_entries)
 };
 

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <ctime>
 #include <limits>
 #include <map>
 #include <string>
@@ -293,7 +294,7 @@ void build_region_of_interest(const CollisionScene& scene, CollisionState& state
     std::fill(state.tet_stamp.begin(), state.tet_stamp.end(), 0u);
     state.frame_stamp = 1;
   }
-  state.nroi_vertex_list = state.nroi_tet_list = 0;
+  state.nroi_vertex_list = 0;
   // The cell must be at least every tet's box extent (see detect_common.h).
   double largest = 0.0;
   for (size_t o = 0; o < scene.objects.size(); ++o)
@@ -447,7 +448,6 @@ CollisionState make_collision_state(const CollisionScene& scene,
 
   state.roi_cells.assign(static_cast<size_t>(capacity.max_roi_cells), CollisionState::RoiCell{});
   state.roi_vertex_list.assign(static_cast<size_t>(capacity.max_roi_cells), 0);
-  state.roi_tet_list.assign(static_cast<size_t>(capacity.max_roi_cells), 0);
   state.tet_stamp.assign(nt, 0u);
 
   int64_t contacts = capacity.max_contacts;
@@ -458,35 +458,55 @@ CollisionState make_collision_state(const CollisionScene& scene,
   return state;
 }
 
+#ifdef VESSEL_COLLISION_PROFILE
+// Developer aid: per-stage thread CPU time of the last detect() (build with this macro defined).
+double g_collision_stage_ms[8];
+static double profile_now_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return 1e3 * static_cast<double>(ts.tv_sec) + 1e-6 * static_cast<double>(ts.tv_nsec);
+}
+#define VESSEL_PROFILE_MARK(i) g_collision_stage_ms[i] = profile_now_ms()
+#else
+#define VESSEL_PROFILE_MARK(i) (void)0
+#endif
+
 void detect(const CollisionScene& scene, CollisionState& state, const double* const* positions,
             Method method) {
+  VESSEL_PROFILE_MARK(0);
   state.stats = DetectStats{};
   state.ncontact = 0;
   state.nhashed = 0;
   state.roi_active = false;
-  state.levels_in_use[0] = state.levels_in_use[1] = 0;
+  state.levels_in_use = {};
   double lo[3], hi[3];
   double displacement[CollisionScene::kMaxObjects];
   bool needs_exact[CollisionScene::kMaxObjects];
   const bool any = load_positions(scene, state, positions, lo, hi, displacement, needs_exact);
+  VESSEL_PROFILE_MARK(1);
   if (any) {
     // Every method keeps the extent bounds current, so that the chain of per-frame
     // displacements is never broken by a frame of another method.
     double magnitude = 0.0;
     for (int k = 0; k < 3; ++k) magnitude = std::max({magnitude, std::fabs(lo[k]), std::fabs(hi[k])});
     update_extent_bounds(scene, state, displacement, needs_exact, magnitude);
+    VESSEL_PROFILE_MARK(2);
     if (method == Method::brute_force) {
       detect_brute_force(scene, state);
     } else {
       if (state.capacity.region_of_interest) build_region_of_interest(scene, state, lo, hi);
+      VESSEL_PROFILE_MARK(3);
       if (method == Method::adaptive_hash) {
         hash_tets_adaptive(scene, state);
+        VESSEL_PROFILE_MARK(4);
         query_grid(scene, state, true);
       } else {
         hash_tets_uniform(scene, state);
+        VESSEL_PROFILE_MARK(4);
         query_grid(scene, state, false);
       }
     }
+    VESSEL_PROFILE_MARK(5);
   }
   state.stats.contacts = state.ncontact;
 }

@@ -123,7 +123,7 @@ struct CollisionCapacity {
   int32_t max_contacts = 0;      // 0: 4 x queried vertices + 1024
   int32_t max_hash_entries = 0;  // 0: 8 x tets (the adaptive rule's bound) or, for the uniform
                                  //    grid, 4 x its count on the rest positions, whichever is larger
-  int buckets_per_entry = 2;     // hash table size relative to the entries of a frame
+  int buckets_per_entry = 1;     // hash table size relative to the entries of a frame
   int32_t max_roi_cells = 1 << 18;  // coarse region-of-interest grid (see region_of_interest)
   bool region_of_interest = true;   // visit only tets and vertices near a partner (exact)
   double roi_cell_edges = 1.0;      // smallest region-of-interest cell: this many mean rest edge
@@ -137,11 +137,12 @@ struct DetectStats {
   int64_t hash_entries = 0;        // (cell, tet) entries inserted
   int64_t vertices_queried = 0;    // vertices that looked themselves up
   int64_t cell_lookups = 0;        // bucket probes (vertices x levels in use)
-  int64_t candidate_pairs = 0;     // (vertex, tet) pairs proposed by the broad phase: same cell,
-                                   // partner objects, not skipped as own/neighbour (brute
-                                   // force: every pair of a query vertex and a usable tet)
-  int64_t narrow_phase_tests = 0;  // candidates whose point lies in the tet's bounding box,
-                                   // so the exact orientation tests ran
+  int64_t candidate_pairs = 0;     // (vertex, tet) pairs proposed by the broad phase: the tet
+                                   // was hashed into the vertex's cell (brute force: every pair
+                                   // of a query vertex and a usable tet of a partner object)
+  int64_t narrow_phase_tests = 0;  // candidates of partner objects, not skipped as own or
+                                   // neighbouring tets, whose point lies in the tet's bounding
+                                   // box: the exact orientation tests ran
   int32_t contacts = 0;
   int32_t levels_used = 0;         // grid levels holding at least one tet
   // cells_per_tet[k]: tets mapped into k cells, k = 1..8; [9]: 9..64 cells; [10]: more than 64.
@@ -162,38 +163,37 @@ struct CollisionState {
   // The tets mapped into the grid this frame, in the order they were found. A table entry's
   // item is an index into these arrays.
   struct HashedTet {
-    float lo[3], hi[3];  // bounding box rounded outward to float: a conservative quick reject
-    int32_t tet;         // global tet
-    int32_t object;      // its object
+    CellHashTable::Box box;  // bounding box rounded outward to float: a conservative quick reject
+    int32_t tet;             // global tet
+    int32_t object;          // its object
   };
   struct TetBlock {      // the tet's block of grid cells
     int32_t cell[3];     // lowest cell per axis (wrapped to 32 bits)
     int32_t count[3];    // cells per axis
-    uint32_t level_code; // level + 64 (adaptive) or 0 (uniform)
+    uint32_t code;       // grid_code(level + 64 (adaptive) or 0 (uniform), object)
   };
   std::vector<HashedTet> hashed;     // (ntet) capacity, first nhashed used
   std::vector<TetBlock> blocks;      // (ntet) capacity, first nhashed used
   int32_t nhashed = 0;
   CellHashTable table;
   double uniform_cell_mm = 0.0;      // uniform grid: mean edge length of the rest positions
-  double roi_min_cell_mm = 0.0;      // smallest region-of-interest cell (power of two)
-  uint64_t levels_in_use[2] = {0, 0};  // bit (level + 64) of levels holding tets this frame
+  // Per object, bit (level + 64) of the levels holding its tets this frame (nobject x 2 words).
+  std::array<std::array<uint64_t, 2>, CollisionScene::kMaxObjects> levels_in_use{};
 
   std::vector<double> brute_boxes;   // brute force: tet boxes, rows lo x, y, z, hi x, y, z (6 x ntet)
 
   // Region of interest (see detect_common.h): a dense coarse grid of power-of-two cells, at
   // least as large as any tet's box, over the participating nodes. Each cell records which
-  // objects have query vertices in it, in it or a neighbouring cell ("near"), tets whose first
-  // node lies in it, and such tets in it or a neighbouring cell. A cell whose stamp is not the
-  // frame's is empty (Teschner's timestamps), so nothing is cleared.
+  // objects have query vertices in it, in it or a neighbouring cell ("near"), and hashed tets
+  // whose block of cells covers it. A cell whose stamp is not the frame's is empty (Teschner's
+  // timestamps), so nothing is cleared.
   struct RoiCell {
     uint32_t stamp = 0;
-    uint32_t vertices = 0, vertices_near = 0, tets = 0, tets_near = 0;
+    uint32_t vertices = 0, vertices_near = 0, tets = 0;
   };
   std::vector<RoiCell> roi_cells;            // (max_roi_cells)
   std::vector<int32_t> roi_vertex_list;      // cells with vertices this frame (max_roi_cells)
-  std::vector<int32_t> roi_tet_list;         // cells with tets this frame (max_roi_cells)
-  int32_t nroi_vertex_list = 0, nroi_tet_list = 0;
+  int32_t nroi_vertex_list = 0;
   uint32_t frame_stamp = 0;                  // this frame's stamp (never 0)
   std::vector<uint32_t> tet_stamp;           // frame in which each tet was last visited (ntet)
   // Packed coarse cell of each node (x << 21 | y << 10 | z), or kNoCell when the node is not

@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <vector>
 
 #include "runtime/collision/cell_hash.h"
@@ -94,14 +95,17 @@ inline int64_t wrap32(int64_t c) { return static_cast<int32_t>(static_cast<uint3
 // --- region of interest --------------------------------------------------------------------
 // A dense coarse grid over the nodes of the objects in pairs, with power-of-two cells (so a
 // cell index is an exact floor) at least as large as every tet's box extent E (a bound carried
-// across frames, see CollisionState::extent_bound). Then a tet's nodes all lie within one cell
-// of any point of its box, per axis. Hence, exactly:
-//  - a tet of B can contain a query vertex of a partner A only if each of its nodes lies in a
-//    cell next to (or at) a cell holding a query vertex of A ("vertices_near", the vertex
-//    occupancy dilated by one cell). Tets are enumerated from such nodes through the vertex-tet
-//    adjacency, so tets far from every partner cost nothing;
-//  - a query vertex of A can be inside a hashed tet of B only if its cell is next to the cell
-//    of that tet's first node ("tets_near", the hashed tets' first-node cells dilated by one).
+// across frames, see CollisionState::extent_bound). A tet's box then spans at most two cells per
+// axis, and all its nodes lie within one cell of any point of the box. Hence, exactly:
+//  - a tet of B can contain a query vertex p of a partner A only if each of its nodes lies in a
+//    cell next to (or at) p's cell, i.e. a cell whose "vertices_near" (the query-vertex
+//    occupancy dilated by one cell) names A. Tets are enumerated from such nodes through the
+//    vertex-tet adjacency, so tets far from every partner are never touched;
+//  - of those, a tet is hashed only if its block of coarse cells (the min / max of its nodes'
+//    cells) holds a query vertex of a partner ("vertices"), and it records itself in that block
+//    ("tets");
+//  - a query vertex of A looks itself up only if its cell records a tet of a partner.
+// Floor is monotone, so a point inside a tet's box lies in the tet's block of cells.
 
 // Coarse cells are packed as x (11 bits) << 21 | y (11 bits) << 10 | z (10 bits).
 constexpr int64_t kRoiMaxDim[3] = {2048, 2048, 1024};
@@ -116,16 +120,16 @@ inline size_t roi_index(const CollisionState& s, uint32_t packed) {
 // A cell for writing: reset lazily when its stamp is stale.
 inline CollisionState::RoiCell& roi_touch(CollisionState& s, size_t i) {
   CollisionState::RoiCell& c = s.roi_cells[i];
-  if (c.stamp != s.frame_stamp) c = CollisionState::RoiCell{s.frame_stamp, 0, 0, 0, 0};
+  if (c.stamp != s.frame_stamp) c = CollisionState::RoiCell{s.frame_stamp, 0, 0, 0};
   return c;
 }
 inline uint32_t roi_vertices_near(const CollisionState& s, size_t i) {
   const CollisionState::RoiCell& c = s.roi_cells[i];
   return c.stamp == s.frame_stamp ? c.vertices_near : 0u;
 }
-inline uint32_t roi_tets_near(const CollisionState& s, size_t i) {
+inline uint32_t roi_tets(const CollisionState& s, size_t i) {
   const CollisionState::RoiCell& c = s.roi_cells[i];
-  return c.stamp == s.frame_stamp ? c.tets_near : 0u;
+  return c.stamp == s.frame_stamp ? c.tets : 0u;
 }
 // ORs each listed cell's `from` mask into the `to` mask of its 27 neighbours (itself included).
 template <uint32_t CollisionState::RoiCell::*From, uint32_t CollisionState::RoiCell::*To>
@@ -159,24 +163,37 @@ inline void tet_box(const CollisionScene& scene, const CollisionState& state, in
 }
 
 // Floats no larger (float_down) / no smaller (float_up) than x: a conservative float box.
-inline float float_down(double x) {
-  float f = static_cast<float>(x);
-  if (static_cast<double>(f) > x) f = std::nextafter(f, -INFINITY);
+// The neighbouring float is taken on the bit pattern (std::nextafter is a library call, and
+// this runs 6 times per hashed tet).
+inline float float_step(float f, bool up) {
+  uint32_t bits;
+  std::memcpy(&bits, &f, sizeof bits);
+  if (f == 0.0f) {
+    bits = up ? 1u : 0x80000001u;  // smallest subnormal of the wanted sign
+  } else if ((f > 0.0f) == up) {
+    ++bits;  // away from zero (to infinity at the end of the range, still conservative)
+  } else {
+    --bits;  // towards zero
+  }
+  std::memcpy(&f, &bits, sizeof f);
   return f;
 }
+inline float float_down(double x) {
+  const float f = static_cast<float>(x);
+  return static_cast<double>(f) > x ? float_step(f, false) : f;
+}
 inline float float_up(double x) {
-  float f = static_cast<float>(x);
-  if (static_cast<double>(f) < x) f = std::nextafter(f, INFINITY);
-  return f;
+  const float f = static_cast<float>(x);
+  return static_cast<double>(f) < x ? float_step(f, true) : f;
 }
 
 // Most cells per axis a tet may occupy (the uniform grid with a huge tet): beyond this the tet
-// is dropped and the frame flagged as overflowed. Far below 2^19, so cell keys never alias
+// is dropped and the frame flagged as overflowed. Below 2^17, so cell keys never alias
 // within one tet (cell_hash.h).
 constexpr int64_t kMaxCellsPerAxis = int64_t(1) << 16;
 
 // Shared tet-hashing stage: `rule(lo, hi)` gives a tet's TetGridBlock and `level_code(block)`
-// its key's level code. Visits the tets near a partner (every tet without the region of
+// its grid's level code (level + 64, or 0 for the uniform grid). Visits the tets near a partner (every tet without the region of
 // interest), fills state.hashed / blocks and the table, and updates the stats.
 template <class Rule, class LevelCode>
 void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rule&& rule,
@@ -193,15 +210,38 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   int32_t nhashed = 0;
   int64_t total = 0;
   std::array<int64_t, 11> histogram{};
-  uint64_t levels[2] = {0, 0};
+  std::array<std::array<uint64_t, 2>, CollisionScene::kMaxObjects> levels{};
   bool overflowed = false;
 
-  auto process = [&](int32_t t, uint32_t o) {
+  const int64_t stride_x = state.roi_dims[1] * state.roi_dims[2], stride_y = state.roi_dims[2];
+  auto process = [&](int32_t t, uint32_t o, uint32_t partners) {
     if (!enabled[t]) return;
     const int32_t* n = tet_nodes + 4 * static_cast<size_t>(t);
-    if (coarse[n[0]] == kNoCell || coarse[n[1]] == kNoCell || coarse[n[2]] == kNoCell ||
-        coarse[n[3]] == kNoCell)
-      return;  // a node is not finite
+    const uint32_t c0 = coarse[n[0]], c1 = coarse[n[1]], c2 = coarse[n[2]], c3 = coarse[n[3]];
+    if (c0 == kNoCell || c1 == kNoCell || c2 == kNoCell || c3 == kNoCell) return;  // not finite
+    // The tet's block of coarse cells (the min / max of its nodes' cells, at most 2 per axis
+    // because the cell is at least the tet's extent). Hash the tet only if a partner's query
+    // vertex lies in one of them; then record the tet in them for the vertices' lookups.
+    int64_t r0[3] = {0, 0, 0}, r1[3] = {0, 0, 0};
+    if (roi) {
+      const uint32_t shift[3] = {21, 10, 0}, mask[3] = {2047u, 2047u, 1023u};
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t a = (c0 >> shift[k]) & mask[k], b = (c1 >> shift[k]) & mask[k];
+        const uint32_t c = (c2 >> shift[k]) & mask[k], d = (c3 >> shift[k]) & mask[k];
+        const uint32_t ab_lo = a < b ? a : b, ab_hi = a < b ? b : a;
+        const uint32_t cd_lo = c < d ? c : d, cd_hi = c < d ? d : c;
+        r0[k] = ab_lo < cd_lo ? ab_lo : cd_lo;
+        r1[k] = ab_hi < cd_hi ? cd_hi : ab_hi;
+      }
+      uint32_t near = 0;
+      for (int64_t x = r0[0]; x <= r1[0]; ++x)
+        for (int64_t y = r0[1]; y <= r1[1]; ++y)
+          for (int64_t z = r0[2]; z <= r1[2]; ++z) {
+            const CollisionState::RoiCell& cell = state.roi_cells[static_cast<size_t>(x * stride_x + y * stride_y + z)];
+            if (cell.stamp == frame) near |= cell.vertices;
+          }
+      if (!(near & partners)) return;
+    }
     double lo[3], hi[3];
     tet_box(scene, state, t, lo, hi);
     const TetGridBlock block = rule(lo, hi);
@@ -215,21 +255,24 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     CollisionState::TetBlock& b = blocks[nhashed];
     ++nhashed;
     for (int k = 0; k < 3; ++k) {
-      h.lo[k] = float_down(lo[k]);
-      h.hi[k] = float_up(hi[k]);
+      h.box.lo[k] = float_down(lo[k]);
+      h.box.hi[k] = float_up(hi[k]);
       b.cell[k] = static_cast<int32_t>(wrap32(block.lowest[k]));
       b.count[k] = static_cast<int32_t>(block.count[k]);
     }
     h.tet = t;
     h.object = static_cast<int32_t>(o);
-    b.level_code = level_code(block);
-    levels[b.level_code >> 6] |= uint64_t(1) << (b.level_code & 63);
+    const uint32_t lc = level_code(block);
+    b.code = grid_code(lc, o);
+    levels[o][lc >> 6] |= uint64_t(1) << (lc & 63);
     total += block.cells;
     ++histogram[block.cells <= 8 ? static_cast<size_t>(block.cells) : (block.cells <= 64 ? 9u : 10u)];
     if (roi) {
-      CollisionState::RoiCell& cell = roi_touch(state, roi_index(state, coarse[n[0]]));
-      if (!cell.tets) state.roi_tet_list[static_cast<size_t>(state.nroi_tet_list++)] = static_cast<int32_t>(roi_index(state, coarse[n[0]]));
-      cell.tets |= uint32_t(1) << o;
+      const uint32_t bit = uint32_t(1) << o;
+      for (int64_t x = r0[0]; x <= r1[0]; ++x)
+        for (int64_t y = r0[1]; y <= r1[1]; ++y)
+          for (int64_t z = r0[2]; z <= r1[2]; ++z)
+            roi_touch(state, static_cast<size_t>(x * stride_x + y * stride_y + z)).tets |= bit;
     }
   };
 
@@ -237,7 +280,8 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     const CollisionScene::Object& obj = scene.objects[o];
     if (!obj.partners) continue;
     if (!roi) {
-      for (int32_t t = obj.tet_offset; t < obj.tet_offset + obj.ntet; ++t) process(t, static_cast<uint32_t>(o));
+      for (int32_t t = obj.tet_offset; t < obj.tet_offset + obj.ntet; ++t)
+        process(t, static_cast<uint32_t>(o), obj.partners);
       continue;
     }
     const int32_t* offsets = scene.vertex_tet_offsets.data();
@@ -249,17 +293,12 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
         const int32_t t = incident[k];
         if (tet_stamp[t] == frame) continue;
         tet_stamp[t] = frame;
-        process(t, static_cast<uint32_t>(o));
+        process(t, static_cast<uint32_t>(o), obj.partners);
       }
     }
   }
-  if (roi) {
-    roi_dilate<&CollisionState::RoiCell::tets, &CollisionState::RoiCell::tets_near>(
-        state, state.roi_tet_list.data(), state.nroi_tet_list);
-  }
   state.nhashed = nhashed;
-  state.levels_in_use[0] = levels[0];
-  state.levels_in_use[1] = levels[1];
+  state.levels_in_use = levels;
   DetectStats& st = state.stats;
   for (size_t k = 0; k < histogram.size(); ++k) st.cells_per_tet[k] += histogram[k];
   st.overflowed = st.overflowed || overflowed;
@@ -280,14 +319,15 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   for (int32_t i = 0; i < nhashed; ++i) {
     const CollisionState::TetBlock& b = blocks[i];
     for_each_cell(b, [&](int64_t x, int64_t y, int64_t z) {
-      table.count(cell_bucket(b.level_code, x, y, z, bits));
+      table.count(cell_bucket(b.code, x, y, z, bits));
     });
   }
   if (table.end_counting()) {
     for (int32_t i = 0; i < nhashed; ++i) {
       const CollisionState::TetBlock& b = blocks[i];
       for_each_cell(b, [&](int64_t x, int64_t y, int64_t z) {
-        table.place(cell_bucket(b.level_code, x, y, z, bits), cell_key(b.level_code, x, y, z), i);
+        table.place(cell_bucket(b.code, x, y, z, bits), cell_key(b.code, x, y, z), i,
+                    hashed[i].box);
       });
     }
   } else {
@@ -295,7 +335,12 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   }
   st.tets_hashed = nhashed;
   st.hash_entries = table.size();
-  st.levels_used = __builtin_popcountll(levels[0]) + __builtin_popcountll(levels[1]);
+  uint64_t any_level[2] = {0, 0};
+  for (const auto& l : levels) {
+    any_level[0] |= l[0];
+    any_level[1] |= l[1];
+  }
+  st.levels_used = __builtin_popcountll(any_level[0]) + __builtin_popcountll(any_level[1]);
 }
 
 }  // namespace vessel::collision::detail

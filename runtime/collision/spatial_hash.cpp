@@ -14,7 +14,7 @@ inline int clamp_level(int l) { return l < kMinLevel ? kMinLevel : (l > kMaxLeve
 TetGridBlock block_at_level(const double* lo, const double* hi, int level) {
   TetGridBlock b;
   b.level = level;
-  const double inv = std::ldexp(1.0, -level);  // exact power of two
+  const double inv = power_of_two(-level);  // exact
   b.cells = 1;
   for (int k = 0; k < 3; ++k) {
     b.lowest[k] = floor_to_cell(lo[k] * inv);
@@ -28,18 +28,16 @@ TetGridBlock block_at_level(const double* lo, const double* hi, int level) {
 
 TetGridBlock adaptive_tet_block(const double* lo, const double* hi) {
   double extent = 0.0;
-  for (int k = 0; k < 3; ++k) extent = std::fmax(extent, hi[k] - lo[k]);
+  for (int k = 0; k < 3; ++k) extent = hi[k] - lo[k] > extent ? hi[k] - lo[k] : extent;
   if (!(extent > 0.0)) return TetGridBlock{};  // all four nodes coincide: contains nothing
-  // 2^l0 is the smallest power of two >= extent: frexp gives extent = m 2^e, m in [0.5, 1).
-  int e = 0;
-  const double m = std::frexp(extent, &e);
-  const int l0 = clamp_level(m == 0.5 ? e - 1 : e);
+  // 2^l0 is the smallest power of two >= extent.
+  const int l0 = clamp_level(ceil_log2(extent));
   // Choose the level on cell indices of the finest candidate: a coarser level's indices are
   // arithmetic right shifts (floor division by 2^k). The chosen block is then computed directly
   // at its level, the same way a vertex computes its cell, so hashing and lookup agree exactly
   // even where indices are clamped.
   const int finest = clamp_level(l0 - 3);
-  const double inv = std::ldexp(1.0, -finest);
+  const double inv = power_of_two(-finest);
   int64_t c_lo[3], c_hi[3];
   for (int k = 0; k < 3; ++k) {
     c_lo[k] = floor_to_cell(lo[k] * inv);
@@ -70,29 +68,12 @@ void hash_tets_adaptive(const CollisionScene& scene, CollisionState& state) {
 }
 
 void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptive) {
-  // The levels to visit: every level in use (adaptive) or the single uniform level.
-  double inv_cell[128];
-  uint32_t code[128];
-  int nlevel = 0;
-  if (adaptive) {
-    for (uint32_t c = 0; c < 128; ++c) {
-      if (state.levels_in_use[c >> 6] >> (c & 63) & 1u) {
-        inv_cell[nlevel] = std::ldexp(1.0, -(static_cast<int>(c) - 64));
-        code[nlevel++] = c;
-      }
-    }
-  } else if (state.nhashed > 0) {
-    inv_cell[0] = 1.0 / state.uniform_cell_mm;
-    code[0] = 0;
-    nlevel = 1;
-  }
-  if (nlevel == 0) return;
-
   const CellHashTable& table = state.table;
   if (table.size() == 0) return;
   const int bits = table.bits();
   const uint32_t* offsets = table.offsets();
   const uint64_t* keys = table.keys();
+  const CellHashTable::Box* boxes = table.boxes();
   const int32_t* items = table.items();
   const CollisionState::HashedTet* hashed = state.hashed.data();
   const uint32_t* coarse = state.vertex_coarse.data();
@@ -102,20 +83,34 @@ void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptiv
   const bool roi = state.roi_active;
   int64_t queried = 0, lookups = 0, candidates = 0;
   detail::ContactSink sink(state);
+  // The grids a vertex of one object visits: each level in use of each partner object.
+  constexpr int kMaxGrids = 256;
+  double inv_cell[kMaxGrids];
+  uint32_t code[kMaxGrids];
   for (size_t o = 0; o < scene.objects.size(); ++o) {
     const CollisionScene::Object& obj = scene.objects[o];
     if (!obj.partners) continue;
     const int32_t object = static_cast<int32_t>(o);
     const uint32_t partners = obj.partners;
+    int ngrid = 0;
+    for (uint32_t b = 0; b < scene.objects.size(); ++b) {
+      if (!(partners >> b & 1u)) continue;
+      for (uint32_t c = 0; c < 128 && ngrid < kMaxGrids; ++c) {
+        if (!(state.levels_in_use[b][c >> 6] >> (c & 63) & 1u)) continue;
+        inv_cell[ngrid] = adaptive ? power_of_two(64 - static_cast<int>(c)) : 1.0 / state.uniform_cell_mm;
+        code[ngrid++] = grid_code(c, b);
+      }
+    }
+    if (ngrid == 0) continue;
     for (int32_t q = obj.query_begin; q < obj.query_end; ++q) {
       const int32_t v = query[q];
       const uint32_t c = coarse[v];
       if (c == CollisionState::kNoCell) continue;
-      if (roi && !(detail::roi_tets_near(state, detail::roi_index(state, c)) & partners)) continue;
+      if (roi && !(detail::roi_tets(state, detail::roi_index(state, c)) & partners)) continue;
       const double* p = x + 3 * static_cast<size_t>(v);
       const double px = p[0], py = p[1], pz = p[2];
       ++queried;
-      for (int l = 0; l < nlevel; ++l) {
+      for (int l = 0; l < ngrid; ++l) {
         const int64_t cx = detail::wrap32(floor_to_cell(px * inv_cell[l]));
         const int64_t cy = detail::wrap32(floor_to_cell(py * inv_cell[l]));
         const int64_t cz = detail::wrap32(floor_to_cell(pz * inv_cell[l]));
@@ -124,13 +119,13 @@ void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptiv
         ++lookups;
         for (uint32_t i = offsets[bucket], end = offsets[bucket + 1]; i < end; ++i) {
           if (keys[i] != key) continue;
-          const CollisionState::HashedTet& h = hashed[items[i]];
-          if (!(partners >> h.object & 1u)) continue;
-          if (h.object == object && detail::skip_same_object(scene, v, h.tet)) continue;
           ++candidates;
-          // Conservative float box first (no gathers); the exact tests follow.
-          if (px < h.lo[0] || px > h.hi[0] || py < h.lo[1] || py > h.hi[1] || pz < h.lo[2] || pz > h.hi[2])
+          // The entry's conservative float box first: contiguous memory, no gathers.
+          const CellHashTable::Box& b = boxes[i];
+          if (px < b.lo[0] || px > b.hi[0] || py < b.lo[1] || py > b.hi[1] || pz < b.lo[2] || pz > b.hi[2])
             continue;
+          const CollisionState::HashedTet& h = hashed[items[i]];
+          if (h.object == object && detail::skip_same_object(scene, v, h.tet)) continue;
           detail::test_candidate(tet_nodes, x, v, h.tet, sink);
         }
       }

@@ -23,6 +23,7 @@
 #pragma once
 
 #include <cstdint>
+#include <cstring>
 
 #include "runtime/collision/collision_world.h"
 
@@ -30,6 +31,21 @@ namespace vessel::collision {
 
 constexpr int kMinLevel = -63;  // cells of 2^-63 mm .. 2^63 mm: level + 64 fits the key's 7 bits
 constexpr int kMaxLevel = 63;
+
+// 2^e exactly, for |e| <= 1022, built from the exponent bits (std::ldexp is a library call).
+inline double power_of_two(int e) {
+  const uint64_t bits = static_cast<uint64_t>(e + 1023) << 52;
+  double d;
+  std::memcpy(&d, &bits, sizeof d);
+  return d;
+}
+// Smallest e with 2^e >= x, for finite x > 0 in the normal range.
+inline int ceil_log2(double x) {
+  uint64_t bits;
+  std::memcpy(&bits, &x, sizeof bits);
+  const int e = static_cast<int>((bits >> 52) & 2047) - 1023;  // x = 1.m 2^e
+  return (bits & ((uint64_t(1) << 52) - 1)) ? e + 1 : e;
+}
 
 // One tet's block of cells at one level.
 struct TetGridBlock {

@@ -102,18 +102,25 @@ inline double angular_spring_stiffness_bound(double k, double la, double lc, dou
 //   E = ½ k |kb − kb*|²        [mN·mm], k in mN·mm/rad² as for the scalar spring,
 // equals ½ k (phi − phi0)² for bends in the rest plane and also resists turning the plane.
 
+// Near a fold (psi → pi) kb grows without bound, and an explicit step that jumps over the fold
+// lands on a huge opposite kb. The denominator is therefore floored at kFoldFloor |e1||e2|
+// (psi beyond ~154°): kb stays continuous through the fold (it returns to zero there), the
+// energy and the stiffness stay bounded (|∂kb/∂x| ≤ 2 G / kFoldFloor).
+constexpr double kFoldFloor = 0.05;
+
 struct CurvatureBinormal {
   Eigen::Vector3d kb = Eigen::Vector3d::Zero();
-  double denominator = 0;  // |e1||e2| + e1·e2 (0: folded back, undefined)
+  double denominator = 0;  // max(|e1||e2| + e1·e2, kFoldFloor |e1||e2|); 0 for a degenerate arm
 };
 
 inline CurvatureBinormal curvature_binormal(const Eigen::Vector3d& xa, const Eigen::Vector3d& xb,
                                             const Eigen::Vector3d& xc) {
   CurvatureBinormal out;
   const Eigen::Vector3d e1 = xb - xa, e2 = xc - xb;
-  out.denominator = e1.norm() * e2.norm() + e1.dot(e2);
-  if (out.denominator > 1e-12 * (e1.squaredNorm() + e2.squaredNorm())) out.kb = 2.0 * e1.cross(e2) / out.denominator;
-  else out.denominator = 0;
+  const double l1 = e1.norm(), l2 = e2.norm();
+  if (!(l1 > kAngularDegenerateArmMm) || !(l2 > kAngularDegenerateArmMm)) return out;
+  out.denominator = std::max(l1 * l2 + e1.dot(e2), kFoldFloor * l1 * l2);
+  out.kb = 2.0 * e1.cross(e2) / out.denominator;
   return out;
 }
 
@@ -126,10 +133,11 @@ inline double directional_angular_energy(const Eigen::Vector3d& xa, const Eigen:
 }
 
 /// Forces of the directional angular spring, f = −∂E/∂x with the target held fixed. With
-/// r = kb − target, D the denominator, g1 = ∂E/∂e1 = k (2 e2 x r − (|e2| ê1 + e2)(kb·r))/D and
-/// g2 = ∂E/∂e2 = −k (2 e1 x r + (|e1| ê2 + e1)(kb·r))/D:
+/// r = kb − target, D the (floored) denominator and ∂D/∂e1 = |e2| ê1 + e2, ∂D/∂e2 = |e1| ê2 + e1
+/// (floored: kFoldFloor |e2| ê1 and kFoldFloor |e1| ê2),
+///   g1 = ∂E/∂e1 = k (2 e2 x r − ∂D/∂e1 (kb·r))/D,   g2 = ∂E/∂e2 = −k (2 e1 x r + ∂D/∂e2 (kb·r))/D,
 ///   fa = g1,   fb = g2 − g1,   fc = −g2.
-/// A hub folded back on itself (D = 0) gives no force. `phi` returns the included angle.
+/// `phi` returns the included angle.
 inline AngularSpringForce directional_angular_force(const Eigen::Vector3d& xa, const Eigen::Vector3d& xb,
                                                     const Eigen::Vector3d& xc, double k,
                                                     const Eigen::Vector3d& target) {
@@ -140,13 +148,16 @@ inline AngularSpringForce directional_angular_force(const Eigen::Vector3d& xa, c
   const Eigen::Vector3d cr = e1.cross(e2);
   const double dot = e1.dot(e2);
   out.phi = std::atan2(cr.norm(), -dot);
-  const double den = l1 * l2 + dot;
-  if (!(den > 1e-12 * (l1 * l1 + l2 * l2))) return out;
+  const double raw = l1 * l2 + dot;
+  const bool floored = raw < kFoldFloor * l1 * l2;
+  const double den = floored ? kFoldFloor * l1 * l2 : raw;
   const Eigen::Vector3d kb = (2.0 / den) * cr;
   const Eigen::Vector3d r = kb - target;
   const double kr = kb.dot(r);
-  const Eigen::Vector3d g1 = (k / den) * (2.0 * e2.cross(r) - (l2 / l1 * e1 + e2) * kr);
-  const Eigen::Vector3d g2 = (-k / den) * (2.0 * e1.cross(r) + (l1 / l2 * e2 + e1) * kr);
+  const Eigen::Vector3d dd1 = floored ? Eigen::Vector3d(kFoldFloor * l2 / l1 * e1) : Eigen::Vector3d(l2 / l1 * e1 + e2);
+  const Eigen::Vector3d dd2 = floored ? Eigen::Vector3d(kFoldFloor * l1 / l2 * e2) : Eigen::Vector3d(l1 / l2 * e2 + e1);
+  const Eigen::Vector3d g1 = (k / den) * (2.0 * e2.cross(r) - dd1 * kr);
+  const Eigen::Vector3d g2 = (-k / den) * (2.0 * e1.cross(r) + dd2 * kr);
   out.fa = g1;
   out.fb = g2 - g1;
   out.fc = -g2;
@@ -156,13 +167,60 @@ inline AngularSpringForce directional_angular_force(const Eigen::Vector3d& xa, c
 /// A bound on the largest eigenvalue of the directional spring's stiffness (mN/mm), for the
 /// explicit substep: the Gauss–Newton part k JᵀJ, |∂kb/∂x| ≤ (2 |e1||e2|/D) G at most, and the
 /// residual part k r·∂²kb of the same order times |r|:
-///   bound = 2 k G² s² (1 + 2 |r|),   s = 2 |e1||e2| / D  (1 when straight)
+///   bound = 2 k G² s² (1 + 2 |r|),   s = 2 |e1||e2| / D  (1 when straight, at most 2/kFoldFloor)
 inline double directional_angular_stiffness_bound(double k, double l1, double l2, double den,
                                                   double residual) {
   if (!(l1 > kAngularDegenerateArmMm) || !(l2 > kAngularDegenerateArmMm) || !(den > 0)) return 0.0;
   const double g = 1.0 / l1 + 1.0 / l2;
   const double s = 2.0 * l1 * l2 / den;
   return 2.0 * k * g * g * s * s * (1.0 + 2.0 * residual);
+}
+
+// ---- Cosine angular spring (junction hubs) ----------------------------------------------------
+//
+// At a junction the three pairwise angles of the arms already fix their plane, so an isotropic
+// spring suffices there; but the angle itself has a cusp at 0 and pi (its gradient jumps), which
+// an explicit integrator cannot step across when a large force straightens or folds a pair. The
+// cosine form is smooth everywhere and equals ½ k (phi − phi0)² to second order at phi0:
+//   E = ½ k (cos phi − cos phi0)² / s0²,   s0² = max(sin² phi0, 0.01)            [mN·mm]
+
+inline double cosine_angular_energy(const Eigen::Vector3d& xa, const Eigen::Vector3d& xb,
+                                    const Eigen::Vector3d& xc, double k, double phi0) {
+  const Eigen::Vector3d a = xa - xb, c = xc - xb;
+  const double la = a.norm(), lc = c.norm();
+  if (!(la > kAngularDegenerateArmMm) || !(lc > kAngularDegenerateArmMm)) return 0.0;
+  const double s0 = std::max(std::sin(phi0) * std::sin(phi0), 0.01);
+  const double d = a.dot(c) / (la * lc) - std::cos(phi0);
+  return 0.5 * k * d * d / s0;
+}
+
+/// Forces of the cosine spring: with â, ĉ the unit arms and cos phi = â·ĉ,
+///   ∂cos/∂xa = (ĉ − cos phi â)/|a|,  ∂cos/∂xc = (â − cos phi ĉ)/|c|,  ∂cos/∂xb = −(sum)
+///   f = −k (cos phi − cos phi0)/s0² ∂cos/∂x.
+inline AngularSpringForce cosine_angular_force(const Eigen::Vector3d& xa, const Eigen::Vector3d& xb,
+                                               const Eigen::Vector3d& xc, double k, double phi0) {
+  AngularSpringForce out;
+  const Eigen::Vector3d a = xa - xb, c = xc - xb;
+  const double la = a.norm(), lc = c.norm();
+  if (!(la > kAngularDegenerateArmMm) || !(lc > kAngularDegenerateArmMm)) return out;
+  const Eigen::Vector3d ua = a / la, uc = c / lc;
+  const double cosphi = ua.dot(uc);
+  out.phi = std::atan2(ua.cross(uc).norm(), cosphi);
+  const double s0 = std::max(std::sin(phi0) * std::sin(phi0), 0.01);
+  const double m = -k * (cosphi - std::cos(phi0)) / s0;
+  out.fa = (m / la) * (uc - cosphi * ua);
+  out.fc = (m / lc) * (ua - cosphi * uc);
+  out.fb = -out.fa - out.fc;
+  return out;
+}
+
+/// Largest-eigenvalue bound of the cosine spring's stiffness (mN/mm), for the explicit substep:
+///   bound = 2 (k/s0²) G² (1 + 3 |cos phi − cos phi0|),   G = 1/|a| + 1/|c|
+inline double cosine_angular_stiffness_bound(double k, double la, double lc, double cosphi, double phi0) {
+  if (!(la > kAngularDegenerateArmMm) || !(lc > kAngularDegenerateArmMm)) return 0.0;
+  const double s0 = std::max(std::sin(phi0) * std::sin(phi0), 0.01);
+  const double g = 1.0 / la + 1.0 / lc;
+  return 2.0 * (k / s0) * g * g * (1.0 + 3.0 * std::abs(cosphi - std::cos(phi0)));
 }
 
 }  // namespace vessel::runtime::kernels

@@ -280,9 +280,11 @@ TEST(SyntheticVessels, NamesAndErrors) {
 }
 
 TEST(SyntheticVessels, GeneratorsAreDeterministic) {
+  TubeOptions coarse;  // a coarse Y is quicker to make twice, and just as good a check
+  coarse.ring_points = 24;
   for (const std::string name : {"helix", "y-bifurcation"}) {
-    const SyntheticVessel a = make_synthetic_vessel(name, true);
-    const SyntheticVessel& b = cached(name, true);
+    const SyntheticVessel a = make_synthetic_vessel(name, coarse);
+    const SyntheticVessel b = make_synthetic_vessel(name, coarse);
     ASSERT_EQ(a.surface.vertices.rows(), b.surface.vertices.rows()) << name;
     ASSERT_EQ(a.surface.triangles.rows(), b.surface.triangles.rows()) << name;
     EXPECT_TRUE((a.surface.vertices.array() == b.surface.vertices.array()).all()) << name;
@@ -319,7 +321,8 @@ TEST(SyntheticVessels, ResolutionOptionsAreHonoured) {
   EXPECT_EQ(py.nonmanifold_vertices, 0);
   EXPECT_EQ(py.components, 1);
   EXPECT_NEAR(py.signed_volume / y.volume, 1.0, 0.02);
-  EXPECT_LT(y.surface.triangles.rows(), cached("y-bifurcation", true).surface.triangles.rows() / 2);
+  EXPECT_NEAR(py.mean_edge, 2.0 * 3.14159265358979323846 * 4.0 / 24.0, 0.15);  // daughters' ring edge
+  EXPECT_GT(py.min_angle_deg, 10.0);
 }
 
 TEST(SweepTube, ParallelTransportDoesNotTwistAPlanarCurve) {

@@ -2,6 +2,7 @@
 // junction go to a branch they can see) and the VMTK aorta with the centerline that prep extracts.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <iostream>
@@ -42,19 +43,48 @@ TEST(AssignSpokes, YBifurcationNodesNearTheJunctionGoToABranchTheySee) {
   AssignSpokesReport report;
   const SpokesSection spokes = assign_spokes(y.surface, placed, {}, "y", &report);
   EXPECT_EQ(report.invisible, 0);
-  // Every spoke inside, all of them checked (the cost is nvert x ntri winding numbers x 8).
-  const Checked checked = check_spokes(y.surface, placed, spokes, 1);
+  // Every spoke inside, checked by the winding number (nvert x ntri x samples: too slow for all
+  // 13k nodes, so every 3rd node within 10 mm of the junction and every 25th elsewhere).
+  const auto sampled = [&](Eigen::Index s) {
+    return Vec3(y.surface.vertices.row(spokes.vertex[s])).norm() < 10.0 ? s % 3 == 0 : s % 25 == 0;
+  };
+  const Checked checked = check_spokes(y.surface, placed, spokes, sampled, 6);
   EXPECT_EQ(checked.outside_samples, 0);
   EXPECT_LE(checked.max_rest_error_mm, 1e-6);
-  // Near the junction, some nodes' nearest branch cannot see them: they went elsewhere.
-  int64_t near_junction = 0;
-  for (Eigen::Index v = 0; v < y.surface.vertices.rows(); ++v)
-    if (Vec3(y.surface.vertices.row(v)).norm() < 12.0) ++near_junction;
-  EXPECT_GT(near_junction, 50);
+
+  // Every node's hub lies on the node's nearest true branch (segments ending at the junction
+  // J = 0; J's atom is on all three): the junction does not pull nodes onto the wrong branch.
+  // (On this smooth Y no node is hidden from its nearest branch; the cap nodes, which lie in
+  // their end atom's plane, go to the next atom inwards. The hidden case is the decoy test's.)
+  std::vector<std::vector<char>> on_branch(3, std::vector<char>(size_t(placed.atoms.position.rows()), 0));
+  for (int b = 0; b < 3; ++b)
+    for (int32_t i = placed.branch_offsets[b]; i < placed.branch_offsets[b + 1]; ++i)
+      on_branch[size_t(b)][size_t(placed.branch_atoms[i])] = 1;
+  int64_t elsewhere = 0;
+  double farthest = 0;
+  for (Eigen::Index v = 0; v < y.surface.vertices.rows(); ++v) {
+    const Vec3 p = y.surface.vertices.row(v).transpose();
+    int nearest = 0;
+    double best = 1e300;
+    for (int b = 0; b < 3; ++b) {
+      const Vec3 cap = y.truth.branches[size_t(b)].points.row(0).transpose();
+      const double t = std::clamp(p.dot(cap) / cap.squaredNorm(), 0.0, 1.0);
+      const double d = (p - t * cap).norm();
+      if (d < best) best = d, nearest = b;
+    }
+    if (!on_branch[size_t(nearest)][size_t(spokes.atom[v])]) {
+      ++elsewhere;
+      farthest = std::max(farthest, p.norm());
+    }
+  }
+  EXPECT_EQ(elsewhere, 0) << "farthest from J: " << farthest << " mm";
+  // Short spokes everywhere: no cap or junction node hangs on a far atom.
+  EXPECT_LE(spokes.rest_length.maxCoeff(), 1.5 * 5.0);
+  EXPECT_GT(report.nodes - report.first_choice, 0) << "the cap nodes should need a second candidate";
   std::cout << "[ y-bifurcation ] nodes " << report.nodes << ", atoms " << placed.atoms.position.rows()
-            << ", near the junction " << near_junction << ", not the cross-section hub "
-            << report.nodes - report.first_choice << ", on another branch " << report.other_branch
-            << ", invisible " << report.invisible << ", max rest error " << checked.max_rest_error_mm << " mm\n";
+            << ", not the cross-section hub " << report.nodes - report.first_choice << ", on another branch "
+            << report.other_branch << " (by the true branches: " << elsewhere << "), longest spoke " << spokes.rest_length.maxCoeff() << " mm, invisible " << report.invisible << ", AABB " << report.seconds_tree * 1e3 << " ms, assign "
+            << report.seconds_assign * 1e3 << " ms, max rest error " << checked.max_rest_error_mm << " mm\n";
 }
 
 
@@ -63,8 +93,11 @@ TEST(AssignSpokes, AortaEveryNodeGetsOneSpoke) {
   const std::string path = std::string(VESSEL_SHARED_DATA_DIR) + "/vmtk/aorta-surface.stl";
   if (!std::filesystem::exists(path)) GTEST_SKIP() << "no " << path;
   using Clock = std::chrono::steady_clock;
-  const SurfaceMesh surface = import_mesh(path);
+  SurfaceMesh surface = import_mesh(path);
   ASSERT_EQ(surface.vertices.rows(), 6468);
+  // The simulation surface is outward (repair_mesh orients it); this STL is inward.
+  if (test::signed_volume(surface) < 0) surface.triangles.col(1).swap(surface.triangles.col(2));
+  ASSERT_GT(test::signed_volume(surface), 0.0);
   VoxelizeOptions vo;
   vo.source_name = path;
   const DistanceField field = voxelize(surface, vo);
@@ -81,8 +114,8 @@ TEST(AssignSpokes, AortaEveryNodeGetsOneSpoke) {
   const SpokesSection spokes = assign_spokes(surface, placed, {}, path, &report);
   EXPECT_EQ(spokes.vertex.size(), 6468);
   // The rest surface comes back through spoke::decode; every 4th spoke's samples are checked
-  // inside with the winding number (the rest are visible by the AABB test already).
-  const Checked checked = check_spokes(surface, placed, spokes, 4);
+  // inside with the winding number.
+  const Checked checked = check_spokes(surface, placed, spokes, test::every(4));
   EXPECT_LE(checked.max_rest_error_mm, 1e-6);
   // Nodes no atom sees get their nearest hub and may be outside: all of those are reported.
   const std::set<int32_t> invisible(report.invisible_vertices.begin(), report.invisible_vertices.end());
@@ -95,7 +128,8 @@ TEST(AssignSpokes, AortaEveryNodeGetsOneSpoke) {
   std::cout << "[ aorta ] atoms " << placed.atoms.position.rows() << " at " << placed.spacing_mm
             << " mm (place " << place_seconds * 1e3 << " ms), junction radius " << placed.atoms.radius[junction_atom]
             << " mm; spokes " << report.nodes << ": cross-section hub " << report.first_choice << ", other branch "
-            << report.other_branch << ", invisible " << report.invisible << ", outside samples "
+            << report.other_branch << ", invisible " << report.invisible << ", longest spoke "
+            << spokes.rest_length.maxCoeff() << " mm, outside samples "
             << checked.outside_samples << "; AABB tree " << report.seconds_tree * 1e3 << " ms, assign "
             << report.seconds_assign * 1e3 << " ms, " << report.visibility_queries << " segment queries, max rest error "
             << checked.max_rest_error_mm << " mm\n";

@@ -64,7 +64,7 @@ TEST_P(TubeSpokes, EveryNodeGetsOneVisibleSpokeRebuiltExactly) {
   EXPECT_EQ(report.invisible, 0);
   EXPECT_EQ(report.other_branch, 0);
   EXPECT_LE(report.max_rest_error_mm, 1e-9);
-  const Checked checked = check_spokes(surface, placed, spokes, 1);
+  const Checked checked = check_spokes(surface, placed, spokes, test::every(1));
   EXPECT_EQ(checked.outside_samples, 0);
   EXPECT_LE(checked.max_rest_error_mm, 1e-9);
 
@@ -77,6 +77,10 @@ TEST_P(TubeSpokes, EveryNodeGetsOneVisibleSpokeRebuiltExactly) {
   const double limit = std::atan(0.5 * s * (1.0 + tc.radius * tc.curvature) / tc.radius) + 0.5 * s * tc.curvature + 1e-3;
   for (int v = ring_points; v < (tc.rings - 1) * ring_points; ++v)
     EXPECT_LE(std::abs(spokes.theta[v] - M_PI / 2), limit) << "node " << v;
+  // Short spokes only: a node is at most a spacing (longer by 1 + R k on the outside of a bend)
+  // from its hub along the axis, the cap rims included.
+  const double longest = std::hypot(tc.radius, s * (1.0 + tc.radius * tc.curvature)) * 1.01;
+  EXPECT_LE(spokes.rest_length.maxCoeff(), longest);
   // The cap centres sit on the end atoms: zero-length spokes that follow their atom.
   for (int v : {tc.rings * ring_points, tc.rings * ring_points + 1}) EXPECT_LT(spokes.rest_length[v], 1e-9);
   // Cap rim nodes are in the end atom's cap plane: their spoke comes from the next atom inward.
@@ -100,7 +104,7 @@ TEST(AssignSpokes, NodesNearADecoyBranchOutsideGoToTheAtomsThatSeeThem) {
   EXPECT_GT(report.other_branch, 30) << "the decoy should be the nearest branch of some wall nodes";
   for (Eigen::Index v = 0; v < spokes.atom.size(); ++v)
     EXPECT_EQ(placed.atoms.branch[spokes.atom[v]], 0) << "node " << v << " got a spoke from outside";
-  EXPECT_EQ(check_spokes(surface, placed, spokes, 1).outside_samples, 0);
+  EXPECT_EQ(check_spokes(surface, placed, spokes, test::every(1)).outside_samples, 0);
 
   // With one candidate only, those nodes keep their (invisible) nearest hub, and are reported.
   AssignSpokesOptions one;
@@ -112,7 +116,7 @@ TEST(AssignSpokes, NodesNearADecoyBranchOutsideGoToTheAtomsThatSeeThem) {
   EXPECT_EQ(limited.invisible, report.nodes - report.first_choice);
   EXPECT_GE(limited.invisible, report.other_branch + 2 * 32);
   EXPECT_EQ(int64_t(limited.invisible_vertices.size()), limited.invisible);
-  const Checked checked = check_spokes(surface, placed, fallback, 1);
+  const Checked checked = check_spokes(surface, placed, fallback, test::every(1));
   EXPECT_LE(checked.max_rest_error_mm, 1e-9);  // still rebuilt exactly: only not inside
   const std::set<int32_t> invisible(limited.invisible_vertices.begin(), limited.invisible_vertices.end());
   for (int32_t s : checked.outside_spokes) EXPECT_TRUE(invisible.count(s)) << "node " << s << " is outside but was not reported";
@@ -132,7 +136,7 @@ TEST(AssignSpokes, ACenterlineOutsideTheVesselIsReportedInvisibleEverywhere) {
   AssignSpokesReport report;
   const SpokesSection spokes = assign_spokes(surface, placed, {}, "outside", &report);
   EXPECT_EQ(report.invisible, surface.vertices.rows());
-  EXPECT_LE(check_spokes(surface, placed, spokes, 0).max_rest_error_mm, 1e-9);
+  EXPECT_LE(check_spokes(surface, placed, spokes, test::no_inside_check()).max_rest_error_mm, 1e-9);
 }
 
 TEST(AssignSpokes, BadInputIsRefusedWithTheFileName) {
@@ -159,6 +163,12 @@ TEST(AssignSpokes, BadInputIsRefusedWithTheFileName) {
   p = placed;
   p.branch_offsets[1] = 1;
   expect_error(surface, p, "offsets that do not span the atoms");
+  p = placed;
+  p.atoms.position.row(1) = p.atoms.position.row(0);
+  expect_error(surface, p, "two consecutive atoms at one place");
+  s = surface;
+  s.triangles.row(5) = s.triangles.row(4);
+  expect_error(s, placed, "a repeated triangle (not a manifold)");
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <set>
 #include <string>
 #include <vector>
@@ -14,6 +15,12 @@
 namespace vessel::test {
 
 using prep::PlacedMedialAtoms;
+
+// Selectors for check_spokes: every spoke, every n-th one, none.
+inline std::function<bool(Eigen::Index)> every(int n) {
+  return [n](Eigen::Index s) { return s % n == 0; };
+}
+inline std::function<bool(Eigen::Index)> no_inside_check() { return {}; }
 
 inline Vec3 atom_position(const MedialAtomsSection& a, int32_t i) { return a.position.row(i).transpose(); }
 
@@ -43,10 +50,11 @@ struct Checked {
   std::vector<int32_t> outside_spokes;
 };
 
-// Everything a spoke section must satisfy. `inside_every` > 0 checks the spokes of every
-// inside_every-th node with 8 samples each against the winding number (cost nvert x ntri).
+// Everything a spoke section must satisfy. The spokes for which `check_inside(spoke index)` is
+// true are also sampled at `samples` points strictly between B and C, each of which must be inside
+// by the winding number (cost: checked spokes x samples x ntri).
 inline Checked check_spokes(const SurfaceMesh& surface, const PlacedMedialAtoms& placed, const SpokesSection& spokes,
-                     int inside_every) {
+                            const std::function<bool(Eigen::Index)>& check_inside, int samples = 8) {
   const MedialAtomsSection& atoms = placed.atoms;
   const Eigen::Index nvert = surface.vertices.rows();
   Checked out;
@@ -93,10 +101,10 @@ inline Checked check_spokes(const SurfaceMesh& surface, const PlacedMedialAtoms&
       EXPECT_GE(pn.dot((a - b).cross(c - b)), -1e-12);
       EXPECT_NEAR(spokes.theta[s], spoke::angle_between(a - b, c - b), 1e-9);
     }
-    if (inside_every > 0 && s % inside_every == 0 && spokes.rest_length[s] > 1e-9) {
+    if (check_inside && check_inside(s) && spokes.rest_length[s] > 1e-9) {
       bool outside = false;
-      for (int k = 0; k < 8; ++k) {
-        const double t = (k + 0.5) / 8.0;
+      for (int k = 0; k < samples; ++k) {
+        const double t = (k + 0.5) / double(samples);
         if (winding_number(surface, b + t * (c - b)) < 0.5) {
           ++out.outside_samples;
           outside = true;

@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets with Debian's clang 14 and runs each for SECONDS seconds
+# (issue 6: "CI runs each target for 60 seconds").
+#   tools/fuzz.sh [SECONDS] [TARGET...]      TARGET in: package mesh tet_mesh (default: all)
+# Build dir: build-fuzz (override with FUZZ_BUILD_DIR). Only the readers under test are compiled
+# (tests/fuzz/fuzz.cmake): never CGAL Mesh_3 or OpenVDB. New interesting inputs go to
+# $FUZZ_BUILD_DIR/corpus/<target>/ (the committed seeds in tests/fuzz/corpus/ are read only);
+# a crashing input is written to $FUZZ_BUILD_DIR/findings/<target>/ and the script exits
+# non-zero. Copy it to tests/fuzz/regressions/<target>/ once fixed.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+SECONDS_PER_TARGET="${1:-60}"
+shift || true
+TARGETS=("$@")
+[ ${#TARGETS[@]} -eq 0 ] && TARGETS=(package mesh tet_mesh)
+BUILD="${FUZZ_BUILD_DIR:-build-fuzz}"
+JOBS="${JOBS:-2}"
+
+SAN="-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g -O1"
+cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_CXX_FLAGS="$SAN" \
+  -DVESSEL_FUZZ=ON -DVESSEL_BUILD_TESTS=ON -DVESSEL_BUILD_PREP=OFF -DVESSEL_BUILD_BENCHMARKS=OFF >/dev/null
+cmake --build "$BUILD" -j"$JOBS" --target $(printf 'fuzz_%s ' "${TARGETS[@]}")
+
+export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}"
+export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
+status=0
+for t in "${TARGETS[@]}"; do
+  mkdir -p "$BUILD/corpus/$t" "$BUILD/findings/$t"
+  echo "== fuzz_$t for ${SECONDS_PER_TARGET}s"
+  # -timeout: an input taking over 10 s is a hang (a finding); -rss_limit_mb: so is one
+  # needing over 2 GB. Seeds and regressions are replayed first.
+  if ! "$BUILD/tests/fuzz_$t" "$BUILD/corpus/$t" "tests/fuzz/corpus/$t" "tests/fuzz/regressions/$t" \
+      -max_total_time="$SECONDS_PER_TARGET" -timeout=10 -rss_limit_mb=2048 -max_len=65536 \
+      -artifact_prefix="$BUILD/findings/$t/" -print_final_stats=1 2>"$BUILD/fuzz_$t.log"; then
+    echo "fuzz_$t: FINDING, see $BUILD/fuzz_$t.log and $BUILD/findings/$t/" >&2
+    status=1
+  fi
+  grep -E "stat::number_of_executed_units|stat::peak_rss_mb|^#[0-9]+.*DONE" "$BUILD/fuzz_$t.log" || true
+done
+exit $status
