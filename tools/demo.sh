@@ -9,7 +9,8 @@ BIN="${BUILD_DIR:-build}/tools"
 OUT="${OUT:-out}"
 mkdir -p "$OUT"
 "$BIN/vessel-datasets" write paper-artificial -o "$OUT/artificial.stl"
-"$BIN/vessel-prep" "$OUT/artificial.stl" -o "$OUT/artificial.vpkg" --report "$OUT/artificial-prep.json"
+# --keep-surface keeps the paper vessel's 1,142 surface points as the simulation surface.
+"$BIN/vessel-prep" "$OUT/artificial.stl" -o "$OUT/artificial.vpkg" --keep-surface --tet-size 1.2 --report "$OUT/artificial-prep.json"
 "$BIN/vessel-inspect" "$OUT/artificial.vpkg" --export "$OUT/artificial-vtk" --svg "$OUT/artificial.svg"
 if [ -x "$BIN/vessel-bench" ]; then
   "$BIN/vessel-bench" table1 --package "$OUT/artificial.vpkg" --json "$OUT/table1.json"
