@@ -44,7 +44,8 @@ bool is_tet_mesh_path(const std::string& path);
 //   - nodes no tet uses: removed, with a warning (they would be free-floating mass points).
 //   - two used nodes at the same position: refused (the mesh has a crack or duplicate nodes).
 //   - the boundary must be a closed manifold and tets must not overlap across a shared face
-//     (checked by extract_boundary_surface): refused otherwise.
+//     (checked by extract_boundary_surface): refused otherwise; those messages number tets and
+//     nodes from 0 in file order (among the tets only) and say so.
 // Throws InputError naming the file and the element ("cell 17", "element 345", "node tag 9").
 TetMesh read_tet_mesh(const std::string& path, ReadTetMeshReport* report = nullptr);
 

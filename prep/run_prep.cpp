@@ -213,6 +213,15 @@ PrepResult run_prep(const std::string& input_path, const PrepOptions& options) {
   } else {
     TetrahedralizeOptions tet_options;
     tet_options.tet_size_mm = tet_size;
+    // Protect the rims of the caps prep added, so the caps stay flat (prep/README.md, stage 5:
+    // rim deviation 0.109 mm against 0.318 mm unprotected on the open aorta).
+    for (const Cap& cap : caps) {
+      if (cap.loop.size() < 3) continue;
+      MatrixX3d rim(Eigen::Index(cap.loop.size() + 1), 3);
+      for (size_t i = 0; i <= cap.loop.size(); ++i)
+        rim.row(Eigen::Index(i)) = closed.vertices.row(cap.loop[i % cap.loop.size()]);
+      tet_options.protected_polylines.push_back(rim);
+    }
     tets = tetrahedralize(closed, tet_options, input_path, &tet_stats);
   }
   SimulationMesh sim = make_simulation_mesh(tets, input_path);

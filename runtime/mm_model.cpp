@@ -337,6 +337,8 @@ CenterlineModel build_centerline_model(const Package& package, const MMOptions& 
   m.spoke_cos_phi.resize(nspoke);
   m.spoke_sin_phi.resize(nspoke);
   m.spoke_beta0.resize(nspoke);
+  m.spoke_r_cos_beta0.resize(nspoke);
+  m.spoke_r_sin_beta0.resize(nspoke);
   m.spoke_inv_room0.resize(nspoke);
   m.vertex_spoke.resize(nvert);
   MatrixX3d rest_rebuilt(nvert, 3);
@@ -375,6 +377,8 @@ CenterlineModel build_centerline_model(const Package& package, const MMOptions& 
     m.spoke_cos_phi[s] = std::cos(phi);
     m.spoke_sin_phi[s] = std::sin(phi);
     m.spoke_beta0[s] = beta0;
+    m.spoke_r_cos_beta0[s] = rr * std::cos(beta0);
+    m.spoke_r_sin_beta0[s] = rr * std::sin(beta0);
     const Vec3& k0 = axis_k0[g];
     m.spoke_inv_room0[s] = 1.0 / kernels::angular_room(m.spoke_cos_phi[s], m.spoke_sin_phi[s], k0[0], k0[1], k0[2]);
   }
@@ -501,6 +505,12 @@ CenterlineModel build_centerline_model(const Package& package, const MMOptions& 
     m.nline = int32_t(offsets.size()) - 1;
     m.line_offsets = Eigen::Map<VectorXi>(offsets.data(), Eigen::Index(offsets.size()));
     m.line_spokes = Eigen::Map<VectorXi>(flat.data(), Eigen::Index(flat.size()));
+    m.line_hub.resize(m.line_spokes.size());
+    m.line_vertex.resize(m.line_spokes.size());
+    for (Eigen::Index i = 0; i < m.line_spokes.size(); ++i) {
+      m.line_hub[i] = m.axis_atoms(m.spoke_axis[m.line_spokes[i]], 0);
+      m.line_vertex[i] = m.spoke_vertex[m.line_spokes[i]];
+    }
   }
 
   // ---- DAL capacity ----

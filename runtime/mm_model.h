@@ -150,12 +150,16 @@ struct CenterlineModel {
   VectorXd spoke_cos_phi;  // azimuth of the spoke around the rest tangent frame (nspoke)
   VectorXd spoke_sin_phi;  // (nspoke)
   VectorXd spoke_beta0;    // rest elevation of the spoke from the tangent's normal plane, rad (nspoke)
+  VectorXd spoke_r_cos_beta0;  // r cos beta0, mm (nspoke)
+  VectorXd spoke_r_sin_beta0;  // r sin beta0, mm (nspoke)
   VectorXd spoke_inv_room0;  // 1/θ_i0(φ), the rest angular room on the spoke's side, 1/rad (nspoke)
 
   // ---- surface lines for the crossing test of the advanced mechanism ----
   int32_t nline = 0;
   VectorXi line_offsets;  // line l's spokes: line_spokes[offsets[l]..offsets[l+1]) (nline + 1)
   VectorXi line_spokes;   // spoke indices ordered along the centerline (nspoke)
+  VectorXi line_hub;      // hub atom of each entry of line_spokes (same length)
+  VectorXi line_vertex;   // surface node of each entry of line_spokes (same length)
 
   // ---- the simulation surface ----
   int32_t nvert = 0;

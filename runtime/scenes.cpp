@@ -19,13 +19,17 @@ MaterialSection scene_material() {
   // Calibrated on the artificial vessel held at both ends (static response, see
   // /work/notes/runtime.md): LF(10) moves the loaded point 0.34 mm (surface) / 0.33 mm (volume),
   // about a tenth of the 4 mm radius; GF(400) moves the loaded cross-section 7.5 mm / 7.2 mm,
-  // about one 8 mm diameter.
+  // about one 8 mm diameter. The MM-Model keeps the package defaults for its centerline
+  // springs (200 mN/mm) and angular springs (2000 mN·mm/rad); its atom return springs are set
+  // so that GF(400) moves the centerline about one diameter too. LF loads it carries on the
+  // surface mass-spring, so LF(10) matches the surface model.
   MaterialSection m;
   m.density_kg_per_mm3 = 1.06e-6;  // vessel wall, 1060 kg/m³
   m.wall_thickness_mm = 1.0;
   m.surface_stiffness_mN_per_mm = 80.0;   // edge springs
   m.bending_stiffness_mN_per_mm = 40.0;   // hinges: E = ½ k ℓ² (θ − θ0)²
   m.volume_stiffness_mN_per_mm = 24.0;    // tet edge springs
+  m.return_stiffness_mN_per_mm = 4.5;     // MM-Model: each medial atom to its rest position
   m.damping_per_s = 5.0;
   return m;
 }
@@ -39,10 +43,37 @@ ModelOptions scene_model_options() {
   return o;
 }
 
-TetMeshSection ring_tube_tets(const SurfaceMesh& surface, int ring_count, int ring_points) {
+namespace {
+
+// Splits the prism with bottom (a, b, c) and top (d, e, f) (vertical edges a-d, b-e, c-f) into
+// three tets so that each quad face is cut by the diagonal through its smallest node index,
+// which makes neighbouring prisms conform (Dompierre et al. 1999, "How to subdivide pyramids,
+// prisms and hexahedra into tetrahedra").
+void split_prism(std::array<int32_t, 6> v, std::vector<std::array<int32_t, 4>>& tets) {
+  // Move the smallest index to position 0 by a rotation of both triangles or a top/bottom swap
+  // (the six symmetries that keep the vertical edges vertical).
+  static const int kPerm[6][6] = {{0, 1, 2, 3, 4, 5}, {1, 2, 0, 4, 5, 3}, {2, 0, 1, 5, 3, 4},
+                                  {3, 5, 4, 0, 2, 1}, {4, 3, 5, 1, 0, 2}, {5, 4, 3, 2, 1, 0}};
+  const int smallest = int(std::min_element(v.begin(), v.end()) - v.begin());
+  std::array<int32_t, 6> w;
+  for (int k = 0; k < 6; ++k) w[size_t(k)] = v[size_t(kPerm[smallest][k])];
+  const int32_t a = w[0], b = w[1], c = w[2], d = w[3], e = w[4], f = w[5];
+  if (std::min(b, f) < std::min(c, e)) {
+    tets.push_back({a, b, c, f});
+    tets.push_back({a, b, f, e});
+  } else {
+    tets.push_back({a, b, c, e});
+    tets.push_back({a, e, c, f});
+  }
+  tets.push_back({a, e, f, d});
+}
+
+}  // namespace
+
+TetMeshSection ring_tube_tets(const SurfaceMesh& surface, int ring_count, int ring_points, int radial_layers) {
   const int32_t nring_vertex = ring_count * ring_points;
   const int32_t nvert = int32_t(surface.vertices.rows());
-  if (ring_count < 2 || ring_points < 3 || nvert != nring_vertex + 2)
+  if (ring_count < 2 || ring_points < 3 || nvert != nring_vertex + 2 || radial_layers < 1)
     throw std::invalid_argument("ring_tube_tets: expected " + std::to_string(ring_count) + " rings of " +
                                 std::to_string(ring_points) + " points plus two cap centres, got " +
                                 std::to_string(nvert) + " vertices");
@@ -58,20 +89,38 @@ TetMeshSection ring_tube_tets(const SurfaceMesh& surface, int ring_count, int ri
       (surface.vertices.row(end_centre).transpose() - ring_centroid(0)).norm())
     std::swap(start_centre, end_centre);
 
+  // Nodes: the surface vertices; then the inner rings, layer l = 1 .. radial_layers - 1 at
+  // (1 - l / radial_layers) of the way from the ring's centroid to each surface point; then one
+  // axis node per interior ring (the end rings use their cap centres).
+  const int32_t ninner = (radial_layers - 1) * nring_vertex;
+  const int ninterior_axis = ring_count - 2;
   TetMeshSection mesh;
-  const int ninterior = ring_count - 2;
-  mesh.nodes.resize(nvert + ninterior, 3);
+  mesh.nodes.resize(nvert + ninner + ninterior_axis, 3);
   mesh.nodes.topRows(nvert) = surface.vertices;
+  auto node = [&](int layer, int32_t ring_vertex) {
+    return layer == 0 ? ring_vertex : nvert + (layer - 1) * nring_vertex + ring_vertex;
+  };
+  for (int l = 1; l < radial_layers; ++l) {
+    const double fraction = 1.0 - double(l) / radial_layers;
+    for (int k = 0; k < ring_count; ++k) {
+      const Eigen::Vector3d c = ring_centroid(k);
+      for (int i = 0; i < ring_points; ++i) {
+        const int32_t v = k * ring_points + i;
+        mesh.nodes.row(node(l, v)) = (c + fraction * (surface.vertices.row(v).transpose() - c)).transpose();
+      }
+    }
+  }
   std::vector<int32_t> centre(static_cast<size_t>(ring_count));
   centre[0] = start_centre;
   centre[size_t(ring_count - 1)] = end_centre;
   for (int k = 1; k + 1 < ring_count; ++k) {
-    centre[size_t(k)] = nvert + k - 1;
-    mesh.nodes.row(nvert + k - 1) = ring_centroid(k).transpose();
+    centre[size_t(k)] = nvert + ninner + k - 1;
+    mesh.nodes.row(centre[size_t(k)]) = ring_centroid(k).transpose();
   }
 
   std::vector<std::array<int32_t, 4>> tets;
   std::map<std::pair<int32_t, int32_t>, int> rungs;  // ring-k vertex, ring-(k+1) vertex -> k
+  const int core = radial_layers - 1;  // the innermost layer, around the axis
   for (Eigen::Index t = 0; t < surface.triangles.rows(); ++t) {
     const int32_t a = surface.triangles(t, 0), b = surface.triangles(t, 1), c = surface.triangles(t, 2);
     if (ring_of(a) < 0 || ring_of(b) < 0 || ring_of(c) < 0) continue;  // a cap fan
@@ -79,7 +128,12 @@ TetMeshSection ring_tube_tets(const SurfaceMesh& surface, int ring_count, int ri
     const int count_lo = (ring_of(a) == lo) + (ring_of(b) == lo) + (ring_of(c) == lo);
     if (std::max({ring_of(a), ring_of(b), ring_of(c)}) != lo + 1)
       throw std::invalid_argument("ring_tube_tets: triangle " + std::to_string(t) + " does not join two consecutive rings");
-    tets.push_back({centre[size_t(count_lo == 2 ? lo : lo + 1)], a, b, c});
+    // Annular layers: a prism between the triangle's copies on layers l + 1 and l.
+    for (int l = 0; l < core; ++l)
+      split_prism({node(l + 1, a), node(l + 1, b), node(l + 1, c), node(l, a), node(l, b), node(l, c)}, tets);
+    // Core: the slab between two rings split around its axis. One tet per side triangle (apex
+    // at the centre of the ring holding two of its vertices) and one per edge joining the rings.
+    tets.push_back({centre[size_t(count_lo == 2 ? lo : lo + 1)], node(core, a), node(core, b), node(core, c)});
     const int32_t tri[3] = {a, b, c};
     for (int e = 0; e < 3; ++e) {
       int32_t u = tri[e], w = tri[(e + 1) % 3];
@@ -88,7 +142,8 @@ TetMeshSection ring_tube_tets(const SurfaceMesh& surface, int ring_count, int ri
       rungs[{u, w}] = lo;
     }
   }
-  for (const auto& [edge, k] : rungs) tets.push_back({centre[size_t(k)], centre[size_t(k + 1)], edge.first, edge.second});
+  for (const auto& [edge, k] : rungs)
+    tets.push_back({centre[size_t(k)], centre[size_t(k + 1)], node(core, edge.first), node(core, edge.second)});
 
   mesh.tets.resize(Eigen::Index(tets.size()), 4);
   for (size_t t = 0; t < tets.size(); ++t) {
@@ -193,7 +248,8 @@ void add_ring_tube_medial_sections(Package& package, int ring_count, int ring_po
 
 }  // namespace
 
-Package ring_tube_package(const datasets::SyntheticVessel& vessel, int ring_count, int ring_points) {
+Package ring_tube_package(const datasets::SyntheticVessel& vessel, int ring_count, int ring_points,
+                          int radial_layers) {
   if (vessel.truth.branches.size() != 1)
     throw std::invalid_argument("ring_tube_package: expected a single-branch tube, got " +
                                 std::to_string(vessel.truth.branches.size()) + " branches");
@@ -223,14 +279,14 @@ Package ring_tube_package(const datasets::SyntheticVessel& vessel, int ring_coun
   cl.end_normals.row(1) = (branch.points.row(n - 1) - branch.points.row(n - 2)).normalized();
   package.centerline = cl;
 
-  package.tet_mesh = ring_tube_tets(vessel.surface, ring_count, ring_points);
+  package.tet_mesh = ring_tube_tets(vessel.surface, ring_count, ring_points, radial_layers);
   add_ring_tube_medial_sections(package, ring_count, ring_points);
   package.material = scene_material();
   return package;
 }
 
 Package artificial_vessel_package() {
-  return ring_tube_package(datasets::paper_artificial_vessel(), 38, 30);
+  return ring_tube_package(datasets::paper_artificial_vessel(), 38, 30, 3);
 }
 
 Package small_tube_package(int rings, int ring_points) {
@@ -245,7 +301,7 @@ Package small_tube_package(int rings, int ring_points) {
   sweep.cap_style = datasets::CapStyle::fan;
   const datasets::SyntheticVessel tube =
       datasets::sweep_tube("small-tube", curve, [](double) { return 4.0; }, sweep);
-  return ring_tube_package(tube, rings, ring_points);
+  return ring_tube_package(tube, rings, ring_points, 1);
 }
 
 // ---- loads -------------------------------------------------------------------------------

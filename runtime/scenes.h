@@ -33,27 +33,30 @@ ModelOptions scene_model_options();
 //   surface    the tube's surface;
 //   centerline one branch: the true centre curve, its radius, both ends capped with their
 //              outward cap normals (so ModelOptions::hold_ends pins the cap rings);
-//   tet_mesh   a structured solid-tube mesh (ring_tube_tets) whose boundary is exactly the
-//              surface, surface_node[v] = v;
+//   tet_mesh   ring_tube_tets(surface, ..., radial_layers), surface_node[v] = v;
 //   medial_atoms, spokes  one atom at the centroid of every ring but the end rings (a spring
 //              between consecutive atoms, frames by parallel transport); every vertex's spoke
 //              hangs on its ring's atom (end rings and cap centres on the end atoms), encoded
 //              with common/spoke_geometry.h as prep does;
 //   material   scene_material().
 // Throws std::invalid_argument when the vessel is not laid out like that.
-Package ring_tube_package(const datasets::SyntheticVessel& vessel, int ring_count, int ring_points);
+Package ring_tube_package(const datasets::SyntheticVessel& vessel, int ring_count, int ring_points,
+                          int radial_layers);
 
-// Tets filling a ring tube with one interior node per ring (its centroid; the end rings use
-// their cap centres). Every slab between rings k and k+1 is split around its axis: one tet per
-// side triangle (apex at the centre of the ring holding two of its vertices) and one per edge
-// joining the two rings (with both centres), 4 x ring_points tets a slab. Conforming, positively
-// oriented, boundary = the surface. Appends the interior nodes after the surface vertices.
-TetMeshSection ring_tube_tets(const SurfaceMesh& surface, int ring_count, int ring_points);
+// A structured mesh filling a ring tube. radial_layers - 1 inner copies of every ring (at
+// 1 - l/radial_layers of the radius) and one axis node per interior ring (the end rings use
+// their cap centres) are added after the surface vertices. Between consecutive copies of the
+// side triangulation each triangle sweeps a prism, split into 3 tets by the smallest-index
+// diagonal rule (conforming); the innermost layer is split around the axis: a tet per side
+// triangle and one per edge joining two rings. The side boundary is exactly the surface; at the
+// ends the cap planes also hold the inner-ring nodes. Positively oriented.
+// Per slab between two rings: (6 (radial_layers − 1) + 4) x ring_points tets.
+TetMeshSection ring_tube_tets(const SurfaceMesh& surface, int ring_count, int ring_points, int radial_layers);
 
 // The paper's artificial vessel (datasets::paper_artificial_vessel: radius 4 mm, a 60 mm arc,
 // 38 rings of 30 points + 2 cap centres = 1,142 points, 2,280 triangles) as a ring-tube package
-// (1,178 tet nodes, 4,440 tets). vessel-bench swaps in a Mesh_3 tet mesh of the paper's size
-// when prep is built.
+// with 3 radial layers: 3,458 tet nodes (1,142 on the surface) and 17,760 tets, against the
+// paper's 3,564 and 17,887.
 Package artificial_vessel_package();
 
 // A small straight capped tube for fast tests: radius 4 mm, length 40 mm, `rings` rings of

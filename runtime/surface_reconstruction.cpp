@@ -71,11 +71,17 @@ void reconstruct_surface(const CenterlineModel& model, CenterlineState& state, R
                          bool respace) {
   update_spoke_axes(model, state, mechanism);
   if (mechanism == Reconstruction::basic) {
-    for (int32_t s = 0; s < model.nspoke; ++s) {
+    // kernels::spoke_basic with the axis frame hoisted out of each axis's run of spokes.
+    int32_t s = 0;
+    while (s < model.nspoke) {
       const int32_t g = model.spoke_axis[s];
-      const Vec3 c = kernels::spoke_basic(row3(state.position, model.axis_atoms(g, 0)), row3(state.axis_u, g),
-                                          row3(state.axis_n, g), row3(model.spoke_basic, s));
-      set_row(state.surface_base, model.spoke_vertex[s], c);
+      const Vec3 hub = row3(state.position, model.axis_atoms(g, 0));
+      const Vec3 u = row3(state.axis_u, g), n = row3(state.axis_n, g);
+      const Vec3 b = u.cross(n);
+      for (; s < model.nspoke && model.spoke_axis[s] == g; ++s) {
+        const double* coef = model.spoke_basic.data() + 3 * s;
+        set_row(state.surface_base, model.spoke_vertex[s], hub + coef[0] * u + coef[1] * n + coef[2] * b);
+      }
     }
     state.last_crossings = 0;
     state.last_respaced = 0;
@@ -90,9 +96,21 @@ void reconstruct_surface(const CenterlineModel& model, CenterlineState& state, R
     const Vec3 tb = t.cross(tn);
     const double kn = state.axis_k(g, 0), kb = state.axis_k(g, 1), bend = state.axis_k(g, 2);
     for (; s < model.nspoke && model.spoke_axis[s] == g; ++s) {
-      const Vec3 c = kernels::spoke_advanced(hub, t, tn, tb, model.spoke_r[s], model.spoke_cos_phi[s],
-                                             model.spoke_sin_phi[s], model.spoke_beta0[s],
-                                             model.spoke_inv_room0[s], kn, kb, bend);
+      // kernels::spoke_advanced; when the elevation changes little (the common case) the
+      // rotation of the rest elevation by delta is cheaper than sin/cos of the new one.
+      const double cphi = model.spoke_cos_phi[s], sphi = model.spoke_sin_phi[s];
+      const double ratio = kernels::angular_room(cphi, sphi, kn, kb, bend) * model.spoke_inv_room0[s];
+      const double beta0 = model.spoke_beta0[s];
+      const double beta = beta0 * ratio;
+      const double delta = beta - beta0;
+      Vec3 c;
+      if (std::abs(delta) < 0.1 && std::abs(beta) <= 0.5 * kernels::kSpokePi) {
+        c = kernels::spoke_advanced_small_change(hub, t, cphi * tn + sphi * tb, model.spoke_r_cos_beta0[s],
+                                                 model.spoke_r_sin_beta0[s], delta);
+      } else {
+        c = kernels::spoke_advanced(hub, t, tn, tb, model.spoke_r[s], cphi, sphi, beta0, model.spoke_inv_room0[s],
+                                    kn, kb, bend);
+      }
       set_row(state.surface_base, model.spoke_vertex[s], c);
     }
   }
@@ -110,14 +128,14 @@ void reconstruct_surface(const CenterlineModel& model, CenterlineState& state) {
 
 namespace {
 
-inline int32_t spoke_hub(const CenterlineModel& model, int32_t s) { return model.axis_atoms(model.spoke_axis[s], 0); }
 
+// Do the spokes at positions i and j of the flat line arrays cross?
 template <typename A, typename S>
-inline bool pair_crosses(const CenterlineModel& model, const A& atoms, const S& surface, int32_t s1, int32_t s2) {
-  const int32_t h1 = spoke_hub(model, s1), h2 = spoke_hub(model, s2);
+inline bool pair_crosses(const CenterlineModel& model, const A& atoms, const S& surface, int32_t i, int32_t j) {
+  const int32_t h1 = model.line_hub[i], h2 = model.line_hub[j];
   if (h1 == h2) return false;
-  return kernels::spokes_cross(row3(atoms, h1), row3(surface, model.spoke_vertex[s1]), row3(atoms, h2),
-                               row3(surface, model.spoke_vertex[s2]));
+  return kernels::spokes_cross(row3(atoms, h1), row3(surface, model.line_vertex[i]), row3(atoms, h2),
+                               row3(surface, model.line_vertex[j]));
 }
 
 }  // namespace
@@ -127,7 +145,7 @@ int32_t count_spoke_crossings(const CenterlineModel& model, const Eigen::Ref<con
   int32_t count = 0;
   for (int32_t l = 0; l < model.nline; ++l)
     for (int32_t i = model.line_offsets[l]; i + 1 < model.line_offsets[l + 1]; ++i)
-      if (pair_crosses(model, atom_positions, surface, model.line_spokes[i], model.line_spokes[i + 1])) ++count;
+      if (pair_crosses(model, atom_positions, surface, i, i + 1)) ++count;
   return count;
 }
 
@@ -146,7 +164,7 @@ int32_t respace_crossed_spokes(const CenterlineModel& model, CenterlineState& st
       bool changed = false;
       int32_t k = 0;
       while (k + 1 < len) {
-        if (!pair_crosses(model, atoms, surface, q[k], q[k + 1])) { ++k; continue; }
+        if (!pair_crosses(model, atoms, surface, begin + k, begin + k + 1)) { ++k; continue; }
         if (pass == 0) ++line_crossings;
         // V1 = q[k0]: the first spoke of the crossing pair; on a retry (the chord from V1 still
         // crosses) V1 backs off by one more spoke per pass. Its crossing partner q[k+1] is
@@ -154,16 +172,16 @@ int32_t respace_crossed_spokes(const CenterlineModel& model, CenterlineState& st
         // does not.
         const int32_t k0 = std::max(0, k - pass);
         int32_t m = k + 2;
-        while (m < len && spoke_hub(model, q[m]) != spoke_hub(model, q[k0]) &&
-               pair_crosses(model, atoms, surface, q[k0], q[m]))
+        while (m < len && model.line_hub[begin + m] != model.line_hub[begin + k0] &&
+               pair_crosses(model, atoms, surface, begin + k0, begin + m))
           ++m;
         if (m >= len) m = len - 1;  // no clear spoke to the end: the last one is V2
         if (m - k0 < 2) { ++k; continue; }  // nothing between V1 and V2 to move
-        const Vec3 c1 = row3(surface, model.spoke_vertex[q[k0]]);
-        const Vec3 c2 = row3(surface, model.spoke_vertex[q[m]]);
+        const Vec3 c1 = row3(surface, model.line_vertex[begin + k0]);
+        const Vec3 c2 = row3(surface, model.line_vertex[begin + m]);
         for (int32_t i = k0 + 1; i < m; ++i) {
           const double f = double(i - k0) / double(m - k0);
-          set_row(surface, model.spoke_vertex[q[i]], c1 + f * (c2 - c1));
+          set_row(surface, model.line_vertex[begin + i], c1 + f * (c2 - c1));
           if (!state.spoke_respaced[q[i]]) { state.spoke_respaced[q[i]] = 1; ++respaced; }
         }
         changed = true;
@@ -178,7 +196,7 @@ int32_t respace_crossed_spokes(const CenterlineModel& model, CenterlineState& st
       continue;
     }
     for (int32_t i = 0; i + 1 < len; ++i)
-      if (pair_crosses(model, atoms, surface, q[i], q[i + 1])) ++left;
+      if (pair_crosses(model, atoms, surface, begin + i, begin + i + 1)) ++left;
   }
   state.last_crossings = first_scan_crossings;
   state.last_respaced = respaced;

@@ -131,16 +131,16 @@ CollisionScene make_collision_scene(const std::vector<CollisionObjectDesc>& obje
     obj.query_end = static_cast<int32_t>(scene.query_vertices.size());
   }
 
-  // Tets of each vertex (for visiting only the tets near a partner).
-  scene.vertex_tet_offsets.assign(static_cast<size_t>(nvertex) + 1, 0);
-  for (int32_t n : scene.tet_nodes) ++scene.vertex_tet_offsets[static_cast<size_t>(n) + 1];
+  // Tets listed under their first node (for visiting only the tets near a partner).
+  scene.owned_tet_offsets.assign(static_cast<size_t>(nvertex) + 1, 0);
+  for (size_t t = 0; t < static_cast<size_t>(ntet); ++t) ++scene.owned_tet_offsets[static_cast<size_t>(scene.tet_nodes[4 * t]) + 1];
   for (size_t v = 0; v < static_cast<size_t>(nvertex); ++v)
-    scene.vertex_tet_offsets[v + 1] += scene.vertex_tet_offsets[v];
-  scene.vertex_tets.resize(scene.tet_nodes.size());
+    scene.owned_tet_offsets[v + 1] += scene.owned_tet_offsets[v];
+  scene.owned_tets.resize(static_cast<size_t>(ntet));
   {
-    std::vector<int32_t> fill(scene.vertex_tet_offsets.begin(), scene.vertex_tet_offsets.end() - 1);
-    for (size_t i = 0; i < scene.tet_nodes.size(); ++i)
-      scene.vertex_tets[static_cast<size_t>(fill[static_cast<size_t>(scene.tet_nodes[i])]++)] = static_cast<int32_t>(i / 4);
+    std::vector<int32_t> fill(scene.owned_tet_offsets.begin(), scene.owned_tet_offsets.end() - 1);
+    for (size_t t = 0; t < static_cast<size_t>(ntet); ++t)
+      scene.owned_tets[static_cast<size_t>(fill[static_cast<size_t>(scene.tet_nodes[4 * t])]++)] = static_cast<int32_t>(t);
   }
 
   // Self-collision neighbourhoods: breadth-first over the tet edge graph (two nodes are joined
@@ -291,7 +291,6 @@ void build_region_of_interest(const CollisionScene& scene, CollisionState& state
                               const double* hi) {
   if (++state.frame_stamp == 0) {  // wrapped after 2^32 frames: clear the stamps once
     for (auto& c : state.roi_cells) c.stamp = 0;
-    std::fill(state.tet_stamp.begin(), state.tet_stamp.end(), 0u);
     state.frame_stamp = 1;
   }
   state.nroi_vertex_list = 0;
@@ -315,6 +314,7 @@ void build_region_of_interest(const CollisionScene& scene, CollisionState& state
     if (fits && cells <= state.capacity.max_roi_cells) break;
   }
   state.roi_cell_mm = std::ldexp(1.0, exponent);
+  state.roi_exponent = exponent;
   const double inv = state.roi_inv_cell;
   for (size_t o = 0; o < scene.objects.size(); ++o) {
     const CollisionScene::Object& obj = scene.objects[o];
@@ -332,13 +332,12 @@ void build_region_of_interest(const CollisionScene& scene, CollisionState& state
       const uint32_t c = state.vertex_coarse[static_cast<size_t>(scene.query_vertices[static_cast<size_t>(q)])];
       if (c == CollisionState::kNoCell) continue;
       const size_t i = detail::roi_index(state, c);
-      CollisionState::RoiCell& cell = detail::roi_touch(state, i);
+      CollisionState::RoiCell& cell = detail::roi_touch(state.roi_cells, i, state.frame_stamp);
       if (!cell.vertices) state.roi_vertex_list[static_cast<size_t>(state.nroi_vertex_list++)] = static_cast<int32_t>(i);
       cell.vertices |= bit;
     }
   }
-  detail::roi_dilate<&CollisionState::RoiCell::vertices, &CollisionState::RoiCell::vertices_near>(
-      state, state.roi_vertex_list.data(), state.nroi_vertex_list);
+  detail::roi_dilate(state);
   state.roi_active = true;
 }
 
@@ -448,7 +447,6 @@ CollisionState make_collision_state(const CollisionScene& scene,
 
   state.roi_cells.assign(static_cast<size_t>(capacity.max_roi_cells), CollisionState::RoiCell{});
   state.roi_vertex_list.assign(static_cast<size_t>(capacity.max_roi_cells), 0);
-  state.tet_stamp.assign(nt, 0u);
 
   int64_t contacts = capacity.max_contacts;
   if (contacts == 0) contacts = 4 * static_cast<int64_t>(scene.query_vertices.size()) + 1024;

@@ -103,9 +103,10 @@ struct CollisionScene {
   std::vector<int32_t> neighbour_offsets;
   std::vector<int32_t> neighbours;
   int self_neighbour_rings = 1;
-  // Tets of each global vertex, CSR: vertex_tets[vertex_tet_offsets[v] .. [v+1]) (nvertex + 1).
-  std::vector<int32_t> vertex_tet_offsets;
-  std::vector<int32_t> vertex_tets;
+  // Tets listed under their first node, CSR: owned_tets[owned_tet_offsets[v] .. [v+1]) are the
+  // global tets whose node 0 is global vertex v (nvertex + 1; ntet, each tet once).
+  std::vector<int32_t> owned_tet_offsets;
+  std::vector<int32_t> owned_tets;
 };
 
 // Builds the scene; throws vessel::InputError on an index out of range, a bad pair, or more
@@ -183,19 +184,22 @@ struct CollisionState {
   std::vector<double> brute_boxes;   // brute force: tet boxes, rows lo x, y, z, hi x, y, z (6 x ntet)
 
   // Region of interest (see detect_common.h): a dense coarse grid of power-of-two cells, at
-  // least as large as any tet's box, over the participating nodes. Each cell records which
-  // objects have query vertices in it, in it or a neighbouring cell ("near"), and hashed tets
-  // whose block of cells covers it. A cell whose stamp is not the frame's is empty (Teschner's
-  // timestamps), so nothing is cleared.
+  // least as large as any tet's box, over the participating nodes. A cell records which objects
+  // have query vertices in it, in it or a neighbouring cell ("near"), and whose hashed tets'
+  // blocks cover it, at which grid levels. A cell whose stamp is not the frame's is empty
+  // (Teschner's timestamps), so nothing is cleared.
   struct RoiCell {
     uint32_t stamp = 0;
-    uint32_t vertices = 0, vertices_near = 0, tets = 0;
+    uint32_t vertices = 0;  // objects with query vertices here
+    uint32_t near = 0;      // objects with query vertices here or in a neighbouring cell
+    uint32_t tets = 0;      // objects whose hashed tets' blocks cover this cell
+    uint32_t levels = 0;    // level_bit() of those tets' grid levels
   };
   std::vector<RoiCell> roi_cells;            // (max_roi_cells)
-  std::vector<int32_t> roi_vertex_list;      // cells with vertices this frame (max_roi_cells)
+  std::vector<int32_t> roi_vertex_list;      // cells with query vertices this frame (max_roi_cells)
   int32_t nroi_vertex_list = 0;
+  int roi_exponent = 0;                      // cell = 2^roi_exponent mm
   uint32_t frame_stamp = 0;                  // this frame's stamp (never 0)
-  std::vector<uint32_t> tet_stamp;           // frame in which each tet was last visited (ntet)
   // Packed coarse cell of each node (x << 21 | y << 10 | z), or kNoCell when the node is not
   // valid or not in a pair this frame (nvertex).
   std::vector<uint32_t> vertex_coarse;

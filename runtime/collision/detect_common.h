@@ -98,13 +98,15 @@ inline int64_t wrap32(int64_t c) { return static_cast<int32_t>(static_cast<uint3
 // across frames, see CollisionState::extent_bound). A tet's box then spans at most two cells per
 // axis, and all its nodes lie within one cell of any point of the box. Hence, exactly:
 //  - a tet of B can contain a query vertex p of a partner A only if each of its nodes lies in a
-//    cell next to (or at) p's cell, i.e. a cell whose "vertices_near" (the query-vertex
-//    occupancy dilated by one cell) names A. Tets are enumerated from such nodes through the
-//    vertex-tet adjacency, so tets far from every partner are never touched;
-//  - of those, a tet is hashed only if its block of coarse cells (the min / max of its nodes'
-//    cells) holds a query vertex of a partner ("vertices"), and it records itself in that block
-//    ("tets");
-//  - a query vertex of A looks itself up only if its cell records a tet of a partner.
+//    cell next to or at p's cell, i.e. one whose "near" (the query-vertex occupancy dilated by
+//    one cell) names A. In particular its first node does: tets are enumerated from the first
+//    nodes in near cells (each tet is listed once, under its first node), so tets far from
+//    every partner are never touched;
+//  - of those, a tet is hashed only if its block of cells (the min / max of its nodes' cells)
+//    holds a query vertex of a partner, and it records its object and grid level in that block;
+//  - a query vertex of A looks itself up only if its cell records a tet of a partner, and only
+//    at the grid levels recorded there (Eitz and Lixu's "levels in use", kept per cell, so the
+//    fine region of a mixed mesh does not pay for its coarse levels and vice versa).
 // Floor is monotone, so a point inside a tet's box lies in the tet's block of cells.
 
 // Coarse cells are packed as x (11 bits) << 21 | y (11 bits) << 10 | z (10 bits).
@@ -118,31 +120,39 @@ inline size_t roi_index(const CollisionState& s, uint32_t packed) {
                              (packed & 1023u));
 }
 // A cell for writing: reset lazily when its stamp is stale.
-inline CollisionState::RoiCell& roi_touch(CollisionState& s, size_t i) {
-  CollisionState::RoiCell& c = s.roi_cells[i];
-  if (c.stamp != s.frame_stamp) c = CollisionState::RoiCell{s.frame_stamp, 0, 0, 0};
+inline CollisionState::RoiCell& roi_touch(std::vector<CollisionState::RoiCell>& cells, size_t i, uint32_t stamp) {
+  CollisionState::RoiCell& c = cells[i];
+  if (c.stamp != stamp) c = CollisionState::RoiCell{stamp, 0, 0, 0, 0};
   return c;
 }
-inline uint32_t roi_vertices_near(const CollisionState& s, size_t i) {
-  const CollisionState::RoiCell& c = s.roi_cells[i];
-  return c.stamp == s.frame_stamp ? c.vertices_near : 0u;
+inline uint32_t roi_near(const CollisionState& s, uint32_t packed) {
+  const CollisionState::RoiCell& c = s.roi_cells[roi_index(s, packed)];
+  return c.stamp == s.frame_stamp ? c.near : 0u;
 }
-inline uint32_t roi_tets(const CollisionState& s, size_t i) {
-  const CollisionState::RoiCell& c = s.roi_cells[i];
-  return c.stamp == s.frame_stamp ? c.tets : 0u;
+// The fine cell of a packed coordinate, or an empty one when its stamp is stale.
+inline const CollisionState::RoiCell* roi_fine(const CollisionState& s, uint32_t packed) {
+  const CollisionState::RoiCell& c = s.roi_cells[roi_index(s, packed)];
+  return c.stamp == s.frame_stamp ? &c : nullptr;
 }
-// ORs each listed cell's `from` mask into the `to` mask of its 27 neighbours (itself included).
-template <uint32_t CollisionState::RoiCell::*From, uint32_t CollisionState::RoiCell::*To>
-void roi_dilate(CollisionState& s, const int32_t* cells, int32_t ncell) {
-  const int64_t dy = s.roi_dims[2], dx = s.roi_dims[1] * s.roi_dims[2];
-  for (int32_t i = 0; i < ncell; ++i) {
-    const int64_t c = cells[i];
-    const uint32_t mask = s.roi_cells[static_cast<size_t>(c)].*From;
-    const int64_t x = c / dx, y = (c / dy) % s.roi_dims[1], z = c % dy;
-    for (int64_t ix = x > 0 ? x - 1 : 0; ix <= x + 1 && ix < s.roi_dims[0]; ++ix)
-      for (int64_t iy = y > 0 ? y - 1 : 0; iy <= y + 1 && iy < s.roi_dims[1]; ++iy)
-        for (int64_t iz = z > 0 ? z - 1 : 0; iz <= z + 1 && iz < s.roi_dims[2]; ++iz)
-          roi_touch(s, static_cast<size_t>(ix * dx + iy * dy + iz)).*To |= mask;
+// Bit of a grid level in RoiCell::levels: bit 0 is the coarsest level a tet can get (two above
+// the fine cell, see adaptive_tet_block), each bit one level finer; levels more than 31 below
+// share bit 31 (a vertex then visits all of them: still exact).
+inline uint32_t level_bit(const CollisionState& s, int level) {
+  const int b = s.roi_exponent + 2 - level;
+  return b <= 0 ? 0u : (b >= 31 ? 31u : static_cast<uint32_t>(b));
+}
+// ORs each listed cell's `vertices` into the `near` of its 27 neighbours (itself included).
+inline void roi_dilate(CollisionState& s) {
+  const int64_t* d = s.roi_dims;
+  const int64_t dy = d[2], dx = d[1] * d[2];
+  for (int32_t i = 0; i < s.nroi_vertex_list; ++i) {
+    const int64_t c = s.roi_vertex_list[static_cast<size_t>(i)];
+    const uint32_t mask = s.roi_cells[static_cast<size_t>(c)].vertices;
+    const int64_t x = c / dx, y = (c / dy) % d[1], z = c % dy;
+    for (int64_t ix = x > 0 ? x - 1 : 0; ix <= x + 1 && ix < d[0]; ++ix)
+      for (int64_t iy = y > 0 ? y - 1 : 0; iy <= y + 1 && iy < d[1]; ++iy)
+        for (int64_t iz = z > 0 ? z - 1 : 0; iz <= z + 1 && iz < d[2]; ++iz)
+          roi_touch(s.roi_cells, static_cast<size_t>(ix * dx + iy * dy + iz), s.frame_stamp).near |= mask;
   }
 }
 
@@ -203,7 +213,6 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   const uint8_t* enabled = state.tet_enabled.data();
   const int32_t* tet_nodes = scene.tet_nodes.data();
   const bool roi = state.roi_active;
-  uint32_t* tet_stamp = state.tet_stamp.data();
   const uint32_t frame = state.frame_stamp;
   CollisionState::HashedTet* hashed = state.hashed.data();
   CollisionState::TetBlock* blocks = state.blocks.data();
@@ -268,11 +277,15 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     total += block.cells;
     ++histogram[block.cells <= 8 ? static_cast<size_t>(block.cells) : (block.cells <= 64 ? 9u : 10u)];
     if (roi) {
-      const uint32_t bit = uint32_t(1) << o;
+      const uint32_t bit = uint32_t(1) << o, level = uint32_t(1) << level_bit(state, block.level);
       for (int64_t x = r0[0]; x <= r1[0]; ++x)
         for (int64_t y = r0[1]; y <= r1[1]; ++y)
-          for (int64_t z = r0[2]; z <= r1[2]; ++z)
-            roi_touch(state, static_cast<size_t>(x * stride_x + y * stride_y + z)).tets |= bit;
+          for (int64_t z = r0[2]; z <= r1[2]; ++z) {
+            CollisionState::RoiCell& cell =
+                roi_touch(state.roi_cells, static_cast<size_t>(x * stride_x + y * stride_y + z), frame);
+            cell.tets |= bit;
+            cell.levels |= level;
+          }
     }
   };
 
@@ -284,17 +297,13 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
         process(t, static_cast<uint32_t>(o), obj.partners);
       continue;
     }
-    const int32_t* offsets = scene.vertex_tet_offsets.data();
-    const int32_t* incident = scene.vertex_tets.data();
+    const int32_t* offsets = scene.owned_tet_offsets.data();
+    const int32_t* owned = scene.owned_tets.data();
     for (int32_t v = obj.vertex_offset; v < obj.vertex_offset + obj.nvertex; ++v) {
+      if (offsets[v] == offsets[v + 1]) continue;
       const uint32_t c = coarse[v];
-      if (c == kNoCell || !(roi_vertices_near(state, roi_index(state, c)) & obj.partners)) continue;
-      for (int32_t k = offsets[v]; k < offsets[v + 1]; ++k) {
-        const int32_t t = incident[k];
-        if (tet_stamp[t] == frame) continue;
-        tet_stamp[t] = frame;
-        process(t, static_cast<uint32_t>(o), obj.partners);
-      }
+      if (c == kNoCell || !(roi_near(state, c) & obj.partners)) continue;
+      for (int32_t k = offsets[v]; k < offsets[v + 1]; ++k) process(owned[k], static_cast<uint32_t>(o), obj.partners);
     }
   }
   state.nhashed = nhashed;

@@ -87,6 +87,7 @@ void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptiv
   constexpr int kMaxGrids = 256;
   double inv_cell[kMaxGrids];
   uint32_t code[kMaxGrids];
+  uint32_t level_mask[kMaxGrids];  // the grid's bit in RoiCell::levels
   for (size_t o = 0; o < scene.objects.size(); ++o) {
     const CollisionScene::Object& obj = scene.objects[o];
     if (!obj.partners) continue;
@@ -97,7 +98,9 @@ void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptiv
       if (!(partners >> b & 1u)) continue;
       for (uint32_t c = 0; c < 128 && ngrid < kMaxGrids; ++c) {
         if (!(state.levels_in_use[b][c >> 6] >> (c & 63) & 1u)) continue;
-        inv_cell[ngrid] = adaptive ? power_of_two(64 - static_cast<int>(c)) : 1.0 / state.uniform_cell_mm;
+        const int level = adaptive ? static_cast<int>(c) - 64 : 0;
+        inv_cell[ngrid] = adaptive ? power_of_two(-level) : 1.0 / state.uniform_cell_mm;
+        level_mask[ngrid] = uint32_t(1) << detail::level_bit(state, level);
         code[ngrid++] = grid_code(c, b);
       }
     }
@@ -106,11 +109,17 @@ void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptiv
       const int32_t v = query[q];
       const uint32_t c = coarse[v];
       if (c == CollisionState::kNoCell) continue;
-      if (roi && !(detail::roi_tets(state, detail::roi_index(state, c)) & partners)) continue;
+      uint32_t levels_here = ~0u;
+      if (roi) {
+        const CollisionState::RoiCell* cell = detail::roi_fine(state, c);
+        if (!cell || !(cell->tets & partners)) continue;
+        levels_here = cell->levels;
+      }
       const double* p = x + 3 * static_cast<size_t>(v);
       const double px = p[0], py = p[1], pz = p[2];
       ++queried;
       for (int l = 0; l < ngrid; ++l) {
+        if (!(levels_here & level_mask[l])) continue;
         const int64_t cx = detail::wrap32(floor_to_cell(px * inv_cell[l]));
         const int64_t cy = detail::wrap32(floor_to_cell(py * inv_cell[l]));
         const int64_t cz = detail::wrap32(floor_to_cell(pz * inv_cell[l]));

@@ -80,6 +80,20 @@ inline Vec3 spoke_advanced(const Vec3& hub, const Vec3& t, const Vec3& tn, const
   return hub + (r * cb) * (cos_phi * tn + sin_phi * tb) + (r * sb) * t;
 }
 
+/// The advanced mechanism's spoke from its rest elevation's exact cos/sin, for the common case of
+/// a small change delta = beta − beta0 (|delta| < 0.1, error < 1e-13): rotates (cos beta0,
+/// sin beta0) by delta with short Taylor polynomials instead of evaluating sin/cos of beta.
+/// r_cos0 = r cos beta0, r_sin0 = r sin beta0; w = cos phi tn + sin phi tb.
+inline Vec3 spoke_advanced_small_change(const Vec3& hub, const Vec3& t, const Vec3& w, double r_cos0,
+                                        double r_sin0, double delta) {
+  const double d2 = delta * delta;
+  // Multiplications by reciprocal constants (a division would not be folded without -ffast-math).
+  constexpr double i6 = 1.0 / 6, i20 = 1.0 / 20, i42 = 1.0 / 42, i12 = 1.0 / 12, i30 = 1.0 / 30;
+  const double sd = delta * (1.0 - d2 * i6 * (1.0 - d2 * i20 * (1.0 - d2 * i42)));
+  const double cd = 1.0 - 0.5 * d2 * (1.0 - d2 * i12 * (1.0 - d2 * i30));
+  return hub + (r_cos0 * cd - r_sin0 * sd) * w + (r_sin0 * cd + r_cos0 * sd) * t;
+}
+
 /// The crossing test of the advanced mechanism ("neighbouring spokes intersect"). Spokes B1C1 and
 /// B2C2 with different hubs cross when their segments, projected onto the plane through the
 /// chord B1B2 that contains their mean direction, intersect properly (each segment's ends lie
