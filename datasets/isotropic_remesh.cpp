@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <iterator>
 #include <map>
 #include <stdexcept>
 #include <tuple>
@@ -18,22 +19,30 @@ Vector3d project_to_circle(const BoundaryCircle& circle, const Vector3d& x) {
   return circle.centre + circle.radius * d / norm;
 }
 
-Vector3d project_to_surface(const ImplicitFunction& f, const Vector3d& x0) {
+Vector3d project_to_surface(const ImplicitFunction& f, const Vector3d& x0, Vector3d* normal) {
+  // Newton steps along the gradient; the gradient (6 evaluations) is refreshed every third step
+  // only, since for a distance-like f it hardly turns over the short way to the surface.
   Vector3d x = x0;
   const double h = 1e-5;
-  for (int iteration = 0; iteration < 6; ++iteration) {
-    const double v = f(x);
-    if (std::abs(v) < 1e-10) break;
-    Vector3d g;
+  Vector3d g = Vector3d::Zero();
+  auto gradient = [&](const Vector3d& p) {
+    Vector3d d;
     for (int a = 0; a < 3; ++a) {
       Vector3d e = Vector3d::Zero();
       e[a] = h;
-      g[a] = (f(x + e) - f(x - e)) / (2.0 * h);
+      d[a] = (f(p + e) - f(p - e)) / (2.0 * h);
     }
+    return d;
+  };
+  for (int iteration = 0; iteration < 9; ++iteration) {
+    const double v = f(x);
+    if (iteration % 3 == 0) g = gradient(x);
+    if (std::abs(v) < 1e-11) break;
     const double g2 = g.squaredNorm();
     if (g2 < 1e-12) break;
     x -= v * g / g2;
   }
+  if (normal) *normal = g.normalized();
   return x;
 }
 
@@ -345,7 +354,7 @@ class Remesher {
     for (size_t vi = 0; vi < x_.size(); ++vi) {
       const int32_t v = int32_t(vi);
       if (!vertex_alive_[vi] || vertex_tris_[vi].empty()) continue;
-      Vector3d p;
+      Vector3d p, outward;
       if (is_boundary(v)) {
         // Along the circle, towards the midpoint of the two boundary neighbours.
         std::vector<int32_t> along;
@@ -356,18 +365,23 @@ class Remesher {
         if (along.size() != 2) continue;
         const Vector3d mid = 0.5 * (x_[size_t(along[0])] + x_[size_t(along[1])]);
         p = project_to_circle(circles_[size_t(circle_[vi])], x_[vi] + step * (mid - x_[vi]));
+        outward = surface_normal(p);
       } else {
         const std::vector<int32_t> nbr = neighbours(v);
         Vector3d centroid = Vector3d::Zero();
         for (int32_t w : nbr) centroid += x_[size_t(w)];
         centroid /= double(nbr.size());
-        const Vector3d normal = surface_normal(x_[vi]);
+        // Tangent plane from the area-weighted triangle normals (the projection below puts the
+        // vertex back on the surface exactly).
+        Vector3d normal = Vector3d::Zero();
+        for (int32_t t : vertex_tris_[vi]) normal += normal_of(tri_[size_t(t)]);
+        if (normal.squaredNorm() == 0.0) continue;
+        normal.normalize();
         Vector3d move = centroid - x_[vi];
         move -= move.dot(normal) * normal;
-        p = project_to_surface(f_, x_[vi] + step * move);
+        p = project_to_surface(f_, x_[vi] + step * move, &outward);
         if (!circles_.empty() && !inside_half_spaces(p)) continue;
       }
-      const Vector3d outward = surface_normal(p);
       bool ok = true;
       for (int32_t t : vertex_tris_[vi]) ok = ok && stays_valid(tri_[size_t(t)], v, p, outward);
       if (ok) x_[vi] = p;

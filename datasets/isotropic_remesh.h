@@ -22,8 +22,9 @@ struct BoundaryCircle {
 
 Vector3d project_to_circle(const BoundaryCircle& circle, const Vector3d& x);
 
-// Moves x onto {f = 0} by Newton steps along the (central-difference) gradient.
-Vector3d project_to_surface(const ImplicitFunction& f, const Vector3d& x);
+// Moves x onto {f = 0} by Newton steps along the (central-difference) gradient; `normal`, if
+// given, receives the unit gradient near the result.
+Vector3d project_to_surface(const ImplicitFunction& f, const Vector3d& x, Vector3d* normal = nullptr);
 
 // Remeshes `mesh` in place towards edges of `target_edge` mm. `vertex_circle` gives, for each
 // vertex, the circle it is held on (-1 = free, on the surface f = 0); every boundary vertex must

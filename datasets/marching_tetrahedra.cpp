@@ -143,7 +143,10 @@ double volume_cell(const ImplicitFunction& f, const Vector3d& lower, double size
   const double half_diagonal = 0.5 * std::sqrt(3.0) * size;
   if (v >= half_diagonal) return 0.0;
   if (v <= -half_diagonal) return size * size * size;
-  if (depth == 0) return v < 0.0 ? size * size * size : 0.0;
+  // Finest cells: the inside fraction of a cube cut by a plane at signed distance v from its
+  // centre, to first order (exact for a plane parallel to a face). Unlike counting the centre,
+  // this has no bias when the surface lines up with the cells (a cap plane on a grid plane).
+  if (depth == 0) return std::clamp(0.5 - v / size, 0.0, 1.0) * size * size * size;
   double sum = 0.0;
   const double half = 0.5 * size;
   for (int m = 0; m < 8; ++m) {

@@ -199,7 +199,7 @@ SyntheticVessel y_bifurcation(const TubeOptions& options) {
     for (const Branch& br : b) v = std::max(v, (p - br.cap_centre).dot(br.direction));
     return v;
   };
-  vessel.volume = detail::volume_inside(capped_solid, lower, upper, 0.05);
+  vessel.volume = detail::volume_inside(capped_solid, lower, upper, 0.1);
   return vessel;
 }
 

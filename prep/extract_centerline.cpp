@@ -70,9 +70,21 @@ CenterlineSection extract_centerline(const DistanceField& field, const Centerlin
                            " mm) is thinner than two voxels of " + fmt(h) + " mm: use --voxel-size " +
                            fmt(rb / 8.0));
   }
+  Eigen::Index thinnest_point = 0;
   for (Eigen::Index i = 0; i < cl.radius.size(); ++i) {
     rmax = std::max(rmax, cl.radius[i]);
-    rmin = std::min(rmin, cl.radius[i]);
+    if (cl.radius[i] < rmin) {
+      rmin = cl.radius[i];
+      thinnest_point = i;
+    }
+  }
+  // Anywhere thinner than two voxels (a neck the voxels resolve by luck, one voxel wide).
+  if (rmin < h) {
+    const Vector3d p = cl.points.row(thinnest_point);
+    throw InputError(file, "centerline",
+                     "the vessel is thinner than two voxels of " + fmt(h) + " mm at (" + fmt(p.x()) +
+                         ", " + fmt(p.y()) + ", " + fmt(p.z()) + ") (radius " + fmt(rmin) +
+                         " mm): use --voxel-size " + fmt(rmin / 2.0) + " or smaller");
   }
   if (total < options.min_length_over_radius * rmax)
     throw InputError(file, "centerline",

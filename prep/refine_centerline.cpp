@@ -138,23 +138,73 @@ double cap_radius(const DistanceField& field, const Vector3d& centre, const Vect
   return std::max(best, h);
 }
 
-// Where the ray p + t dir leaves the surface (bisection on the trilinear field), mm.
-Vector3d exit_point(const DistanceField& field, const Vector3d& p, const Vector3d& dir, double limit) {
+// The end of a polyline as a quadratic in arc length t from its last point (t > 0 beyond it):
+// p(t) = a + b t + c t^2, fitted by least squares to the points within `length` of the end.
+struct EndCurve {
+  Vector3d a = Vector3d::Zero(), b = Vector3d::UnitX(), c = Vector3d::Zero();
+  Vector3d at(double t) const { return a + t * b + t * t * c; }
+  Vector3d tangent(double t) const { return (b + 2.0 * t * c).normalized(); }
+};
+
+EndCurve fit_end_curve(const Polyline& p, double length, const Vector3d& fallback) {
+  EndCurve e;
+  e.a = p.back();
+  e.b = fallback.normalized();
+  if (p.size() < 2) return e;
+  const std::vector<double> s = arc_lengths(p);
+  std::vector<double> t;
+  std::vector<Vector3d> q;
+  for (size_t i = p.size(); i-- > 0 && s.back() - s[i] <= length;) {
+    t.push_back(s[i] - s.back());
+    q.push_back(p[i]);
+  }
+  if (t.size() < 2) {  // the last segment alone: a line
+    e.b = (p.back() - p[p.size() - 2]).normalized();
+    return e;
+  }
+  // Normal equations of [1 t t^2] (a line if too few points or too short a stretch).
+  const bool quadratic = t.size() >= 4 && -t.back() > 1e-9;
+  const int m = quadratic ? 3 : 2;
+  Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d B = Eigen::Matrix3d::Zero();  // rows: coefficient, columns: xyz
+  for (size_t i = 0; i < t.size(); ++i) {
+    const double basis[3] = {1.0, t[i], t[i] * t[i]};
+    for (int r = 0; r < m; ++r) {
+      for (int c = 0; c < m; ++c) A(r, c) += basis[r] * basis[c];
+      B.row(r) += basis[r] * q[i].transpose();
+    }
+  }
+  Eigen::Matrix3d X = Eigen::Matrix3d::Zero();
+  X.topRows(m) = A.topLeftCorner(m, m).ldlt().solve(B.topRows(m));
+  if (!X.allFinite() || !(X.row(1).norm() > 0.0)) {
+    e.b = (p.back() - p[p.size() - 2]).normalized();
+    return e;
+  }
+  // Re-anchor at the last point, with a unit tangent (t stays ~arc length).
+  const double speed = X.row(1).norm();
+  e.a = p.back();
+  e.b = X.row(1).transpose() / speed;
+  e.c = X.row(2).transpose() / (speed * speed);
+  return e;
+}
+
+// Parameter where the curve leaves the surface (bisection on the trilinear field).
+double curve_exit(const DistanceField& field, const EndCurve& curve, double limit) {
   const double h = field.voxel_size();
   double a = 0.0, b = -1.0;
-  for (double t = 0.5 * h; t <= limit; t += 0.5 * h) {
-    if (field.signed_distance(p + t * dir) >= 0.0) {
+  for (double t = 0.25 * h; t <= limit; t += 0.25 * h) {
+    if (field.signed_distance(curve.at(t)) >= 0.0) {
       b = t;
       break;
     }
     a = t;
   }
-  if (b < 0.0) return p + a * dir;
+  if (b < 0.0) return a;
   for (int it = 0; it < 40; ++it) {
     const double m = 0.5 * (a + b);
-    (field.signed_distance(p + m * dir) >= 0.0 ? b : a) = m;
+    (field.signed_distance(curve.at(m)) >= 0.0 ? b : a) = m;
   }
-  return p + 0.5 * (a + b) * dir;
+  return 0.5 * (a + b);
 }
 
 enum class EndType { junction, cap, free };
@@ -246,7 +296,9 @@ CenterlineSection refine_centerline(const DistanceField& field,
     const EndInfo* side[2] = {&node_info[static_cast<size_t>(b.node_a)],
                               &node_info[static_cast<size_t>(b.node_b)]};
     // (a) The raw polyline, with its ends replaced: junction centre (dropping the voxels
-    //     within half its radius), cap centre, or a free end trimmed back.
+    //     within its radius: a path is attached to the skeleton where it enters an inscribed
+    //     sphere, so its last voxels may approach the junction from any side), cap centre, or
+    //     a free end trimmed back.
     std::vector<Vector3d> pts = b.points;
     std::vector<double> dbf = b.dbf;
     size_t first = 0, last = pts.size();  // kept range [first, last)
@@ -256,9 +308,9 @@ CenterlineSection refine_centerline(const DistanceField& field,
       const EndInfo& e = *side[k];
       if (e.type == EndType::junction) {
         if (k == 0) {
-          while (first + 1 < last && (pts[first] - e.position).norm() < 0.5 * e.radius) ++first;
+          while (first + 1 < last && (pts[first] - e.position).norm() < e.radius) ++first;
         } else {
-          while (last - 1 > first + 1 && (pts[last - 1] - e.position).norm() < 0.5 * e.radius) --last;
+          while (last - 1 > first + 1 && (pts[last - 1] - e.position).norm() < e.radius) --last;
         }
       } else if (e.type == EndType::free) {
         trim[k] = free_end_trim(pts, dbf, k == 0, h);
@@ -332,40 +384,54 @@ CenterlineSection refine_centerline(const DistanceField& field,
       poly.swap(next);
     }
 
-    // (d) Free ends: march outward from the trimmed end, a quarter radius per step, each new
-    //     point refined in its normal plane (a move of at most a quarter step, so the march
-    //     follows a curved vessel), while the distance there stays above 85% of the previous
-    //     point's: below that the end itself limits the inscribed sphere (within ~one radius
-    //     of a flat end). From there, straight along the tangent to the surface.
-    double zone[2] = {0.0, 0.0};  // arc length of each free end's straight last stretch, mm
+    // (d) Free ends: march outward from the trimmed end, a quarter radius per step along the
+    //     end's quadratic extrapolation, each new point refined in its normal plane (moving at
+    //     most a quarter step), until the point's nearest wall point lies ahead of it: there
+    //     the end itself limits the inscribed sphere (within ~one radius of a flat end). From
+    //     there, along the quadratic to the surface (a straight tangent would miss the end of
+    //     a curved vessel by ~kappa r^2).
+    double zone[2] = {0.0, 0.0};  // arc length of each free end's last, extrapolated stretch, mm
     for (int k = 0; k < 2; ++k) {
       if (side[k]->type != EndType::free) continue;
       // Work on the polyline oriented so that the free end is at the back.
       if (k == 0) std::reverse(poly.begin(), poly.end());
-      auto end_tangent = [&]() -> Vector3d {
-        if (poly.size() < 2) return k == 0 ? Vector3d(-raw_chord) : raw_chord;
-        const std::vector<double> s = arc_lengths(poly);
-        const double r = field.surface_distance(poly.back());
-        const double back = std::min(s.back(), std::max(r, 4.0 * h));
-        return (poly.back() - point_at(poly, s, s.back() - back)).normalized();
-      };
-      Vector3d dir = end_tangent();
-      double r_ref = field.surface_distance(poly.back());
+      const Vector3d fallback = k == 0 ? Vector3d(-raw_chord) : raw_chord;
+      std::vector<double> march_radius{field.surface_distance(poly.back())};
+      EndCurve curve = fit_end_curve(poly, std::max(2.0 * march_radius[0], 6.0 * h), fallback);
       for (int it = 0; it < 10000; ++it) {
-        const double step = std::max(0.25 * r_ref, h);
-        const Vector3d q = poly.back() + step * dir;
+        const double r_now = march_radius.back();
+        const double step = std::max(0.25 * r_now, h);
+        const Vector3d q = curve.at(step);
         if (!field.inside(q)) break;
-        const Vector3d q2 = maximize_in_normal_plane(field, q, dir, 0.25 * step);
-        const double d2 = field.surface_distance(q2);
-        if (d2 < 0.85 * r_ref) break;
+        const Vector3d t = curve.tangent(step);
+        const Vector3d q2 = maximize_in_normal_plane(field, q, t, 0.25 * step);
+        Vector3d closest;
+        const double d2 = field.surface_distance(q2, &closest);
+        // The end limits the inscribed sphere once the nearest wall point lies ahead (more than
+        // 30 degrees out of the normal plane); a tapering wall tilts it only by its slope.
+        if (!(d2 > 0.0) || (closest - q2).dot(t) > 0.5 * d2) break;
+        march_radius.push_back(d2);
         poly.push_back(q2);
-        r_ref = d2;
-        dir = end_tangent();
+        curve = fit_end_curve(poly, std::max(2.0 * d2, 6.0 * h), fallback);
       }
-      const Vector3d last = poly.back();
-      const Vector3d x = exit_point(field, last, dir, 2.0 * r_ref + 4.0 * h);
-      zone[k] = (x - last).norm();
-      poly.push_back(x);
+      const double limit = 2.0 * march_radius.back() + 4.0 * h;
+      // Trust the fitted curvature only while it bends the extrapolation by <= 0.3 r: a wiggle
+      // of a scanned vessel, fitted over 2 r, is no curvature to carry one or two radii ahead
+      // (an oblique end stops the march ~1.4 r early).
+      {
+        EndCurve line = curve;
+        line.c = Vector3d::Zero();
+        const double L = curve_exit(field, line, limit);
+        const double bend = (curve.c - curve.c.dot(curve.b) * curve.b).norm() * L * L;
+        const double allowed = 0.3 * march_radius.back();
+        if (bend > allowed) curve.c *= allowed / bend;
+      }
+      const double t_exit = curve_exit(field, curve, limit);
+      const int n = std::max(1, static_cast<int>(std::ceil(t_exit / (0.5 * spacing))));
+      for (int i = 1; i <= n; ++i) poly.push_back(curve.at(t_exit * i / n));
+      zone[k] = 0.0;
+      for (int i = 1; i <= n; ++i)
+        zone[k] += (curve.at(t_exit * i / n) - curve.at(t_exit * (i - 1) / n)).norm();
       if (k == 0) std::reverse(poly.begin(), poly.end());
     }
 

@@ -4,7 +4,6 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <functional>
 #include <limits>
 #include <queue>
@@ -320,6 +319,25 @@ VoxelSkeleton trace_skeleton(const DistanceField& field, const CenterlineCaps& c
   };
   penalized_tree(source);
 
+  // A vessel thinner than two voxels leaves no voxel centre inside it and cuts the interior in
+  // pieces; refuse rather than lose what lies beyond (crumbs shallower than two voxels, the
+  // voxelized noise of a sliver, are ignored).
+  {
+    int64_t cut_off = 0;
+    double deepest_cut_off = 0.0;
+    for (int32_t v = 0; v < in.size(); ++v)
+      if (!(cost_to_source[v] < kInf)) {
+        ++cut_off;
+        deepest_cut_off = std::max(deepest_cut_off, static_cast<double>(in.dbf[v]));
+      }
+    if (deepest_cut_off >= 2.0 * h)
+      throw InputError(file, "centerline",
+                       "the interior falls apart at voxel size " + fmt(h) + " mm (" +
+                           std::to_string(cut_off) + " voxels, up to " + fmt(deepest_cut_off) +
+                           " mm deep, are cut off): a vessel is thinner than two voxels; use "
+                           "--voxel-size " + fmt(h / 4.0) + " or smaller");
+  }
+
   // The skeleton tree. Like TEASAR, a new path is traced along the penalized tree only until it
   // enters the inscribed sphere of a skeleton voxel, and is then attached to that voxel (the
   // one whose sphere it is deepest in). Following the penalized tree all the way instead would
@@ -353,7 +371,6 @@ VoxelSkeleton trace_skeleton(const DistanceField& field, const CenterlineCaps& c
       v = excess.origin[v];
     }
     if (v >= 0) path.push_back(v);
-    if (std::getenv("VESSEL_DEBUG")) { std::fprintf(stderr, "trace len %zu:", path.size()); for (size_t i = 0; i < path.size(); i += 10) std::fprintf(stderr, " %.2f", excess.dist[path[i]]); std::fprintf(stderr, "\n"); }
     return path;
   };
   auto add_path = [&](const std::vector<int32_t>& path) {
@@ -391,7 +408,8 @@ VoxelSkeleton trace_skeleton(const DistanceField& field, const CenterlineCaps& c
                        "cap " + std::to_string(c) + " at " + point_str(caps.centre.row(c)) +
                            " cannot be reached from cap " + std::to_string(source_cap) +
                            ": the interior is split at voxel size " + fmt(h) +
-                           " mm; use a smaller --voxel-size");
+                           " mm (a vessel thinner than two voxels); use --voxel-size " +
+                           fmt(h / 4.0) + " or smaller");
     add_path(trace(v));
   }
 

@@ -14,7 +14,7 @@ struct VoxelizeOptions {
   // Voxel edge, mm. 0 = automatic: smallest_radius / voxels_per_radius, where smallest_radius
   // is the smaller of estimate_vessel_radius's 5% quantile and smallest_radius_hint_mm.
   double voxel_size_mm = 0.0;
-  double voxels_per_radius = 8.0;
+  double voxels_per_radius = 6.0;
   // Smallest vessel radius known to the caller (e.g. the smallest cap radius), mm. 0 = none.
   double smallest_radius_hint_mm = 0.0;
   // Memory guard: refuse when the estimated number of active voxels exceeds this. ~40 bytes

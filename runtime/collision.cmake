@@ -6,4 +6,5 @@ target_sources(vessel_runtime PRIVATE
   collision/uniform_hash.cpp
   collision/brute_force.cpp
   collision/collision_world.cpp
+  collision/contact_response.cpp
 )

@@ -52,33 +52,6 @@ void apply_preconditioner(const MatrixX9dRow& precond, const MatrixX3d& r, Matri
   }
 }
 
-// The value and gradient of a four-node term's scalar (tet volume or hinge angle) and its
-// energy derivatives: E(q) with dE/dq = force_factor, d²E/dq² ≈ stiffness (Gauss–Newton).
-struct TermLinearization {
-  double force_factor = 0.0;  // f_a = −force_factor g_a
-  double stiffness = 0.0;     // ∂f_a/∂x_b ≈ −stiffness g_a g_bᵀ
-};
-
-inline TermLinearization linearize_term(const MassSpringSystem& sys, int32_t t, const CMap3& x0,
-                                        const CMap3& x1, const CMap3& x2, const CMap3& x3,
-                                        Eigen::Matrix<double, 4, 3>& g) {
-  TermLinearization out;
-  if (t < sys.ntet) {
-    kernels::tet_volume_gradient(x0, x1, x2, x3, g);
-    const double volume = kernels::tet_volume(x0, x1, x2, x3);
-    out.force_factor = kernels::tet_volume_force_factor(volume, sys.tet_rest_volume[t], sys.tet_stiffness[t]);
-    out.stiffness = kernels::tet_volume_stiffness_factor(sys.tet_rest_volume[t], sys.tet_stiffness[t]);
-  } else {
-    const int32_t h = t - sys.ntet;
-    if (!kernels::dihedral_angle_gradient(x0, x1, x2, x3, g)) return out;
-    const double theta = kernels::dihedral_angle(x0, x1, x2, x3);
-    const double k = sys.hinge_stiffness[h];
-    out.force_factor = k * kernels::wrapped_angle_difference(theta, sys.hinge_rest_angle[h]);
-    out.stiffness = k;
-  }
-  return out;
-}
-
 // out = A p with A = (1 + h alpha) M + h² K_anchor + Σ spring blocks + Σ term blocks, from the
 // linearisation stored by forces_and_linearization(). Held rows are zeroed.
 void apply_system(const MassSpringSystem& sys, const MassSpringState& st, double h,
@@ -209,35 +182,59 @@ void forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, 
     }
   }
 
-  // Four-node terms (tet volume, hinge bending): f_a = −c g_a and, for the implicit step, the
-  // Gauss–Newton block s g gᵀ with stiffness-proportional damping beta s g gᵀ.
-  const int32_t nterm = sys.nterm();
+  // Four-node terms (tet volume, hinge bending): f_a = −c g_a with c = dE/dq (q the volume or
+  // the dihedral angle) plus the damper beta s (g·v); for the implicit step the Gauss–Newton
+  // block s g gᵀ with s = d²E/dq² (damping adds beta s g gᵀ / h).
   const int32_t* nodes = sys.term_node.data();
-  Eigen::Matrix<double, 4, 3> g;
-  for (int32_t t = 0; t < nterm; ++t) {
+  double* grad = st.term_gradient.data();
+  double* coef_out = st.term_coef.data();
+  auto accumulate_term = [&](int32_t t, const double* g, double force_factor, double stiffness) {
     const int32_t* tv = nodes + 4 * t;
-    const CMap3 p0(x + 3 * tv[0]), p1(x + 3 * tv[1]), p2(x + 3 * tv[2]), p3(x + 3 * tv[3]);
-    const TermLinearization lin = linearize_term(sys, t, p0, p1, p2, p3, g);
     double gv = 0.0;
     for (int a = 0; a < 4; ++a)
-      for (int c = 0; c < 3; ++c) gv += g(a, c) * v[3 * tv[a] + c];
-    // Elastic force plus the damper along the term's gradient.
-    const double fc = lin.force_factor + sys.term_damping * lin.stiffness * gv;
-    for (int a = 0; a < 4; ++a)
-      for (int c = 0; c < 3; ++c) f[3 * tv[a] + c] -= fc * g(a, c);
-    if (!implicit) continue;
-    double* gs = st.term_gradient.data() + 12 * t;
-    for (int a = 0; a < 4; ++a)
-      for (int c = 0; c < 3; ++c) gs[3 * a + c] = g(a, c);
-    const double coef = (h2 + h * sys.term_damping) * lin.stiffness;
-    st.term_coef[t] = coef;
+      gv += g[3 * a] * v[3 * tv[a]] + g[3 * a + 1] * v[3 * tv[a] + 1] + g[3 * a + 2] * v[3 * tv[a] + 2];
+    const double fc = force_factor + sys.term_damping * stiffness * gv;
     for (int a = 0; a < 4; ++a) {
-      double* b = diag + 9 * tv[a];
-      for (int r = 0; r < 3; ++r) {
-        kv[3 * tv[a] + r] += lin.stiffness * gv * g(a, r);
-        for (int c = 0; c < 3; ++c) b[3 * r + c] += coef * g(a, r) * g(a, c);
-      }
+      double* fa = f + 3 * tv[a];
+      fa[0] -= fc * g[3 * a], fa[1] -= fc * g[3 * a + 1], fa[2] -= fc * g[3 * a + 2];
     }
+    if (!implicit) return;
+    const double coef = (h2 + h * sys.term_damping) * stiffness;
+    coef_out[t] = coef;
+    const double sgv = stiffness * gv;
+    for (int a = 0; a < 4; ++a) {
+      const double g0 = g[3 * a], g1 = g[3 * a + 1], g2 = g[3 * a + 2];
+      double* kva = kv + 3 * tv[a];
+      kva[0] += sgv * g0, kva[1] += sgv * g1, kva[2] += sgv * g2;
+      double* b = diag + 9 * tv[a];
+      const double c0 = coef * g0, c1 = coef * g1, c2 = coef * g2;
+      b[0] += c0 * g0, b[1] += c0 * g1, b[2] += c0 * g2;
+      b[3] += c1 * g0, b[4] += c1 * g1, b[5] += c1 * g2;
+      b[6] += c2 * g0, b[7] += c2 * g1, b[8] += c2 * g2;
+    }
+  };
+  for (int32_t t = 0; t < sys.ntet; ++t) {
+    const int32_t* tv = nodes + 4 * t;
+    const CMap3 p0(x + 3 * tv[0]), p1(x + 3 * tv[1]), p2(x + 3 * tv[2]), p3(x + 3 * tv[3]);
+    double* g = grad + 12 * t;
+    // ∂V/∂x (kernels::tet_volume_gradient), written straight into the state's gradient row.
+    const Vec3 e1 = p1 - p0, e2 = p2 - p0, e3 = p3 - p0;
+    const Vec3 g1 = e2.cross(e3) / 6.0, g2 = e3.cross(e1) / 6.0, g3 = e1.cross(e2) / 6.0;
+    const Vec3 g0 = -(g1 + g2 + g3);
+    for (int c = 0; c < 3; ++c) g[c] = g0[c], g[3 + c] = g1[c], g[6 + c] = g2[c], g[9 + c] = g3[c];
+    const double volume = e1.dot(g1);  // e1·(e2 × e3)/6 (kernels::tet_volume)
+    const double strain = volume / sys.tet_rest_volume[t] - 1.0;
+    accumulate_term(t, g, sys.tet_force_coef[t] * strain, sys.tet_hessian_coef[t]);
+  }
+  for (int32_t hh = 0; hh < sys.nhinge; ++hh) {
+    const int32_t t = sys.ntet + hh;
+    const int32_t* tv = nodes + 4 * t;
+    double* g = grad + 12 * t;
+    double sin_diff, cos_diff;
+    kernels::evaluate_hinge(x + 3 * tv[0], x + 3 * tv[1], x + 3 * tv[2], x + 3 * tv[3], sys.hinge_rest_cos[hh],
+                            sys.hinge_rest_sin[hh], g, sin_diff, cos_diff);
+    const double k = sys.hinge_stiffness[hh];
+    accumulate_term(t, g, k * sin_diff, k);
   }
 
   if (!implicit) return;
@@ -261,14 +258,16 @@ void forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, 
   }
 }
 
-// Filtered preconditioned conjugate gradients on A dv = rhs (held rows fixed at 0), warm-
-// started from the dv already in the state. Stops when the preconditioned residual falls below
+// Filtered preconditioned conjugate gradients on A dv = rhs (held rows fixed at 0), from dv = 0. Stops when the preconditioned residual falls below
 // cg_tolerance relative to the right-hand side, or when the residual force per free node (RMS)
 // falls below cg_force_tolerance_mN, whichever comes first. Returns the iterations used.
 int solve_cg(const MassSpringSystem& sys, MassSpringState& st, double h,
              const IntegratorSettings& settings, StepStats& stats) {
   zero_held(st.held, st.rhs);
-  zero_held(st.held, st.dv);
+  // Start from zero, not from the previous step's dv: measured here it needs fewer iterations
+  // (17 against 27 per step on the artificial vessel under LF(10)), and every CG iterate from
+  // zero lowers the step's quadratic energy model below its starting value.
+  st.dv.setZero();
   apply_preconditioner(st.precond, st.rhs, st.z);
   const double b_norm = dot_all(st.rhs, st.z);
   if (!std::isfinite(b_norm) || b_norm <= 0.0) {  // nothing drives the system, or NaN input
@@ -281,11 +280,9 @@ int solve_cg(const MassSpringSystem& sys, MassSpringState& st, double h,
   // The residual is a momentum error (mN·s); per node it must stay below h x the force tolerance.
   const double abs_stop = double(std::max(1, nfree)) * (h * settings.cg_force_tolerance_mN) *
                           (h * settings.cg_force_tolerance_mN);
-  apply_system(sys, st, h, st.dv, st.product);
-  st.residual = st.rhs - st.product;
-  apply_preconditioner(st.precond, st.residual, st.z);
+  st.residual = st.rhs;  // dv = 0: the residual is the right-hand side, z = P rhs already
   st.direction = st.z;
-  double rz = dot_all(st.residual, st.z);
+  double rz = b_norm;
   double rr = dot_all(st.residual, st.residual);
   const double rel_stop = settings.cg_tolerance * settings.cg_tolerance * b_norm;
   int iteration = 0;
@@ -437,7 +434,7 @@ MassSpringEnergy mass_spring_energy(const MassSpringSystem& sys, const MassSprin
     if (t < sys.ntet)
       e.volume += kernels::tet_volume_energy(kernels::tet_volume(p0, p1, p2, p3), sys.tet_rest_volume[t],
                                              sys.tet_stiffness[t]);
-    else
+    else  // hinge_stiffness already holds k ℓ²
       e.bending += kernels::hinge_energy(kernels::dihedral_angle(p0, p1, p2, p3),
                                          sys.hinge_rest_angle[t - sys.ntet], sys.hinge_stiffness[t - sys.ntet], 1.0);
   }

@@ -11,7 +11,7 @@
 //   where K = −∂f/∂x and C = −∂f/∂v. Each spring's K block drops its compressive transverse
 //   part (kernels/spring.h) and each four-node term (tet volume, bending hinge) uses its
 //   Gauss–Newton block, so the system matrix is symmetric positive definite and is solved by preconditioned conjugate
-//   gradients (block-Jacobi preconditioner, warm-started from the previous Δv). The matrix is
+//   gradients (block-Jacobi preconditioner, started from Δv = 0). The matrix is
 //   never assembled: A·p is applied spring by spring from the per-step linearisation stored in
 //   MassSpringState (5 doubles per spring), which is cheaper than a CSR product at this size
 //   and needs no sparse structure. Backward Euler is unconditionally stable for springs and
@@ -49,7 +49,7 @@ IntegratorSettings integrator_settings(const ModelOptions& options);
 
 // Sizes every array of `state` for `system` and puts it at rest (allocates: call at creation).
 void make_mass_spring_state(const MassSpringSystem& system, MassSpringState& state);
-// Positions back to rest, velocities, forces and the warm start to zero. No allocation.
+// Positions back to rest, velocities and forces to zero. No allocation.
 void reset_mass_spring_state(const MassSpringSystem& system, MassSpringState& state);
 
 // Advances by dt (split into settings.substeps steps). Reads state.external (mN, nnode x 3) and

@@ -552,6 +552,9 @@ CenterlineState make_centerline_state(const CenterlineModel& model) {
   s.axis_k.setZero(model.naxis, 3);
   s.axis_rotation.setZero(model.naxis, 9);
   s.surface_base.setZero(model.nvert, 3);
+  s.spoke_coef_tn.setZero(model.nspoke);
+  s.spoke_coef_tb.setZero(model.nspoke);
+  s.spoke_coef_t.setZero(model.nspoke);
   s.spoke_respaced.assign(model.nspoke, 0);
   reset_centerline_state(model, s);
   return s;

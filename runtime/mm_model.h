@@ -203,6 +203,7 @@ struct CenterlineState {
   MatrixX9dMM axis_rotation;  // rotation since rest of the frame the mechanism uses, row-major (naxis x 9)
 
   MatrixX3d surface_base;   // reconstruction of the surface from the centerline, mm (nvert x 3)
+  VectorXd spoke_coef_tn, spoke_coef_tb, spoke_coef_t;  // scratch: advanced spoke in its axis frame, mm (nspoke each)
   std::vector<uint8_t> spoke_respaced;  // 1 if the last reconstruction re-spaced this spoke (nspoke)
 
   // Switching.

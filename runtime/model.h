@@ -97,9 +97,13 @@ struct MassSpringSystem {
   // wings). term_node holds both (nterm = ntet + nhinge).
   MatrixX4i term_node;          // nodes of each four-node term (nterm x 4)
   VectorXd tet_rest_volume;     // mm³ (ntet)
-  VectorXd tet_stiffness;       // mN/mm (ntet), kernels/tet_volume.h
-  VectorXd hinge_rest_angle;    // rest dihedral angle, rad (nhinge)
-  VectorXd hinge_stiffness;     // k ℓ² of E = ½ k ℓ² (θ − θ0)², mN·mm/rad² (nhinge)
+  VectorXd tet_stiffness;       // k, mN/mm (ntet), kernels/tet_volume.h
+  VectorXd tet_force_coef;      // derived: k V0^(-1/3), force factor = coef (V/V0 − 1), mN/mm² (ntet)
+  VectorXd tet_hessian_coef;    // derived: k V0^(-4/3), ∂²E/∂V², mN/mm⁵ (ntet)
+  VectorXd hinge_rest_angle;    // rest dihedral angle θ0, rad (nhinge)
+  VectorXd hinge_rest_cos;      // derived: cos θ0 (nhinge)
+  VectorXd hinge_rest_sin;      // derived: sin θ0 (nhinge)
+  VectorXd hinge_stiffness;     // k ℓ² of E = k ℓ² (1 − cos(θ − θ0)), mN·mm/rad² (nhinge)
 
   double mass_damping = 0.0;    // mass-proportional damping d_i = alpha m_i of eq. (1), 1/s
   double term_damping = 0.0;    // stiffness-proportional damping of the four-node terms, beta, s

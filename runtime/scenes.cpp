@@ -349,8 +349,21 @@ void apply_load(const Model& model, double total_force_mN, int points, const Eig
   for (const int32_t v : vertices) inputs.add_force(v, direction.normalized() * (total_force_mN / double(vertices.size())));
 }
 
+Eigen::Vector3d inward_normal(const Model& model, int32_t vertex) {
+  Eigen::Vector3d n = Eigen::Vector3d::Zero();
+  for (Eigen::Index t = 0; t < model.triangles.rows(); ++t) {
+    const auto tri = model.triangles.row(t);
+    if (tri[0] != vertex && tri[1] != vertex && tri[2] != vertex) continue;
+    const Eigen::Vector3d a = model.surface_rest.row(tri[0]), b = model.surface_rest.row(tri[1]),
+                          c = model.surface_rest.row(tri[2]);
+    n += (b - a).cross(c - a);  // area-weighted outward normal
+  }
+  return n.norm() > 0 ? Eigen::Vector3d(-n.normalized()) : Eigen::Vector3d(0, 0, -1);
+}
+
 void apply_load(const Model& model, const Table1Load& load, Inputs& inputs) {
-  apply_load(model, load.force_mN, load.points, Eigen::Vector3d(0, 0, -1), inputs);
+  const std::vector<int32_t> vertices = load_vertices(model, load.points);
+  apply_load(model, load.force_mN, load.points, inward_normal(model, vertices[0]), inputs);
 }
 
 LoadResponse load_response(const Model& model, const MatrixX3d& surface, const std::vector<int32_t>& loaded) {

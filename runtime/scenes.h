@@ -78,9 +78,12 @@ const std::vector<Table1Load>& table1_loads();
 // 10-point load its 9 nearest unpinned neighbours by rest distance.
 std::vector<int32_t> load_vertices(const Model& model, int points);
 
-// Sets inputs.forces to a Table1Load pushing along −z (into the wall at the loaded point, and
-// sideways for the tube as a whole). Clears previous forces.
+// Sets inputs.forces to a Table1Load pushing along the inward normal of the first loaded vertex
+// (into the wall there, and sideways for the tube as a whole; −z on the scene tubes). Clears
+// previous forces.
 void apply_load(const Model& model, const Table1Load& load, Inputs& inputs);
+// The rest surface's inward unit normal at a vertex (area-weighted over its triangles).
+Eigen::Vector3d inward_normal(const Model& model, int32_t vertex);
 // The same with any total force and direction (unit), for the stability tests.
 void apply_load(const Model& model, double total_force_mN, int points, const Eigen::Vector3d& direction,
                 Inputs& inputs);

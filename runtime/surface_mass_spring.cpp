@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -98,9 +99,13 @@ SurfaceMassSpring build_surface_mass_spring(const MatrixX3d& vertices, const Mat
   sys.ntet = 0;
   sys.tet_rest_volume.resize(0);
   sys.tet_stiffness.resize(0);
+  sys.tet_force_coef.resize(0);
+  sys.tet_hessian_coef.resize(0);
   sys.nhinge = int32_t(hinges.size());
   sys.term_node.resize(sys.nhinge, 4);
   sys.hinge_rest_angle.resize(sys.nhinge);
+  sys.hinge_rest_cos.resize(sys.nhinge);
+  sys.hinge_rest_sin.resize(sys.nhinge);
   sys.hinge_stiffness.resize(sys.nhinge);
   for (int32_t h = 0; h < sys.nhinge; ++h) {
     const auto& q = hinges[size_t(h)];
@@ -108,6 +113,8 @@ SurfaceMassSpring build_surface_mass_spring(const MatrixX3d& vertices, const Mat
     const Eigen::Vector3d x0 = vertices.row(q[0]), x1 = vertices.row(q[1]), x2 = vertices.row(q[2]),
                           x3 = vertices.row(q[3]);
     sys.hinge_rest_angle[h] = kernels::dihedral_angle(x0, x1, x2, x3);
+    sys.hinge_rest_cos[h] = std::cos(sys.hinge_rest_angle[h]);
+    sys.hinge_rest_sin[h] = std::sin(sys.hinge_rest_angle[h]);
     const double l = (x1 - x0).norm();
     sys.hinge_stiffness[h] = material.bending_stiffness_mN_per_mm * l * l;
   }

@@ -87,32 +87,59 @@ void reconstruct_surface(const CenterlineModel& model, CenterlineState& state, R
     state.last_respaced = 0;
     return;
   }
-  // Spokes are sorted by axis: the axis data is loaded once per run of spokes.
+  // Spokes are sorted by axis: the axis data is loaded once per run of spokes. Two passes per
+  // run, each a plain loop over contiguous arrays that the compiler vectorises: (1) the spoke's
+  // coordinates (tn, tb, t) in its axis frame, by the small-change rotation (valid for
+  // |delta| < 0.1, the common case); (2) the rare spokes outside it again with the full
+  // kernels::spoke_advanced; then the frame is applied and the node written.
+  double* coef_n = state.spoke_coef_tn.data();
+  double* coef_b = state.spoke_coef_tb.data();
+  double* coef_t = state.spoke_coef_t.data();
+  const double* cos_phi = model.spoke_cos_phi.data();
+  const double* sin_phi = model.spoke_sin_phi.data();
+  const double* inv_room0 = model.spoke_inv_room0.data();
+  const double* beta0 = model.spoke_beta0.data();
+  const double* rc0 = model.spoke_r_cos_beta0.data();
+  const double* rs0 = model.spoke_r_sin_beta0.data();
+  constexpr double i6 = 1.0 / 6, i20 = 1.0 / 20, i42 = 1.0 / 42, i12 = 1.0 / 12, i30 = 1.0 / 30;
   int32_t s = 0;
   while (s < model.nspoke) {
     const int32_t g = model.spoke_axis[s];
+    int32_t end = s;
+    while (end < model.nspoke && model.spoke_axis[end] == g) ++end;
     const Vec3 hub = row3(state.position, model.axis_atoms(g, 0));
     const Vec3 t = row3(state.axis_t, g), tn = row3(state.axis_tn, g);
     const Vec3 tb = t.cross(tn);
     const double kn = state.axis_k(g, 0), kb = state.axis_k(g, 1), bend = state.axis_k(g, 2);
-    for (; s < model.nspoke && model.spoke_axis[s] == g; ++s) {
-      // kernels::spoke_advanced; when the elevation changes little (the common case) the
-      // rotation of the rest elevation by delta is cheaper than sin/cos of the new one.
-      const double cphi = model.spoke_cos_phi[s], sphi = model.spoke_sin_phi[s];
-      const double ratio = kernels::angular_room(cphi, sphi, kn, kb, bend) * model.spoke_inv_room0[s];
-      const double beta0 = model.spoke_beta0[s];
-      const double beta = beta0 * ratio;
-      const double delta = beta - beta0;
-      Vec3 c;
-      if (std::abs(delta) < 0.1 && std::abs(beta) <= 0.5 * kernels::kSpokePi) {
-        c = kernels::spoke_advanced_small_change(hub, t, cphi * tn + sphi * tb, model.spoke_r_cos_beta0[s],
-                                                 model.spoke_r_sin_beta0[s], delta);
-      } else {
-        c = kernels::spoke_advanced(hub, t, tn, tb, model.spoke_r[s], cphi, sphi, beta0, model.spoke_inv_room0[s],
-                                    kn, kb, bend);
-      }
-      set_row(state.surface_base, model.spoke_vertex[s], c);
+    int32_t outside = 0;  // any spoke of the run outside the small-change formula's range
+    for (int32_t i = s; i < end; ++i) {
+      const double ratio = (kernels::kSpokePi - bend * (cos_phi[i] * kn + sin_phi[i] * kb)) * inv_room0[i];
+      const double delta = beta0[i] * (ratio - 1.0);
+      const double d2 = delta * delta;
+      const double sd = delta * (1.0 - d2 * i6 * (1.0 - d2 * i20 * (1.0 - d2 * i42)));
+      const double cd = 1.0 - 0.5 * d2 * (1.0 - d2 * i12 * (1.0 - d2 * i30));
+      const double radial = rc0[i] * cd - rs0[i] * sd;
+      coef_n[i] = radial * cos_phi[i];
+      coef_b[i] = radial * sin_phi[i];
+      coef_t[i] = rs0[i] * cd + rc0[i] * sd;
+      outside |= int32_t(!(std::abs(delta) < 0.1)) | int32_t(std::abs(beta0[i] * ratio) > 0.5 * kernels::kSpokePi);
     }
+    if (outside) {
+      for (int32_t i = s; i < end; ++i) {
+        const double ratio = (kernels::kSpokePi - bend * (cos_phi[i] * kn + sin_phi[i] * kb)) * inv_room0[i];
+        const double delta = beta0[i] * (ratio - 1.0);
+        if (std::abs(delta) < 0.1 && std::abs(beta0[i] * ratio) <= 0.5 * kernels::kSpokePi) continue;
+        const Vec3 c = kernels::spoke_advanced(Vec3::Zero(), Vec3::UnitZ(), Vec3::UnitX(), Vec3::UnitY(),
+                                               model.spoke_r[i], cos_phi[i], sin_phi[i], beta0[i], inv_room0[i],
+                                               kn, kb, bend);
+        coef_n[i] = c[0];
+        coef_b[i] = c[1];
+        coef_t[i] = c[2];
+      }
+    }
+    for (int32_t i = s; i < end; ++i)
+      set_row(state.surface_base, model.spoke_vertex[i], hub + coef_n[i] * tn + coef_b[i] * tb + coef_t[i] * t);
+    s = end;
   }
   if (respace) {
     respace_crossed_spokes(model, state);

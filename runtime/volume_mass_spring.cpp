@@ -85,17 +85,28 @@ VolumeMassSpring build_volume_mass_spring(const TetMeshSection& mesh, int32_t nv
 
   sys.nhinge = 0;
   sys.hinge_rest_angle.resize(0);
+  sys.hinge_rest_cos.resize(0);
+  sys.hinge_rest_sin.resize(0);
   sys.hinge_stiffness.resize(0);
   sys.term_damping = options.stiffness_damping_s;
   if (options.tet_volume_stiffness_mN_per_mm > 0.0) {
     sys.ntet = ntet;
     sys.term_node = mesh.tets;
     sys.tet_stiffness.setConstant(ntet, options.tet_volume_stiffness_mN_per_mm);
+    sys.tet_force_coef.resize(ntet);
+    sys.tet_hessian_coef.resize(ntet);
+    for (int32_t t = 0; t < ntet; ++t) {
+      // kernels/tet_volume.h with V0 fixed: c = k V0^(2/3) (V/V0 − 1)/V0, s = k V0^(2/3)/V0².
+      sys.tet_force_coef[t] = kernels::tet_volume_force_factor(2.0 * sys.tet_rest_volume[t], sys.tet_rest_volume[t], sys.tet_stiffness[t]);
+      sys.tet_hessian_coef[t] = kernels::tet_volume_stiffness_factor(sys.tet_rest_volume[t], sys.tet_stiffness[t]);
+    }
   } else {
     sys.ntet = 0;
     sys.term_node.resize(0, 4);
     sys.tet_rest_volume.resize(0);
     sys.tet_stiffness.resize(0);
+    sys.tet_force_coef.resize(0);
+    sys.tet_hessian_coef.resize(0);
   }
   return out;
 }

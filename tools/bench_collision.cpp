@@ -316,8 +316,9 @@ SceneReport run_scene(const Scene& scene, const Options& opt) {
   CollisionState brute = collision::make_collision_state(cs, rest);
   MethodResult bf;
   bf.method = "brute-force";
+  const bool have_truth = opt.wants("brute-force");
   for (int f : sample) {
-    if (!opt.wants("brute-force") && !opt.wants("fcl-broadphase") && !opt.methods.empty()) break;
+    if (!have_truth) break;
     scene.pose(f, x);
     const auto p = pointers(x);
     const double t0 = now_ms();
@@ -350,8 +351,9 @@ SceneReport run_scene(const Scene& scene, const Options& opt) {
       if (st.stats.overflowed) std::fprintf(stderr, "  %s frame %d: capacity overflow\n", r.method.c_str(), f);
       if (opt.verbose) {
         const auto& q = st.stats;
-        std::fprintf(stderr, "  %s frame %3d: %.3f ms, tets hashed %lld, entries %lld, vertices %lld, lookups %lld, "
-                     "candidates %lld, narrow %lld, contacts %d\n", r.method.c_str(), f, r.ms.back(),
+        std::fprintf(stderr, "  %s frame %3d: %.3f ms, roi cell %.2f mm, tets visited %lld hashed %lld, entries %lld, "
+                     "vertices %lld, lookups %lld, candidates %lld, narrow %lld, contacts %d\n", r.method.c_str(), f,
+                     r.ms.back(), q.roi_cell_mm, static_cast<long long>(q.tets_visited),
                      static_cast<long long>(q.tets_hashed), static_cast<long long>(q.hash_entries),
                      static_cast<long long>(q.vertices_queried), static_cast<long long>(q.cell_lookups),
                      static_cast<long long>(q.candidate_pairs), static_cast<long long>(q.narrow_phase_tests), q.contacts);
@@ -362,7 +364,7 @@ SceneReport run_scene(const Scene& scene, const Options& opt) {
       for (size_t k = 0; k < r.cells_per_tet.size(); ++k) r.cells_per_tet[k] += st.stats.cells_per_tet[k];
       r.levels = std::max(r.levels, st.stats.levels_used);
       ++r.measured;
-      if (sampled.count(f)) compare(pairs_of(st), truth[f], r);
+      if (have_truth && sampled.count(f)) compare(pairs_of(st), truth[f], r);
       if (m == Method::adaptive_hash) {
         hash_penetrates[static_cast<size_t>(f)] = st.ncontact > 0;
         if (st.ncontact > 0 && cs.objects.size() == 2) {
@@ -418,7 +420,7 @@ SceneReport run_scene(const Scene& scene, const Options& opt) {
       r.candidates += static_cast<double>(fcl.candidate_pairs());
       r.narrow += static_cast<double>(fcl.narrow_phase_tests());
       ++r.measured;
-      compare(c, truth[f], r);
+      if (have_truth) compare(c, truth[f], r);
     }
     std::fprintf(stderr, "  fcl-broadphase: median %.1f ms\n", percentile(r.ms, 0.5));
     rep.methods.push_back(std::move(r));
@@ -603,7 +605,7 @@ int run_collision_bench(int argc, char** argv) {
       else if (name == "tube-2x50k") scene = tube_2x50k(opt.frames);
       else if (name == "artificial-probe") scene = artificial_vessel_probe(opt);
       else if (name == "stretched") scene = scaled_scene(name, "stretched", 3, opt.frames);
-      else if (name == "mixed-sizes") scene = scaled_scene(name, "mixed-sizes", 2, opt.frames);
+      else if (name == "mixed-sizes") scene = scaled_scene(name, "mixed-sizes", 3, opt.frames);
       if (scene.objects.empty()) continue;  // skipped, with its message
       reports.push_back(run_scene(scene, opt));
     }

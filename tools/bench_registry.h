@@ -30,8 +30,10 @@ bool register_bench_command(const BenchCommand& command);
 
 #define VESSEL_BENCH_CONCAT_INNER(a, b) a##b
 #define VESSEL_BENCH_CONCAT(a, b) VESSEL_BENCH_CONCAT_INNER(a, b)
-#define VESSEL_BENCH_COMMAND(name, help, function)                                  \
-  namespace {                                                                       \
-  [[maybe_unused]] const bool VESSEL_BENCH_CONCAT(vessel_bench_registered_, name) = \
-      ::vessel::bench::register_bench_command({#name, help, &function});            \
+#define VESSEL_BENCH_COMMAND(name, help, function) VESSEL_BENCH_COMMAND_NAMED(name, #name, help, function)
+// For a command name that is not an identifier, e.g. VESSEL_BENCH_COMMAND_NAMED(stable_dt, "stable-dt", ...).
+#define VESSEL_BENCH_COMMAND_NAMED(id, name, help, function)                      \
+  namespace {                                                                     \
+  [[maybe_unused]] const bool VESSEL_BENCH_CONCAT(vessel_bench_registered_, id) = \
+      ::vessel::bench::register_bench_command({name, help, &function});           \
   }

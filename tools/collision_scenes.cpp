@@ -253,34 +253,35 @@ Scene stretched(int scale) {
   return s;
 }
 
+// Each object: a fine tube (radius 3, 30 mm) continued by a coarse one (radius 12, 60 mm, edges 4
+// times longer) with half as many tets, so the count-weighted mean edge (the uniform grid's
+// cell) fits neither part: a vessel entering an organ meshed 4x coarser. The fine
+// parts cross each other; the coarse parts lie nearby (within the region of interest) but apart.
 Scene mixed_sizes(int scale) {
   Scene s;
   s.name = "mixed-sizes";
-  const double r = 4.0;
   auto mixed = [&](const std::string& name, const double* rot, const Vector3d& shift) {
     SceneObject o;
     o.name = name;
-    // Fine segment: z in [-20, 0], cells of ~r/(2 scale); coarse: z in [0, 20], 8x coarser.
-    o.rest = structured_tube(r, 20.0, 8 * scale, 20 * scale);
-    o.rest.nodes.col(2).array() -= 20.0;
-    TetMesh coarse = structured_tube(r, 20.0, 1 * scale, (5 * scale + 1) / 2);
-    append_mesh(o.rest, coarse);
+    o.rest = structured_tube(3.0, 30.0, 4 * scale, 20 * scale);  // fine: z in [-30, 0]
+    o.rest.nodes.col(2).array() -= 30.0;
+    append_mesh(o.rest, structured_tube(12.0, 60.0, 4 * scale, 10 * scale));  // coarse: z in [0, 60]
     transform_nodes(o.rest.nodes, rot, shift);
     return o;
   };
+  // A along +x (fine for x < 0); B along +y, its fine part across A's fine part at x = -15.
   s.objects.push_back(mixed("mixed-a", kZtoX, {0, 0, 0}));
-  s.objects.push_back(mixed("mixed-b", kZtoY, {0, 0, 0}));
+  s.objects.push_back(mixed("mixed-b", kZtoY, {-15.0, 15.0, 0}));
   s.pairs = {{0, 1}};
   s.frames = 16;
   const MatrixX3d rest_a = s.objects[0].rest.nodes, rest_b = s.objects[1].rest.nodes;
-  s.pose = [rest_a, rest_b, r, frames = s.frames](int f, std::vector<MatrixX3d>& x) {
+  s.pose = [rest_a, rest_b, frames = s.frames](int f, std::vector<MatrixX3d>& x) {
     x.resize(2);
     const double t = static_cast<double>(f) / frames;
-    smooth_deform(rest_a, t, 0.3, 25.0, x[0]);
-    smooth_deform(rest_b, t + 0.2, 0.3, 25.0, x[1]);
-    // B slides along A's axis so the crossing visits the fine, the mixed and the coarse parts.
-    x[1].col(0).array() += -15.0 + 30.0 * t;
-    x[1].col(2).array() += 1.2 * r;
+    smooth_deform(rest_a, t, 0.2, 25.0, x[0]);
+    smooth_deform(rest_b, t + 0.2, 0.2, 25.0, x[1]);
+    // B's fine part comes down onto A's: from 2 mm apart to 1.5 mm into it, and back.
+    x[1].col(2).array() += 8.0 - 3.5 * std::sin(kPi * t);
   };
   return s;
 }

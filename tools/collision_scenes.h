@@ -61,8 +61,8 @@ std::vector<const double*> rest_pointers(const Scene& s);
 //  "tube-self-fold": one tube bent into a U whose arms are pressed together (self pair only).
 //  "probe": a tube and a kinematic probe (a thin tube) pushed into its wall and back.
 //  "stretched": two crossing tubes stretched from 1x to 4x along their axes over the frames.
-//  "mixed-sizes": two objects, each a fine and a coarse tube segment (tet sizes 1:8) end to
-//      end, crossing each other.
+//  "mixed-sizes": two objects, each a fine tube continued by a coarse one (edges 1:4, half as
+//      many coarse tets), the fine parts crossing each other.
 //  "containment": a small tube wholly inside a large one for part of the frames (FCL misses it).
 std::vector<std::string> scene_names();
 Scene make_named_scene(const std::string& name, int scale = 1);

@@ -142,6 +142,10 @@ CollisionScene make_collision_scene(const std::vector<CollisionObjectDesc>& obje
     for (size_t t = 0; t < static_cast<size_t>(ntet); ++t)
       scene.owned_tets[static_cast<size_t>(fill[static_cast<size_t>(scene.tet_nodes[4 * t])]++)] = static_cast<int32_t>(t);
   }
+  scene.owned_tet_nodes.resize(scene.tet_nodes.size());
+  for (size_t k = 0; k < scene.owned_tets.size(); ++k)
+    for (size_t i = 0; i < 4; ++i)
+      scene.owned_tet_nodes[4 * k + i] = scene.tet_nodes[4 * static_cast<size_t>(scene.owned_tets[k]) + i];
 
   // Self-collision neighbourhoods: breadth-first over the tet edge graph (two nodes are joined
   // when they share a tet), to self_neighbour_rings rings.
@@ -267,15 +271,20 @@ double exact_extent(const CollisionScene& scene, const CollisionState& state, si
 
 // Updates each participating object's extent bound: previous bound + twice the relative
 // displacement (the two ends of a box side move by at most that much relative to each other),
-// with a relative margin for rounding; recomputed exactly on the first frame, after a validity
-// change, or once it has grown 3-fold (so the region of interest stays tight).
+// with a margin for rounding. It is recomputed exactly on the first frame, after a validity
+// change, and whenever the grown bound would need a larger region-of-interest cell than the
+// last exact value (a larger cell makes the region of interest coarser for every later frame,
+// which costs more than one pass over the tets).
 void update_extent_bounds(const CollisionScene& scene, CollisionState& state, const double* displacement,
                           const bool* needs_exact, double magnitude) {
   const double rounding = 16.0 * std::numeric_limits<double>::epsilon() * magnitude;
+  auto cell_for = [&](double extent) {
+    return std::max(state.roi_min_cell_mm, power_of_two(std::clamp(ceil_log2(std::max(extent, 1e-300)), kMinLevel, kMaxLevel)));
+  };
   for (size_t o = 0; o < scene.objects.size(); ++o) {
     if (!scene.objects[o].partners) continue;
     double bound = (state.extent_bound[o] + 2.0 * displacement[o] + rounding) * (1.0 + 1e-12);
-    if (needs_exact[o] || !(bound <= 3.0 * state.extent_exact[o])) {
+    if (needs_exact[o] || !(cell_for(bound) <= cell_for(state.extent_exact[o]))) {
       const double exact = exact_extent(scene, state, o);
       state.extent_exact[o] = exact;
       bound = (exact + rounding) * (1.0 + 1e-12);
@@ -315,6 +324,7 @@ void build_region_of_interest(const CollisionScene& scene, CollisionState& state
   }
   state.roi_cell_mm = std::ldexp(1.0, exponent);
   state.roi_exponent = exponent;
+  state.stats.roi_cell_mm = state.roi_cell_mm;
   const double inv = state.roi_inv_cell;
   for (size_t o = 0; o < scene.objects.size(); ++o) {
     const CollisionScene::Object& obj = scene.objects[o];

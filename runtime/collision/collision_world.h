@@ -107,6 +107,8 @@ struct CollisionScene {
   // global tets whose node 0 is global vertex v (nvertex + 1; ntet, each tet once).
   std::vector<int32_t> owned_tet_offsets;
   std::vector<int32_t> owned_tets;
+  std::vector<int32_t> owned_tet_nodes;  // tet_nodes of owned_tets, in that order (ntet x 4): the
+                                         // enumeration reads them contiguously
 };
 
 // Builds the scene; throws vessel::InputError on an index out of range, a bad pair, or more
@@ -134,6 +136,7 @@ struct CollisionCapacity {
 
 // What one detect() call did. Counters are per frame.
 struct DetectStats {
+  int64_t tets_visited = 0;        // tets looked at (near a partner, or all without the region of interest)
   int64_t tets_hashed = 0;         // tets mapped into the grid (after region-of-interest culling)
   int64_t hash_entries = 0;        // (cell, tet) entries inserted
   int64_t vertices_queried = 0;    // vertices that looked themselves up
@@ -146,6 +149,7 @@ struct DetectStats {
                                    // box: the exact orientation tests ran
   int32_t contacts = 0;
   int32_t levels_used = 0;         // grid levels holding at least one tet
+  double roi_cell_mm = 0.0;        // region-of-interest cell this frame (0: not used)
   // cells_per_tet[k]: tets mapped into k cells, k = 1..8; [9]: 9..64 cells; [10]: more than 64.
   std::array<int64_t, 11> cells_per_tet{};
   bool overflowed = false;         // a capacity was exceeded: the contact set is incomplete

@@ -158,8 +158,9 @@ inline void roi_dilate(CollisionState& s) {
 
 // Bounding box of tet t: lo, hi (3 each).
 inline void tet_box(const CollisionScene& scene, const CollisionState& state, int32_t t,
-                    double* lo, double* hi) {
-  const int32_t* n = scene.tet_nodes.data() + 4 * static_cast<size_t>(t);
+                    double* lo, double* hi);
+// Bounding box of the tet with global nodes n[0..3].
+inline void tet_box_of_nodes(const CollisionState& state, const int32_t* n, double* lo, double* hi) {
   const double* a = node_position(state, n[0]);
   const double* b = node_position(state, n[1]);
   const double* c = node_position(state, n[2]);
@@ -170,6 +171,10 @@ inline void tet_box(const CollisionScene& scene, const CollisionState& state, in
     lo[k] = ab_lo < cd_lo ? ab_lo : cd_lo;
     hi[k] = ab_hi < cd_hi ? cd_hi : ab_hi;
   }
+}
+inline void tet_box(const CollisionScene& scene, const CollisionState& state, int32_t t,
+                    double* lo, double* hi) {
+  tet_box_of_nodes(state, scene.tet_nodes.data() + 4 * static_cast<size_t>(t), lo, hi);
 }
 
 // Floats no larger (float_down) / no smaller (float_up) than x: a conservative float box.
@@ -223,9 +228,10 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   bool overflowed = false;
 
   const int64_t stride_x = state.roi_dims[1] * state.roi_dims[2], stride_y = state.roi_dims[2];
-  auto process = [&](int32_t t, uint32_t o, uint32_t partners) {
+  int64_t visited = 0;
+  auto process = [&](int32_t t, const int32_t* n, uint32_t o, uint32_t partners) {
+    ++visited;
     if (!enabled[t]) return;
-    const int32_t* n = tet_nodes + 4 * static_cast<size_t>(t);
     const uint32_t c0 = coarse[n[0]], c1 = coarse[n[1]], c2 = coarse[n[2]], c3 = coarse[n[3]];
     if (c0 == kNoCell || c1 == kNoCell || c2 == kNoCell || c3 == kNoCell) return;  // not finite
     // The tet's block of coarse cells (the min / max of its nodes' cells, at most 2 per axis
@@ -252,7 +258,7 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
       if (!(near & partners)) return;
     }
     double lo[3], hi[3];
-    tet_box(scene, state, t, lo, hi);
+    tet_box_of_nodes(state, n, lo, hi);
     const TetGridBlock block = rule(lo, hi);
     if (block.cells == 0) return;
     if (block.count[0] > kMaxCellsPerAxis || block.count[1] > kMaxCellsPerAxis ||
@@ -294,16 +300,18 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     if (!obj.partners) continue;
     if (!roi) {
       for (int32_t t = obj.tet_offset; t < obj.tet_offset + obj.ntet; ++t)
-        process(t, static_cast<uint32_t>(o), obj.partners);
+        process(t, tet_nodes + 4 * static_cast<size_t>(t), static_cast<uint32_t>(o), obj.partners);
       continue;
     }
     const int32_t* offsets = scene.owned_tet_offsets.data();
     const int32_t* owned = scene.owned_tets.data();
+    const int32_t* owned_nodes = scene.owned_tet_nodes.data();
     for (int32_t v = obj.vertex_offset; v < obj.vertex_offset + obj.nvertex; ++v) {
       if (offsets[v] == offsets[v + 1]) continue;
       const uint32_t c = coarse[v];
       if (c == kNoCell || !(roi_near(state, c) & obj.partners)) continue;
-      for (int32_t k = offsets[v]; k < offsets[v + 1]; ++k) process(owned[k], static_cast<uint32_t>(o), obj.partners);
+      for (int32_t k = offsets[v]; k < offsets[v + 1]; ++k)
+        process(owned[k], owned_nodes + 4 * static_cast<size_t>(k), static_cast<uint32_t>(o), obj.partners);
     }
   }
   state.nhashed = nhashed;
@@ -343,6 +351,7 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     st.overflowed = true;
   }
   st.tets_hashed = nhashed;
+  st.tets_visited = visited;
   st.hash_entries = table.size();
   uint64_t any_level[2] = {0, 0};
   for (const auto& l : levels) {

@@ -7,60 +7,6 @@
 
 namespace vessel::collision {
 
-namespace {
-
-inline int clamp_level(int l) { return l < kMinLevel ? kMinLevel : (l > kMaxLevel ? kMaxLevel : l); }
-
-TetGridBlock block_at_level(const double* lo, const double* hi, int level) {
-  TetGridBlock b;
-  b.level = level;
-  const double inv = power_of_two(-level);  // exact
-  b.cells = 1;
-  for (int k = 0; k < 3; ++k) {
-    b.lowest[k] = floor_to_cell(lo[k] * inv);
-    b.count[k] = floor_to_cell(hi[k] * inv) - b.lowest[k] + 1;
-    b.cells *= b.count[k];
-  }
-  return b;
-}
-
-}  // namespace
-
-TetGridBlock adaptive_tet_block(const double* lo, const double* hi) {
-  double extent = 0.0;
-  for (int k = 0; k < 3; ++k) extent = hi[k] - lo[k] > extent ? hi[k] - lo[k] : extent;
-  if (!(extent > 0.0)) return TetGridBlock{};  // all four nodes coincide: contains nothing
-  // 2^l0 is the smallest power of two >= extent.
-  const int l0 = clamp_level(ceil_log2(extent));
-  // Choose the level on cell indices of the finest candidate: a coarser level's indices are
-  // arithmetic right shifts (floor division by 2^k). The chosen block is then computed directly
-  // at its level, the same way a vertex computes its cell, so hashing and lookup agree exactly
-  // even where indices are clamped.
-  const int finest = clamp_level(l0 - 3);
-  const double inv = power_of_two(-finest);
-  int64_t c_lo[3], c_hi[3];
-  for (int k = 0; k < 3; ++k) {
-    c_lo[k] = floor_to_cell(lo[k] * inv);
-    c_hi[k] = floor_to_cell(hi[k] * inv);
-  }
-  int chosen = l0;
-  for (int level = finest; level <= clamp_level(l0 + 1); ++level) {
-    const int s = level - finest;
-    const int64_t cells = ((c_hi[0] >> s) - (c_lo[0] >> s) + 1) *
-                          ((c_hi[1] >> s) - (c_lo[1] >> s) + 1) *
-                          ((c_hi[2] >> s) - (c_lo[2] >> s) + 1);
-    if (cells < 8) {
-      chosen = level;
-      break;
-    }
-  }
-  TetGridBlock b = block_at_level(lo, hi, chosen);
-  // Guard for the fallback: l0 covers the largest extent in at most 2 cells per axis unless
-  // the extent's rounding pushed it just past 2^l0; then one level coarser certainly does.
-  if (b.cells > 8 && chosen < kMaxLevel) b = block_at_level(lo, hi, chosen + 1);
-  return b;
-}
-
 void hash_tets_adaptive(const CollisionScene& scene, CollisionState& state) {
   detail::hash_tets_with_rule(
       scene, state, [](const double* lo, const double* hi) { return adaptive_tet_block(lo, hi); },

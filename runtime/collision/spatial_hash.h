@@ -25,6 +25,7 @@
 #include <cstdint>
 #include <cstring>
 
+#include "runtime/collision/cell_hash.h"
 #include "runtime/collision/collision_world.h"
 
 namespace vessel::collision {
@@ -56,8 +57,60 @@ struct TetGridBlock {
 };
 
 // The level rule above, for a box [lo, hi] (mm). Pure. A box of zero extent (all four nodes
-// equal) gets cells == 0: it contains nothing and is not hashed.
-TetGridBlock adaptive_tet_block(const double* lo, const double* hi);
+// equal) gets cells == 0: it contains nothing and is not hashed. Inline: it runs once per
+// hashed tet.
+inline TetGridBlock adaptive_tet_block(const double* lo, const double* hi) {
+  auto clamp_level = [](int l) { return l < kMinLevel ? kMinLevel : (l > kMaxLevel ? kMaxLevel : l); };
+  double extent = 0.0;
+  for (int k = 0; k < 3; ++k) extent = hi[k] - lo[k] > extent ? hi[k] - lo[k] : extent;
+  if (!(extent > 0.0)) return TetGridBlock{};  // all four nodes coincide: contains nothing
+  // 2^l0 is the smallest power of two >= extent.
+  const int l0 = clamp_level(ceil_log2(extent));
+  // Choose the level on cell indices of the finest candidate: a coarser level's indices are
+  // arithmetic right shifts of them (floor division by 2^s), exactly, unless an index was
+  // clamped; then the chosen block is recomputed directly at its level, the way a vertex
+  // computes its cell, so hashing and lookup always agree.
+  const int finest = clamp_level(l0 - 3);
+  const double inv = power_of_two(-finest);
+  int64_t c_lo[3], c_hi[3];
+  bool clamped = false;
+  for (int k = 0; k < 3; ++k) {
+    c_lo[k] = floor_to_cell(lo[k] * inv);
+    c_hi[k] = floor_to_cell(hi[k] * inv);
+    clamped = clamped || c_lo[k] <= -kMaxCellCoordinate || c_hi[k] >= kMaxCellCoordinate;
+  }
+  auto block_at = [&](int level) {
+    TetGridBlock b;
+    b.level = level;
+    b.cells = 1;
+    if (!clamped && level >= finest) {
+      const int s = level - finest;
+      for (int k = 0; k < 3; ++k) {
+        b.lowest[k] = c_lo[k] >> s;
+        b.count[k] = (c_hi[k] >> s) - b.lowest[k] + 1;
+        b.cells *= b.count[k];
+      }
+    } else {
+      const double level_inv = power_of_two(-level);
+      for (int k = 0; k < 3; ++k) {
+        b.lowest[k] = floor_to_cell(lo[k] * level_inv);
+        b.count[k] = floor_to_cell(hi[k] * level_inv) - b.lowest[k] + 1;
+        b.cells *= b.count[k];
+      }
+    }
+    return b;
+  };
+  const int coarsest = clamp_level(l0 + 1);
+  for (int level = finest; level <= coarsest; ++level) {
+    const TetGridBlock b = block_at(level);
+    if (b.cells < 8) return b;
+  }
+  // None below eight: l0 (at most 2 cells per axis), or, if rounding of the extent pushed it
+  // just past 2^l0, one level coarser, which certainly is.
+  TetGridBlock b = block_at(l0);
+  if (b.cells > 8 && l0 < kMaxLevel) b = block_at(l0 + 1);
+  return b;
+}
 
 // Stages of detect() for the hash methods (called by detect(); exposed for tests and tools).
 // hash_tets_adaptive maps every usable tet of an object with partners (and within the region of

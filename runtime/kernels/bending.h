@@ -69,14 +69,62 @@ inline double wrapped_angle_difference(double theta, double theta0) {
   return d;
 }
 
-/// Bending energy of a hinge: E = ½ k ℓ² (θ − θ0)², ℓ the rest length of the hinge edge, so
-/// that k (mN/mm) means a spring of stiffness k stretched by the arc ℓ (θ − θ0) [mN·mm].
-/// Forces: f_a = −k ℓ² (θ − θ0) ∂θ/∂x_a. Gauss–Newton stiffness for the implicit integrator:
-/// ∂f_a/∂x_b ≈ −k ℓ² ∂θ/∂x_a ∂θ/∂x_bᵀ (positive semidefinite; the dropped curvature term of θ is
-/// indefinite).
+/// Bending energy of a hinge, the one the surface model uses:
+///   E = k ℓ² (1 − cos(θ − θ0))  ≈ ½ k ℓ² (θ − θ0)² near rest          [mN·mm]
+/// with ℓ the rest length of the hinge edge, so that k (mN/mm) acts like a spring of stiffness k
+/// stretched by the arc ℓ (θ − θ0). The cosine form is smooth and periodic (no jump when a
+/// folded hinge passes ±π) and needs no atan2. Forces: f_a = −k ℓ² sin(θ − θ0) ∂θ/∂x_a.
+/// Stiffness for the implicit integrator: ∂f_a/∂x_b ≈ −k ℓ² ∂θ/∂x_a ∂θ/∂x_bᵀ (Gauss–Newton with
+/// the rest curvature k ℓ², positive semidefinite; the dropped term with ∂²θ is indefinite).
 inline double hinge_energy(double theta, double theta0, double k, double rest_edge_length) {
-  const double d = wrapped_angle_difference(theta, theta0);
-  return 0.5 * k * rest_edge_length * rest_edge_length * d * d;
+  return k * rest_edge_length * rest_edge_length * (1.0 - std::cos(theta - theta0));
+}
+
+/// One pass over a hinge for the solver: the gradient ∂θ/∂x of the four vertices into g
+/// (row-major 4 x 3: g[3a + c]) and sin(θ − θ0), cos(θ − θ0) from the rest angle's cosine and
+/// sine, with one division and two square roots (sin θ |nA||nB| = −|e| nA·(x3 − x0), the vector
+/// triple product). The same gradient as dihedral_angle_gradient. Returns false (g = 0,
+/// sin = 0, cos = 1) for a degenerate hinge.
+inline bool evaluate_hinge(const double* x0, const double* x1, const double* x2, const double* x3,
+                           double cos_rest, double sin_rest, double* g, double& sin_diff,
+                           double& cos_diff) {
+  const double e0 = x1[0] - x0[0], e1 = x1[1] - x0[1], e2 = x1[2] - x0[2];
+  const double a0 = x2[0] - x0[0], a1 = x2[1] - x0[1], a2 = x2[2] - x0[2];
+  const double b0 = x3[0] - x0[0], b1 = x3[1] - x0[1], b2 = x3[2] - x0[2];
+  // nA = e x a, nB = b x e.
+  const double na0 = e1 * a2 - e2 * a1, na1 = e2 * a0 - e0 * a2, na2 = e0 * a1 - e1 * a0;
+  const double nb0 = b1 * e2 - b2 * e1, nb1 = b2 * e0 - b0 * e2, nb2 = b0 * e1 - b1 * e0;
+  const double na_sq = na0 * na0 + na1 * na1 + na2 * na2;
+  const double nb_sq = nb0 * nb0 + nb1 * nb1 + nb2 * nb2;
+  const double e_sq = e0 * e0 + e1 * e1 + e2 * e2;
+  const double product = na_sq * nb_sq;
+  if (!(na_sq > kDegenerateHingeArea2) || !(nb_sq > kDegenerateHingeArea2) || !(e_sq > 0.0)) {
+    for (int k = 0; k < 12; ++k) g[k] = 0.0;
+    sin_diff = 0.0;
+    cos_diff = 1.0;
+    return false;
+  }
+  const double el = std::sqrt(e_sq);
+  const double inv_el = 1.0 / el;
+  const double inv_product = 1.0 / product;
+  const double inv_norms = std::sqrt(inv_product);  // 1 / (|nA| |nB|)
+  const double cos_theta = (na0 * nb0 + na1 * nb1 + na2 * nb2) * inv_norms;
+  const double sin_theta = -el * (na0 * b0 + na1 * b1 + na2 * b2) * inv_norms;
+  sin_diff = sin_theta * cos_rest - cos_theta * sin_rest;
+  cos_diff = cos_theta * cos_rest + sin_theta * sin_rest;
+  // nA/|nA|², nB/|nB|².
+  const double sa = nb_sq * inv_product, sb = na_sq * inv_product;
+  const double ua0 = na0 * sa, ua1 = na1 * sa, ua2 = na2 * sa;
+  const double ub0 = nb0 * sb, ub1 = nb1 * sb, ub2 = nb2 * sb;
+  // Projections on the hinge direction: (x1 − x2)·ê, (x1 − x3)·ê, (x2 − x0)·ê, (x3 − x0)·ê.
+  const double pa = (a0 * e0 + a1 * e1 + a2 * e2) * inv_el;  // (x2 − x0)·ê
+  const double pb = (b0 * e0 + b1 * e1 + b2 * e2) * inv_el;  // (x3 − x0)·ê
+  const double qa = el - pa, qb = el - pb;                   // (x1 − x2)·ê, (x1 − x3)·ê
+  g[0] = qa * ua0 + qb * ub0, g[1] = qa * ua1 + qb * ub1, g[2] = qa * ua2 + qb * ub2;
+  g[3] = pa * ua0 + pb * ub0, g[4] = pa * ua1 + pb * ub1, g[5] = pa * ua2 + pb * ub2;
+  g[6] = -el * ua0, g[7] = -el * ua1, g[8] = -el * ua2;
+  g[9] = -el * ub0, g[10] = -el * ub1, g[11] = -el * ub2;
+  return true;
 }
 
 }  // namespace vessel::runtime::kernels

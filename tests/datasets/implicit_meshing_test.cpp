@@ -98,13 +98,13 @@ TEST(ClipByPlane, LeavesARoundLoopInThePlane) {
 
 TEST(VolumeInside, MatchesAnalyticVolumes) {
   const double sphere_volume = 4.0 / 3.0 * kPi * 27.0;
-  EXPECT_NEAR(volume_inside(sphere, Vector3d(-4, -4, -4), Vector3d(4, 4, 4), 0.05) / sphere_volume, 1.0, 1e-3);
+  EXPECT_NEAR(volume_inside(sphere, Vector3d(-4, -4, -4), Vector3d(4, 4, 4), 0.1) / sphere_volume, 1.0, 5e-4);
   // A cylinder of radius 2 cut flat at z = +-3 (max with the planes, as for the Y's caps).
   auto cylinder = [](const Vector3d& p) {
     return std::max(std::hypot(p.x(), p.y()) - 2.0, std::abs(p.z()) - 3.0);
   };
-  EXPECT_NEAR(volume_inside(cylinder, Vector3d(-3, -3, -4), Vector3d(3, 3, 4), 0.05) / (kPi * 4.0 * 6.0), 1.0, 1e-3);
-  EXPECT_NEAR(volume_inside(torus, Vector3d(-8, -8, -3), Vector3d(8, 8, 3), 0.05) / (2.0 * kPi * kPi * 20.0), 1.0, 1e-3);
+  EXPECT_NEAR(volume_inside(cylinder, Vector3d(-3, -3, -4), Vector3d(3, 3, 4), 0.1) / (kPi * 4.0 * 6.0), 1.0, 5e-4);
+  EXPECT_NEAR(volume_inside(torus, Vector3d(-8, -8, -3), Vector3d(8, 8, 3), 0.1) / (2.0 * kPi * kPi * 20.0), 1.0, 5e-4);
 }
 
 }  // namespace

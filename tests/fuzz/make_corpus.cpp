@@ -28,6 +28,8 @@
 
 namespace fs = std::filesystem;
 using namespace vessel;
+using vessel::datasets::TubeOptions;
+using vessel::datasets::make_synthetic_vessel;
 
 namespace {
 

@@ -40,9 +40,9 @@ TEST(Voxelize, FilledFieldOfAStraightTube) {
   const SurfaceMesh tube = test::straight_tube(r, L);
   VoxelizeReport rep;
   const DistanceField field = voxelize(tube, {}, &rep);
-  // Automatic voxel size: an eighth of the radius.
+  // Automatic voxel size: a sixth of the radius.
   EXPECT_TRUE(rep.voxel_size_automatic);
-  EXPECT_NEAR(field.voxel_size(), r / 8.0, 0.01);
+  EXPECT_NEAR(field.voxel_size(), r / 6.0, 0.01);
   // Interior voxel count matches the enclosed volume (48-gon area = 0.9971 pi r^2).
   const double h = field.voxel_size();
   const double volume = 0.5 * 48 * r * r * std::sin(2 * M_PI / 48) * L;
@@ -121,7 +121,7 @@ TEST(Voxelize, ExtremeScalesGiveTheSameFieldInRelativeTerms) {
     SurfaceMesh tube = test::straight_tube(2.0, 30.0);
     tube.vertices *= scale;
     const DistanceField field = voxelize(tube);
-    EXPECT_NEAR(field.voxel_size(), 0.25 * scale, 0.01 * scale);
+    EXPECT_NEAR(field.voxel_size(), 2.0 / 6.0 * scale, 0.01 * scale);
     EXPECT_NEAR(field.signed_distance(Vector3d(0, 0, 15.0 * scale)), -2.0 * scale, 0.1 * scale);
     EXPECT_NEAR(field.surface_distance(Vector3d(0, 0, 15.0 * scale)), 2.0 * scale, 0.01 * scale);
   }

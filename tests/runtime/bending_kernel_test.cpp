@@ -68,7 +68,7 @@ TEST(BendingKernel, ForceIsMinusEnergyGradient) {
   Eigen::Matrix<double, 4, 3> g;
   ASSERT_TRUE(dihedral_angle_gradient(x[0], x[1], x[2], x[3], g));
   const double theta = dihedral_angle(x[0], x[1], x[2], x[3]);
-  const double factor = k * rest * rest * wrapped_angle_difference(theta, theta0);
+  const double factor = k * rest * rest * std::sin(theta - theta0);  // dE/dθ of the cosine form
   const double h = 1e-6;
   for (int a = 0; a < 4; ++a)
     for (int c = 0; c < 3; ++c) {
@@ -79,6 +79,32 @@ TEST(BendingKernel, ForceIsMinusEnergyGradient) {
       const double em = hinge_energy(dihedral_angle(xm[0], xm[1], xm[2], xm[3]), theta0, k, rest);
       EXPECT_NEAR(-factor * g(a, c), -(ep - em) / (2 * h), 1e-6);
     }
+}
+
+TEST(BendingKernel, EnergyIsQuadraticNearRestAndBounded) {
+  // ½ k ℓ² Δθ² for small Δθ; at most 2 k ℓ² however far the hinge folds.
+  EXPECT_NEAR(hinge_energy(0.21, 0.2, 3.0, 2.0), 0.5 * 3.0 * 4.0 * 0.01 * 0.01, 1e-5 * 6e-4);
+  EXPECT_NEAR(hinge_energy(0.2 + kPi, 0.2, 3.0, 2.0), 2.0 * 3.0 * 4.0, 1e-12);
+}
+
+TEST(BendingKernel, OnePassEvaluationMatchesTheReference) {
+  for (const auto& x : {hinge(0.3, -0.5), hinge(1.2, 0.9), hinge(-2.5, 0.4), hinge(0.0, 0.0)}) {
+    const double theta0 = 0.37;
+    Eigen::Matrix<double, 4, 3> reference;
+    ASSERT_TRUE(dihedral_angle_gradient(x[0], x[1], x[2], x[3], reference));
+    double g[12], sin_diff, cos_diff;
+    ASSERT_TRUE(evaluate_hinge(x[0].data(), x[1].data(), x[2].data(), x[3].data(), std::cos(theta0), std::sin(theta0),
+                               g, sin_diff, cos_diff));
+    const double theta = dihedral_angle(x[0], x[1], x[2], x[3]);
+    EXPECT_NEAR(sin_diff, std::sin(theta - theta0), 1e-12);
+    EXPECT_NEAR(cos_diff, std::cos(theta - theta0), 1e-12);
+    for (int a = 0; a < 4; ++a)
+      for (int c = 0; c < 3; ++c) EXPECT_NEAR(g[3 * a + c], reference(a, c), 1e-12);
+  }
+  double g[12], s, c;
+  const Vec3 p(0, 0, 0), q(1, 0, 0), r(2, 0, 0), w(0.5, 1, 0);
+  EXPECT_FALSE(evaluate_hinge(p.data(), q.data(), r.data(), w.data(), 1.0, 0.0, g, s, c));
+  EXPECT_EQ(s, 0.0);
 }
 
 TEST(BendingKernel, WrapKeepsDifferencesShort) {

@@ -8,3 +8,5 @@ vessel_add_test(collision_point_in_tet_test SOURCES collision_point_in_tet_test.
 vessel_add_test(collision_fcl_test
   SOURCES collision_fcl_test.cpp ${VESSEL_COLLISION_SCENES} ${PROJECT_SOURCE_DIR}/tools/fcl_reference.cpp
   LIBS vessel_runtime fcl Eigen3::Eigen)
+vessel_add_test(collision_contact_response_test
+  SOURCES collision_contact_response_test.cpp ${VESSEL_COLLISION_SCENES} LIBS vessel_runtime)

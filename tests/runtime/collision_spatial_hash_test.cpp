@@ -276,6 +276,33 @@ TEST(CollisionSpatialHash, ExtremeScales) {
   }
 }
 
+// The extent bound that sizes the region of interest is carried from frame to frame; frames
+// given in a scrambled order (large jumps, a copy teleported far away and back) must still give
+// brute force's set.
+TEST(CollisionSpatialHash, ExactWhenFramesJump) {
+  for (const std::string& name : {std::string("stretched"), std::string("tubes-crossing")}) {
+    SCOPED_TRACE(name);
+    const Scene scene = collision_scenes::make_named_scene(name);
+    const CollisionScene cs = collision_scenes::make_scene(scene);
+    CollisionState hash = make_collision_state(cs, collision_scenes::rest_pointers(scene));
+    CollisionState brute = make_collision_state(cs, collision_scenes::rest_pointers(scene));
+    std::vector<int> order;
+    for (int f = 0; f < scene.frames; ++f) order.push_back((f * 7) % scene.frames);
+    std::vector<MatrixX3d> x;
+    for (size_t i = 0; i < order.size(); ++i) {
+      scene.pose(order[i], x);
+      if (i % 5 == 3) x[1].array() += 1e4;  // far away: every bound and cell changes
+      const auto p = pointers(x);
+      detect(cs, brute, p.data(), Method::brute_force);
+      detect(cs, hash, p.data(), Method::adaptive_hash);
+      EXPECT_EQ(contact_set(hash), contact_set(brute)) << "step " << i;
+      detect(cs, hash, p.data(), Method::uniform_hash);
+      EXPECT_EQ(contact_set(hash), contact_set(brute)) << "step " << i;
+    }
+    EXPECT_GT(hash.exact_extent_passes, 1);
+  }
+}
+
 // Cut tets (tet_enabled = 0) disappear from every method's contacts.
 TEST(CollisionSpatialHash, DisabledTetsAreSkipped) {
   const Scene scene = collision_scenes::make_named_scene("tubes-crossing");

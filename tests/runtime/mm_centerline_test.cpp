@@ -210,7 +210,9 @@ TEST(MMCenterline, ForceOnTheJunction) {
       // whipping the light branches about: there only boundedness is asked).
       const Vec3 before = s.position.row(junction).transpose();
       for (int k = 0; k < 6; ++k) mm_step(m, s, mm_forces(in), 1.0 / 60, out);
-      if (force <= 100.0) EXPECT_LT((s.position.row(junction).transpose() - before).norm(), 0.02 * dj.norm() + 1e-6);
+      if (force <= 100.0) {
+        EXPECT_LT((s.position.row(junction).transpose() - before).norm(), 0.02 * dj.norm() + 1e-6);
+      }
       EXPECT_LT(max_atom_displacement(m, s), 10 * force / (m.natom * m.material.return_stiffness_mN_per_mm));
     }
   }

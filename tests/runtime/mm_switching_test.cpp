@@ -78,7 +78,9 @@ TEST(MMSwitching, NoJumpWhenTheRuleSwitchesBackAndForth) {
       EXPECT_FALSE(state.mm.global_mode);
       dent_before_release = (state.surface.row(poked) - state.mm.surface_base.row(poked)).transpose();
     }
-    if (p == 0 || p == 2) EXPECT_TRUE(state.mm.global_mode);
+    if (p == 0 || p == 2) {
+      EXPECT_TRUE(state.mm.global_mode);
+    }
   }
   EXPECT_GT(dent_before_release.norm(), 0.05);
   EXPECT_GT(dent_before_release.normalized().dot(Vec3(0, 0, -1)), 0.8) << dent_before_release.transpose();

@@ -1,0 +1,411 @@
+// vessel-bench table1: paper Table 1, the time per update of the three models (issue 4).
+// vessel-bench stable-dt: the largest stable time step of each model and integrator.
+//
+//   vessel-bench table1 [--json FILE] [--updates N] [--dt S] [--integrator NAME] [--data DIR]
+//                       [--no-aorta] [--aorta PACKAGE]
+//   vessel-bench stable-dt [--json FILE]
+//
+// An update is one runtime::step() call of dt (default 1 ms, a haptic rate) with the load held
+// from the first update on; its time is the wall-clock time of that call (the displacements:
+// forces, integration, and for the MM-Model the surface reconstruction). The loads are the
+// paper's: LF(f) is f mN on one surface point, GF(f) is f mN spread over 10 points
+// (runtime/scenes.h). One core: nothing here is threaded.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "common/atomic_file.h"
+#include "common/error.h"
+#include "runtime/integrator.h"
+#include "runtime/scenes.h"
+#include "runtime/step.h"
+#include "tools/bench_registry.h"
+
+#ifdef VESSEL_BENCH_HAVE_PREP
+#include "prep/run_prep.h"
+#endif
+
+namespace vessel::bench {
+namespace {
+
+using runtime::Inputs;
+using runtime::Model;
+using runtime::ModelKind;
+using runtime::State;
+
+// Paper Table 1 (ms per update, Pentium IV 2.8 GHz): rows LF(10) .. GF(400), columns surface
+// mass-spring, volume mass-spring, MM-Model.
+constexpr double kPaperMs[5][3] = {{1.281, 6.437, 1.266},
+                                   {1.265, 6.422, 1.375},
+                                   {1.406, 7.282, 0.455},
+                                   {1.657, 9.297, 0.470},
+                                   {2.093, 15.281, 0.541}};
+constexpr ModelKind kModels[3] = {ModelKind::surface_ms, ModelKind::volume_ms, ModelKind::mm};
+
+double load_average() {
+  std::ifstream in("/proc/loadavg");
+  double one = -1;
+  in >> one;
+  return one;
+}
+
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const size_t k = std::min(v.size() - 1, size_t(std::floor(p * double(v.size() - 1) + 0.5)));
+  return v[k];
+}
+
+struct Row {
+  std::string load;
+  ModelKind model;
+  double median_us = 0, p90_us = 0, cpu_median_us = 0;
+  int updates = 0;
+  double point_mm = 0, section_mm = 0;  // response of the loaded point / its cross-section
+  int64_t resets = 0;
+  double cg_per_update = 0;
+};
+
+struct VesselTable {
+  std::string vessel;  // "artificial" or "aorta"
+  int surface_points = 0, tets = 0, tet_nodes = 0;
+  std::vector<Row> rows;
+};
+
+double thread_cpu_us() {
+  timespec t;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return double(t.tv_sec) * 1e6 + double(t.tv_nsec) * 1e-3;
+}
+
+Row time_updates(const Model& model, ModelKind kind, const runtime::scenes::Table1Load& load, int updates, double dt) {
+  State state = runtime::make_state(model);
+  Inputs inputs;
+  inputs.model = kind;
+  runtime::scenes::apply_load(model, load, inputs);
+  std::vector<double> wall(static_cast<size_t>(updates)), cpu(static_cast<size_t>(updates));
+  for (int i = 0; i < updates; ++i) {
+    const double c0 = thread_cpu_us();
+    const auto t0 = std::chrono::steady_clock::now();
+    runtime::step(model, state, inputs, dt);
+    const auto t1 = std::chrono::steady_clock::now();
+    cpu[size_t(i)] = thread_cpu_us() - c0;
+    wall[size_t(i)] = std::chrono::duration<double, std::micro>(t1 - t0).count();
+  }
+  Row row;
+  row.load = load.name;
+  row.model = kind;
+  row.updates = updates;
+  row.median_us = percentile(wall, 0.5);
+  row.p90_us = percentile(wall, 0.9);
+  row.cpu_median_us = percentile(cpu, 0.5);
+  const auto response = runtime::scenes::load_response(model, state.surface, runtime::scenes::load_vertices(model, load.points));
+  row.point_mm = response.point_displacement;
+  row.section_mm = response.ring_displacement;
+  row.resets = state.stats.node_resets + (kind == ModelKind::mm ? state.mm.guard_resets : 0);
+  row.cg_per_update = double(state.stats.cg_iterations) / updates;
+  return row;
+}
+
+VesselTable run_table(const std::string& vessel, const Model& model, int tets, int tet_nodes, int updates, double dt) {
+  VesselTable table;
+  table.vessel = vessel;
+  table.surface_points = model.nvert;
+  table.tets = tets;
+  table.tet_nodes = tet_nodes;
+  for (const auto& load : runtime::scenes::table1_loads())
+    for (const ModelKind kind : kModels) {
+      if (!model.has(kind)) {
+        std::fprintf(stderr, "  %s: %s is not built for this vessel, skipped\n", vessel.c_str(), runtime::model_kind_name(kind));
+        continue;
+      }
+      table.rows.push_back(time_updates(model, kind, load, updates, dt));
+      std::fprintf(stderr, "  %s %s %s: median %.1f us\n", vessel.c_str(), load.name, runtime::model_kind_name(kind),
+                   table.rows.back().median_us);
+    }
+  return table;
+}
+
+const Row* find_row(const VesselTable& t, const std::string& load, ModelKind kind) {
+  for (const Row& r : t.rows)
+    if (r.load == load && r.model == kind) return &r;
+  return nullptr;
+}
+
+void print_markdown(const VesselTable& t, double dt, const std::string& integrator) {
+  std::printf("\n### %s vessel: %d surface points, %d tets (%d tet nodes); dt %.3g ms, %s\n\n", t.vessel.c_str(),
+              t.surface_points, t.tets, t.tet_nodes, dt * 1e3, integrator.c_str());
+  std::printf("Median wall time per update in µs (p90), the paper's figure in ms and the speed-up paper/ours.\n\n");
+  std::printf("| load | surface-ms | paper | × | volume-ms | paper | × | mm | paper | × |\n");
+  std::printf("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+  const auto& loads = runtime::scenes::table1_loads();
+  for (size_t l = 0; l < loads.size(); ++l) {
+    std::printf("| %s", loads[l].name);
+    for (int m = 0; m < 3; ++m) {
+      const Row* r = find_row(t, loads[l].name, kModels[m]);
+      if (!r) {
+        std::printf(" | – | %.3f | – ", kPaperMs[l][m]);
+        continue;
+      }
+      std::printf(" | %.1f (%.1f) | %.3f | %.0f", r->median_us, r->p90_us, kPaperMs[l][m], kPaperMs[l][m] * 1e3 / r->median_us);
+    }
+    std::printf(" |\n");
+  }
+  std::printf("\nResponse after the timed updates (loaded point / its cross-section, mm), CG iterations per update:\n\n");
+  std::printf("| load | surface-ms | volume-ms | mm |\n|---|---|---|---|\n");
+  for (const auto& load : loads) {
+    std::printf("| %s", load.name);
+    for (const ModelKind kind : kModels) {
+      const Row* r = find_row(t, load.name, kind);
+      if (!r) std::printf(" | –");
+      else std::printf(" | %.2f / %.2f, %.1f CG%s", r->point_mm, r->section_mm, r->cg_per_update, r->resets ? ", RESETS" : "");
+    }
+    std::printf(" |\n");
+  }
+  // The paper: the MM-Model's time does not grow with the force.
+  const Row* mm100 = find_row(t, "GF(100)", ModelKind::mm);
+  const Row* mm400 = find_row(t, "GF(400)", ModelKind::mm);
+  const Row* s100 = find_row(t, "GF(100)", ModelKind::surface_ms);
+  const Row* s400 = find_row(t, "GF(400)", ModelKind::surface_ms);
+  if (mm100 && mm400 && s100 && s400)
+    std::printf("\nGF(400)/GF(100) time: mm %.2f (paper %.2f), surface-ms %.2f (paper %.2f).\n",
+                mm400->median_us / mm100->median_us, 0.541 / 0.455, s400->median_us / s100->median_us, 2.093 / 1.406);
+}
+
+void print_goals(const VesselTable& t) {
+  double worst_mm_gf = 0, worst_surface = 0, worst_mm_lf = 0, worst_volume = 0;
+  for (const Row& r : t.rows) {
+    const bool gf = r.load[0] == 'G';
+    if (r.model == ModelKind::mm) (gf ? worst_mm_gf : worst_mm_lf) = std::max(gf ? worst_mm_gf : worst_mm_lf, r.median_us);
+    if (r.model == ModelKind::surface_ms) worst_surface = std::max(worst_surface, r.median_us);
+    if (r.model == ModelKind::volume_ms) worst_volume = std::max(worst_volume, r.median_us);
+  }
+  auto verdict = [](double v, double goal) { return v <= goal ? "met" : "NOT met"; };
+  std::printf("\nGoals (%s, worst median over the loads): MM-Model GF <= 10 us: %.1f us, %s; surface-ms <= 30 us: %.1f us, %s; "
+              "MM-Model LF <= 30 us: %.1f us, %s; volume-ms <= 250 us: %.1f us, %s.\n",
+              t.vessel.c_str(), worst_mm_gf, verdict(worst_mm_gf, 10), worst_surface, verdict(worst_surface, 30), worst_mm_lf,
+              verdict(worst_mm_lf, 30), worst_volume, verdict(worst_volume, 250));
+}
+
+nlohmann::json table_json(const VesselTable& t) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (const Row& r : t.rows)
+    rows.push_back({{"load", r.load}, {"model", runtime::model_kind_name(r.model)}, {"median_us", r.median_us},
+                    {"p90_us", r.p90_us}, {"updates", r.updates}});
+  return {{"vessel", t.vessel}, {"surface_points", t.surface_points}, {"tets", t.tets}, {"rows", rows}};
+}
+
+nlohmann::json details_json(const VesselTable& t) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (const Row& r : t.rows)
+    rows.push_back({{"load", r.load}, {"model", runtime::model_kind_name(r.model)}, {"cpu_median_us", r.cpu_median_us},
+                    {"point_displacement_mm", r.point_mm}, {"section_displacement_mm", r.section_mm},
+                    {"cg_iterations_per_update", r.cg_per_update}, {"guard_resets", r.resets}});
+  return {{"vessel", t.vessel}, {"tet_nodes", t.tet_nodes}, {"rows", rows}};
+}
+
+runtime::Integrator parse_integrator(const std::string& name) {
+  if (name == "implicit-euler") return runtime::Integrator::implicit_euler;
+  if (name == "semi-implicit-euler") return runtime::Integrator::semi_implicit_euler;
+  throw InputError("", "--integrator", "unknown integrator '" + name + "' (implicit-euler, semi-implicit-euler)");
+}
+
+int run_table1(int argc, char** argv) {
+  CLI::App app{"vessel-bench table1: paper Table 1, time per update of each model"};
+  std::string json_path, integrator = "implicit-euler", aorta_package;
+  std::string data_dir = VESSEL_BENCH_SHARED_DATA_DIR;
+  int updates = 1000, substeps = 1;
+  double dt = 1e-3;
+  bool no_aorta = false;
+  app.add_option("--json", json_path, "write the full figures as JSON");
+  app.add_option("--updates", updates, "timed updates per row (>= 1000 for the table)")->check(CLI::Range(1, 10000000));
+  app.add_option("--dt", dt, "time step of an update, s")->check(CLI::Range(1e-7, 1.0));
+  app.add_option("--integrator", integrator, "implicit-euler or semi-implicit-euler");
+  app.add_option("--substeps", substeps, "integrator substeps per update")->check(CLI::Range(1, 100000));
+  app.add_option("--data", data_dir, "folder holding vmtk/aorta-surface.stl");
+  app.add_option("--aorta", aorta_package, "use this aorta package instead of prepping the STL");
+  app.add_flag("--no-aorta", no_aorta, "only the artificial vessel");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    runtime::ModelOptions options = runtime::scenes::scene_model_options();
+    options.integrator = parse_integrator(integrator);
+    options.substeps = substeps;
+    std::vector<VesselTable> tables;
+
+    std::fprintf(stderr, "artificial vessel (datasets::paper_artificial_vessel, ring-tube tets)...\n");
+    const Package artificial = runtime::scenes::artificial_vessel_package();
+    const Model model = runtime::build_model(artificial, options, "paper-artificial");
+    tables.push_back(run_table("artificial", model, int(artificial.tet_mesh->tets.rows()),
+                               int(artificial.tet_mesh->nodes.rows()), updates, dt));
+
+    std::string aorta_note;
+    if (!no_aorta) {
+      std::optional<Package> aorta;
+      if (!aorta_package.empty()) {
+        aorta = read_package(aorta_package, runtime::sections_needed(options) | section_bit(SectionKind::tet_mesh));
+      } else {
+        const std::string stl = data_dir + "/vmtk/aorta-surface.stl";
+        if (!std::filesystem::exists(stl)) {
+          aorta_note = "skipped: " + stl + " not found";
+        } else {
+#ifdef VESSEL_BENCH_HAVE_PREP
+          std::fprintf(stderr, "aorta: prepping %s with the default prep options...\n", stl.c_str());
+          aorta = prep::run_prep(stl, prep::PrepOptions{}).package;
+#else
+          aorta_note = "skipped: built without prep (VESSEL_BUILD_PREP=OFF); pass --aorta PACKAGE";
+#endif
+        }
+      }
+      if (aorta) {
+        aorta->material = runtime::scenes::scene_material();  // the same constants as the artificial vessel
+        const Model aorta_model = runtime::build_model(*aorta, options, "aorta");
+        const int tets = aorta->tet_mesh ? int(aorta->tet_mesh->tets.rows()) : 0;
+        const int nodes = aorta->tet_mesh ? int(aorta->tet_mesh->nodes.rows()) : 0;
+        tables.push_back(run_table("aorta", aorta_model, tets, nodes, updates, dt));
+      }
+      if (!aorta_note.empty()) std::fprintf(stderr, "aorta table %s\n", aorta_note.c_str());
+    }
+
+    const double load = load_average();
+    std::printf("## Table 1 (paper section 4) on this machine\n\nOne core, Release; 1-minute load average %.2f "
+                "(other processes share the 2 cores: medians are upper bounds).\n",
+                load);
+    for (const VesselTable& t : tables) {
+      print_markdown(t, dt, integrator);
+      print_goals(t);
+    }
+    if (!aorta_note.empty()) std::printf("\n### aorta: %s\n", aorta_note.c_str());
+
+    if (!json_path.empty()) {
+      nlohmann::json out;
+      out["tables"] = nlohmann::json::array();
+      out["details"] = nlohmann::json::array();
+      for (const VesselTable& t : tables) {
+        out["tables"].push_back(table_json(t));
+        out["details"].push_back(details_json(t));
+      }
+      out["settings"] = {{"dt_s", dt}, {"integrator", integrator}, {"substeps", substeps}, {"updates", updates},
+                         {"load_average_1min", load}, {"paper_ms", kPaperMs}, {"aorta", aorta_note.empty() ? "ok" : aorta_note}};
+      write_file_atomically(json_path, out.dump(2) + "\n");
+      std::fprintf(stderr, "wrote %s\n", json_path.c_str());
+    }
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "vessel-bench table1: %s\n", e.what());
+    return 1;
+  }
+}
+
+// ---- stable-dt --------------------------------------------------------------------------
+
+// One trial: GF(400) for `seconds` of simulated time at step dt. Stable when nothing becomes
+// non-finite, the guard never fires, and the energy never exceeds twice the work the load can
+// do at the largest displacement seen (a bounded, non-growing response).
+bool stable_at(const Model& model, ModelKind kind, double dt, double seconds) {
+  State state = runtime::make_state(model);
+  Inputs inputs;
+  inputs.model = kind;
+  const auto& load = runtime::scenes::table1_loads().back();
+  runtime::scenes::apply_load(model, load, inputs);
+  const int steps = std::max(50, int(std::ceil(seconds / dt)));
+  double largest = 0;
+  for (int i = 0; i < steps; ++i) {
+    runtime::step(model, state, inputs, dt);
+    if (!state.surface.allFinite()) return false;
+    largest = std::max(largest, (state.surface - model.surface_rest).rowwise().norm().maxCoeff());
+    if (state.stats.node_resets > 0 || (kind == ModelKind::mm && state.mm.guard_resets > 0)) return false;
+    if (kind != ModelKind::mm && i % 10 == 0) {
+      const auto& st = kind == ModelKind::surface_ms ? state.surface_ms : state.volume_ms;
+      const auto& sys = kind == ModelKind::surface_ms ? model.surface_ms->system : model.volume_ms->system;
+      if (!(runtime::mass_spring_energy(sys, st).total() <= 2.0 * load.force_mN * largest + 1e-9)) return false;
+    }
+  }
+  return true;
+}
+
+// Largest stable dt in [lo, hi] by bisection in log(dt) (assumes one threshold).
+double largest_stable_dt(const Model& model, ModelKind kind, double lo, double hi, double seconds) {
+  if (stable_at(model, kind, hi, seconds)) return hi;
+  if (!stable_at(model, kind, lo, seconds)) return 0.0;
+  for (int k = 0; k < 14; ++k) {
+    const double mid = std::sqrt(lo * hi);
+    (stable_at(model, kind, mid, seconds) ? lo : hi) = mid;
+  }
+  return lo;
+}
+
+int run_stable_dt(int argc, char** argv) {
+  CLI::App app{"vessel-bench stable-dt: largest stable time step of each model and integrator (GF(400), artificial vessel)"};
+  std::string json_path;
+  double seconds = 0.2;
+  app.add_option("--json", json_path, "write the figures as JSON");
+  app.add_option("--seconds", seconds, "simulated time of each trial, s");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    const Package artificial = runtime::scenes::artificial_vessel_package();
+    nlohmann::json rows = nlohmann::json::array();
+    std::printf("## Largest stable time step (artificial vessel, GF(400), %.2f s per trial, searched in [1e-6, 1] s)\n\n", seconds);
+    std::printf("| model | integrator | spring/hinge damping | largest stable dt |\n|---|---|---|---:|\n");
+    const double lo = 1e-6, hi = 1.0;
+    struct Variant {
+      runtime::Integrator integrator;
+      bool stiffness_damping;  // the scene's Rayleigh beta on springs and hinges, or none
+    };
+    const Variant variants[] = {{runtime::Integrator::implicit_euler, true},
+                                {runtime::Integrator::semi_implicit_euler, true},
+                                {runtime::Integrator::semi_implicit_euler, false}};
+    for (const ModelKind kind : kModels) {
+      for (const Variant& variant : variants) {
+        // The MM-Model's centerline has its own explicit substepping (runtime/mm_model.h): the
+        // integrator setting only affects its local surface part.
+        runtime::ModelOptions options = runtime::scenes::scene_model_options();
+        options.integrator = variant.integrator;
+        if (!variant.stiffness_damping) options.stiffness_damping_s = 0.0;
+        const Model model = runtime::build_model(artificial, options, "paper-artificial");
+        if (!model.has(kind)) continue;
+        const double dt = largest_stable_dt(model, kind, lo, hi, seconds);
+        const std::string shown = dt >= hi ? ">= 1 s (top of the search)" : (dt <= 0 ? "< 1e-6 s" : "");
+        char buffer[64];
+        std::snprintf(buffer, sizeof buffer, "%.3g s", dt);
+        char damping[64];
+        std::snprintf(damping, sizeof damping, "beta = %g s", options.stiffness_damping_s);
+        std::printf("| %s | %s | %s | %s |\n", runtime::model_kind_name(kind), runtime::integrator_name(variant.integrator),
+                    damping, shown.empty() ? buffer : shown.c_str());
+        std::fflush(stdout);
+        rows.push_back({{"model", runtime::model_kind_name(kind)}, {"integrator", runtime::integrator_name(variant.integrator)},
+                        {"stiffness_damping_s", options.stiffness_damping_s}, {"largest_stable_dt_s", dt},
+                        {"search_low_s", lo}, {"search_high_s", hi}});
+      }
+    }
+    if (!json_path.empty()) write_file_atomically(json_path, nlohmann::json({{"stable_dt", rows}, {"trial_seconds", seconds}}).dump(2) + "\n");
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "vessel-bench stable-dt: %s\n", e.what());
+    return 1;
+  }
+}
+
+}  // namespace
+
+VESSEL_BENCH_COMMAND(table1, "Table 1 of the paper: time per update of the three models (issue 4)", run_table1)
+VESSEL_BENCH_COMMAND_NAMED(stable_dt, "stable-dt", "largest stable time step of each model and integrator", run_stable_dt)
+
+}  // namespace vessel::bench
