@@ -13,6 +13,8 @@
 #include "common/error.h"
 #include "common/mesh_write.h"
 #include "common/package.h"
+#include "common/vtk_export.h"
+#include "prep/read_tet_mesh.h"
 #include "datasets/synthetic_vessels.h"
 
 namespace fs = std::filesystem;
@@ -93,6 +95,34 @@ TEST(RunPrep, OpenSyntheticTubeIsCappedAndEndsAtTheCaps) {
     for (Eigen::Index t = 0; t < vessel.truth.end_points.rows(); ++t)
       best = std::min(best, (c.points.row(c.end_points(e)) - vessel.truth.end_points.row(t)).norm());
     EXPECT_LT(best, voxel) << "end " << e;
+  }
+  fs::remove_all(dir);
+}
+
+// A user's tet mesh (.msh or .vtu) as INPUT: Mesh_3 is skipped, the tets are kept as they are,
+// and the mesh's boundary becomes the simulation surface that atoms, spokes and collision share.
+TEST(RunPrep, UsersTetMeshIsKeptAndItsBoundaryIsTheSurface) {
+  const fs::path dir = temp_dir("tetinput");
+  write_stl_binary((dir / "tube.stl").string(), datasets::straight_tube().surface);
+  prep::PrepOptions coarse;
+  coarse.tet_size_mm = 2.0;
+  const prep::PrepResult first = prep::run_prep((dir / "tube.stl").string(), coarse);
+  TetMesh tets;
+  tets.nodes = first.package.tet_mesh->nodes;
+  tets.tets = first.package.tet_mesh->tets;
+  prep::write_tet_mesh_msh((dir / "tube.msh").string(), tets);
+  write_vtu((dir / "tube.vtu").string(), tets.nodes, tets.tets);
+  for (const char* name : {"tube.msh", "tube.vtu"}) {
+    const prep::PrepResult r = prep::run_prep((dir / name).string(), {});
+    expect_complete_package(r.package);
+    EXPECT_EQ(r.report["parameters"]["tet_input"], true) << name;
+    EXPECT_EQ(r.package.tet_mesh->tets.rows(), tets.tets.rows()) << name;
+    EXPECT_EQ(r.package.tet_mesh->nodes.rows(), tets.nodes.rows()) << name;
+    EXPECT_EQ(r.package.surface->vertices.rows(), first.package.surface->vertices.rows()) << name;
+    EXPECT_EQ(r.report["counts"]["end_points"], 2) << name;
+    EXPECT_EQ(r.report["quality"]["inverted_tets"], 0) << name;
+    // The nodes are the user's nodes (a .msh round trip prints 17 digits).
+    EXPECT_LT((r.package.tet_mesh->nodes - tets.nodes).cwiseAbs().maxCoeff(), 1e-6) << name;
   }
   fs::remove_all(dir);
 }
