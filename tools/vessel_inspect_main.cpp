@@ -157,7 +157,7 @@ void write_centerline_csv(const Package& p, const std::string& path) {
   if (!p.centerline) throw InputError(path, "", "the package has no centerline section to write");
   const auto& c = *p.centerline;
   std::ostringstream out;
-  out.precision(10);
+  out.precision(17);  // round-trips every double: re-reading gives the package's values
   out << "branch,x,y,z,radius\n";
   for (int b = 0; b < c.branch_count(); ++b)
     for (int32_t i = c.branch_offsets(b); i < c.branch_offsets(b + 1); ++i) {
