@@ -12,7 +12,6 @@ mkdir -p "$OUT"
 # --keep-surface keeps the paper vessel's 1,142 surface points as the simulation surface.
 "$BIN/vessel-prep" "$OUT/artificial.stl" -o "$OUT/artificial.vpkg" --keep-surface --tet-size 1.2 --report "$OUT/artificial-prep.json"
 "$BIN/vessel-inspect" "$OUT/artificial.vpkg" --export "$OUT/artificial-vtk" --svg "$OUT/artificial.svg"
-if [ -x "$BIN/vessel-bench" ]; then
-  "$BIN/vessel-bench" table1 --package "$OUT/artificial.vpkg" --json "$OUT/table1.json"
-fi
+# Its default scene (GF(200) press and release, LF(10) poke) with every model: speed against error.
+"$BIN/vessel-run" "$OUT/artificial.vpkg" --json "$OUT/artificial-run.json"
 echo "outputs in $OUT/"
