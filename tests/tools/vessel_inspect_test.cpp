@@ -16,34 +16,14 @@
 #include "common/package.h"
 #include "datasets/synthetic_vessels.h"
 #include "prep/run_prep.h"
+#include "tests/tools/tool_run.h"
 
 namespace fs = std::filesystem;
 using namespace vessel;
 
 namespace {
 
-std::string read_all(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(in)), {});
-}
-
-struct ToolRun {
-  int exit_code = -1;
-  std::string out, err;
-};
-
-ToolRun run(const std::string& args, const fs::path& dir) {
-  const std::string tool = std::string(VESSEL_BINARY_DIR) + "/tools/vessel-inspect";
-  const std::string cmd = "timeout 60 " + tool + " " + args + " > " + (dir / "out.txt").string() + " 2> " +
-                          (dir / "err.txt").string();
-  const int rc = std::system(cmd.c_str());
-  ToolRun r;
-  EXPECT_TRUE(WIFEXITED(rc)) << args << ": killed by a signal";
-  r.exit_code = WEXITSTATUS(rc);
-  r.out = read_all(dir / "out.txt");
-  r.err = read_all(dir / "err.txt");
-  return r;
-}
+test::ToolRun run(const std::string& args, const fs::path& dir) { return test::run_tool("vessel-inspect", args, dir, 60); }
 
 class VesselInspect : public ::testing::Test {
  protected:
@@ -63,7 +43,7 @@ class VesselInspect : public ::testing::Test {
 fs::path VesselInspect::dir_;
 
 TEST_F(VesselInspect, JsonSummaryHasTheCounts) {
-  const ToolRun r = run((dir_ / "y.vpkg").string() + " --json", dir_);
+  const test::ToolRun r = run((dir_ / "y.vpkg").string() + " --json", dir_);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   const Package p = read_package((dir_ / "y.vpkg").string());
@@ -79,11 +59,11 @@ TEST_F(VesselInspect, JsonSummaryHasTheCounts) {
 
 TEST_F(VesselInspect, CenterlineCsvIsOneRowPerPointInOrderAlongEachBranch) {
   const fs::path csv = dir_ / "c.csv";
-  const ToolRun r = run((dir_ / "y.vpkg").string() + " --centerline-csv " + csv.string(), dir_);
+  const test::ToolRun r = run((dir_ / "y.vpkg").string() + " --centerline-csv " + csv.string(), dir_);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const Package p = read_package((dir_ / "y.vpkg").string());
   const CenterlineSection& c = *p.centerline;
-  std::istringstream in(read_all(csv));
+  std::istringstream in(test::read_all(csv));
   std::string line;
   std::getline(in, line);
   EXPECT_EQ(line, "branch,x,y,z,radius");
@@ -107,9 +87,9 @@ TEST_F(VesselInspect, CenterlineCsvIsOneRowPerPointInOrderAlongEachBranch) {
 
 TEST_F(VesselInspect, SvgAndVtkExportAreWritten) {
   const fs::path svg = dir_ / "y.svg", vtk = dir_ / "vtk";
-  const ToolRun r = run((dir_ / "y.vpkg").string() + " --svg " + svg.string() + " --export " + vtk.string(), dir_);
+  const test::ToolRun r = run((dir_ / "y.vpkg").string() + " --svg " + svg.string() + " --export " + vtk.string(), dir_);
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  const std::string text = read_all(svg);
+  const std::string text = test::read_all(svg);
   EXPECT_EQ(text.rfind("<svg", 0) == 0 || text.find("<svg") != std::string::npos, true);
   EXPECT_NE(text.find("</svg>"), std::string::npos);
   // One polyline per branch at least, and the junction mark.
@@ -123,7 +103,7 @@ TEST_F(VesselInspect, SvgAndVtkExportAreWritten) {
 TEST_F(VesselInspect, RefusesAFileThatIsNotAPackage) {
   std::ofstream(dir_ / "notes.vpkg") << "not a package at all, just some words in a file\n";
   const fs::path csv = dir_ / "never.csv";
-  const ToolRun r = run((dir_ / "notes.vpkg").string() + " --centerline-csv " + csv.string(), dir_);
+  const test::ToolRun r = run((dir_ / "notes.vpkg").string() + " --centerline-csv " + csv.string(), dir_);
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.err.find("notes.vpkg"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(csv));

@@ -13,32 +13,22 @@
 
 #include "common/package.h"
 #include "runtime/scenes.h"
+#include "tests/tools/tool_run.h"
 
 namespace fs = std::filesystem;
 using namespace vessel;
 
 namespace {
 
-std::string read_all(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(in)), {});
-}
-
-int run_tool(const std::string& args, const fs::path& dir) {
-  const std::string cmd = "timeout 300 " + std::string(VESSEL_BINARY_DIR) + "/tools/vessel-run " + args + " > " +
-                          (dir / "out.txt").string() + " 2> " + (dir / "err.txt").string();
-  const int rc = std::system(cmd.c_str());
-  EXPECT_TRUE(WIFEXITED(rc)) << args << ": killed by a signal";
-  return WEXITSTATUS(rc);
-}
+int run_tool(const std::string& args, const fs::path& dir) { return test::run_tool("vessel-run", args, dir).exit_code; }
 
 TEST(VesselRun, EveryModelRunsTheDefaultSceneAndReportsSpeedAndError) {
   const fs::path dir = fs::temp_directory_path() / ("vessel_run_test_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   write_package((dir / "tube.vpkg").string(), runtime::scenes::small_tube_package());
   ASSERT_EQ(run_tool((dir / "tube.vpkg").string() + " --json " + (dir / "run.json").string(), dir), 0)
-      << read_all(dir / "err.txt");
-  const auto j = nlohmann::json::parse(read_all(dir / "run.json"));
+      << test::read_all(dir / "err.txt");
+  const auto j = nlohmann::json::parse(test::read_all(dir / "run.json"));
   ASSERT_EQ(j.at("models").size(), 3u);
   for (const auto& m : j.at("models")) {
     SCOPED_TRACE(m.at("model").get<std::string>());
@@ -51,7 +41,7 @@ TEST(VesselRun, EveryModelRunsTheDefaultSceneAndReportsSpeedAndError) {
     EXPECT_LT(error, 0.5 * moved);  // the 1 ms step follows the reference's motion
     EXPECT_GT(m.at("median_us").get<double>(), 0.0);
   }
-  const std::string table = read_all(dir / "out.txt");
+  const std::string table = test::read_all(dir / "out.txt");
   for (const char* name : {"surface-ms", "volume-ms", "mm"}) EXPECT_NE(table.find(name), std::string::npos) << table;
   fs::remove_all(dir);
 }
@@ -60,10 +50,10 @@ TEST(VesselRun, RefusesAMissingPackageNamingIt) {
   const fs::path dir = fs::temp_directory_path() / ("vessel_run_test_bad_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   EXPECT_EQ(run_tool((dir / "nowhere.vpkg").string() + " --json " + (dir / "never.json").string(), dir), 1);
-  EXPECT_NE(read_all(dir / "err.txt").find("nowhere.vpkg"), std::string::npos) << read_all(dir / "err.txt");
+  EXPECT_NE(test::read_all(dir / "err.txt").find("nowhere.vpkg"), std::string::npos) << test::read_all(dir / "err.txt");
   EXPECT_FALSE(fs::exists(dir / "never.json"));
   EXPECT_EQ(run_tool((dir / "nowhere.vpkg").string() + " --models surface-ms,elastic", dir), 1);
-  EXPECT_NE(read_all(dir / "err.txt").find("elastic"), std::string::npos);
+  EXPECT_NE(test::read_all(dir / "err.txt").find("elastic"), std::string::npos);
   fs::remove_all(dir);
 }
 
