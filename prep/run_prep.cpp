@@ -18,6 +18,7 @@
 #include "prep/extract_boundary_surface.h"
 #include "prep/extract_centerline.h"
 #include "prep/find_flat_caps.h"
+#include "prep/find_rounded_caps.h"
 #include "prep/import_mesh.h"
 #include "prep/place_medial_atoms.h"
 #include "prep/read_tet_mesh.h"
@@ -192,6 +193,25 @@ PrepResult run_prep(const std::string& input_path, const PrepOptions& options) {
   cl_options.source_name = input_path;
   CenterlineReport cl_report;
   CenterlineSection centerline = extract_centerline(field, centerline_caps(caps), cl_options, &cl_report);
+  // Free ends that are capped after all, with rims rounded off by smoothing (the VMTK aorta):
+  // record their caps and trace again, so the centerline ends at them and the runtime can hold them.
+  size_t rounded_caps = 0;
+  if (cl_report.free_ends > 0) {
+    const std::vector<RoundedCap> rounded = find_rounded_caps(closed, centerline);
+    if (!rounded.empty()) {
+      const bool has_inlet = std::any_of(caps.begin(), caps.end(), [](const Cap& c) { return c.kind == CapKind::inlet; });
+      std::vector<Cap> more;
+      for (const RoundedCap& r : rounded) more.push_back(r.cap);
+      std::stable_sort(more.begin(), more.end(), [](const Cap& a, const Cap& b) { return a.radius > b.radius; });
+      for (size_t i = 0; i < more.size(); ++i)
+        more[i].kind = (i == 0 && !has_inlet) ? CapKind::inlet : CapKind::outlet;
+      caps.insert(caps.end(), more.begin(), more.end());
+      rounded_caps = more.size();
+      clock.say("  found " + std::to_string(rounded_caps) + " rounded end cap(s) at free ends; tracing again to them");
+      cl_report = CenterlineReport{};
+      centerline = extract_centerline(field, centerline_caps(caps), cl_options, &cl_report);
+    }
+  }
   clock.end(std::to_string(cl_report.end_points) + " end points, " + std::to_string(cl_report.junctions) +
             " junction(s), " + std::to_string(cl_report.branches) + " branch(es), " +
             std::to_string(cl_report.points) + " points; radius " + fmt("%.2f", cl_report.min_radius_mm) + " to " +
@@ -309,6 +329,7 @@ PrepResult run_prep(const std::string& input_path, const PrepOptions& options) {
       {"input_vertices", input_surface.vertices.rows()},
       {"input_triangles", input_surface.triangles.rows()},
       {"caps", caps.size()},
+      {"rounded_caps", rounded_caps},
       {"caps_added", repaired.report.boundary_loops.size()},
       {"voxels", vox_report.active_voxels},
       {"interior_voxels", vox_report.interior_voxels},

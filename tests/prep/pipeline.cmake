@@ -4,3 +4,4 @@ target_compile_definitions(run_prep_test PRIVATE VESSEL_BINARY_DIR="${PROJECT_BI
 add_dependencies(run_prep_test vessel-prep)
 vessel_add_test(tetrahedralize_keeping_surface_test
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/tetrahedralize_keeping_surface_test.cpp LIBS vessel_prep vessel_datasets)
+vessel_add_test(find_rounded_caps_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/find_rounded_caps_test.cpp LIBS vessel_prep)
