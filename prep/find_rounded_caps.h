@@ -20,7 +20,8 @@ struct RoundedCapOptions {
   double min_roundness = 0.6;          // smallest / largest distance of a rim vertex from the rim's centre
   double min_flatness = 0.8;           // |area-weighted mean normal| of the cap: 1 flat, 0.75 a 60° dome
   double max_tilt_deg = 40.0;          // between that mean normal and the end's direction
-  double max_deviation = 0.25;         // rim vertices' distance from the rim's plane, x the rim radius
+  double max_deviation = 0.35;         // rim vertices' distance from the rim's plane, x the rim radius (the rim is a
+                                       // jagged triangle boundary: 0.17-0.28 on the aorta)
 };
 
 struct RoundedCap {

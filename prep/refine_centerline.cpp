@@ -73,13 +73,30 @@ Vector3d tangent_at(const Polyline& p, const std::vector<double>& s, size_t i, d
   return t.normalized();
 }
 
+// Where the search may stay close to: the objective becomes distance − weight |y − anchor|².
+// The distance falls with slope 1 away from the medial axis of a round section, so a weight
+// below 1 / (2 |axis − anchor|) leaves that maximum exactly where it is; along a flat ridge (a
+// flattened section, where the distance barely changes) it picks the ridge point nearest the
+// anchor instead of wherever the search happened to stop.
+// Weight of the anchor, x 1/radius: leaves a round section's axis alone while the anchor is
+// within 2 radii of it (1 / (2 * 0.25 * 2 r) = 1/r).
+constexpr double kRidgeAnchorWeight = 1.0;
+
+struct SearchAnchor {
+  Vector3d point = Vector3d::Zero();
+  double weight = 0.0;  // 1/mm
+};
+
 // Pattern search for the maximum of the exact distance over p0 + span(dirs).
 template <size_t N>
 Vector3d pattern_search(const DistanceField& field, const Vector3d& p0,
-                        const std::array<Vector3d, N>& dirs, double max_move) {
+                        const std::array<Vector3d, N>& dirs, double max_move, const SearchAnchor& anchor = {}) {
   const double h = field.voxel_size();
+  auto objective = [&](const Vector3d& y) {
+    return field.surface_distance(y) - anchor.weight * (y - anchor.point).squaredNorm();
+  };
   Vector3d x = p0;
-  double fx = field.surface_distance(x);
+  double fx = objective(x);
   double step = h;
   for (int it = 0; it < 200 && step > h / 256.0; ++it) {
     Vector3d best = x;
@@ -87,7 +104,7 @@ Vector3d pattern_search(const DistanceField& field, const Vector3d& p0,
     for (const Vector3d& d : dirs) {
       const Vector3d y = x + step * d;
       if ((y - p0).norm() > max_move) continue;
-      const double fy = field.surface_distance(y);
+      const double fy = objective(y);
       if (fy > fbest + 1e-12 * h) {
         fbest = fy;
         best = y;
@@ -218,8 +235,10 @@ struct EndInfo {
 
 }  // namespace
 
-Vector3d maximize_in_normal_plane(const DistanceField& field, const Vector3d& p,
-                                  const Vector3d& tangent, double max_move) {
+namespace {
+
+Vector3d maximize_in_normal_plane_near(const DistanceField& field, const Vector3d& p, const Vector3d& tangent,
+                                       double max_move, const SearchAnchor& anchor) {
   const Vector3d t = tangent.normalized();
   const Vector3d u = t.unitOrthogonal(), v = t.cross(u);
   std::array<Vector3d, 8> dirs;
@@ -227,7 +246,14 @@ Vector3d maximize_in_normal_plane(const DistanceField& field, const Vector3d& p,
     const double phi = M_PI * k / 4.0;
     dirs[static_cast<size_t>(k)] = std::cos(phi) * u + std::sin(phi) * v;
   }
-  return pattern_search(field, p, dirs, max_move);
+  return pattern_search(field, p, dirs, max_move, anchor);
+}
+
+}  // namespace
+
+Vector3d maximize_in_normal_plane(const DistanceField& field, const Vector3d& p,
+                                  const Vector3d& tangent, double max_move) {
+  return maximize_in_normal_plane_near(field, p, tangent, max_move, {});
 }
 
 Vector3d maximize_in_space(const DistanceField& field, const Vector3d& p, double max_move) {
@@ -365,6 +391,19 @@ CenterlineSection refine_centerline(const DistanceField& field,
     //     plane, twice, with the tangents re-estimated from the refined points.
     //     A free end's last point is refined too (it is still a voxel point; the extension
     //     starts from it).
+    //     The anchor of each point (SearchAnchor) is the branch smoothed over about a radius:
+    //     on a flattened section the maximum is a ridge, and the point stays on the ridge next to
+    //     the smooth curve rather than wandering along it (the VMTK aorta's trunk, prep/README.md).
+    double median_radius = 0.0;
+    {
+      std::vector<double> r;
+      for (const Vector3d& q : poly) r.push_back(field.surface_distance(q));
+      if (!r.empty()) {
+        std::nth_element(r.begin(), r.begin() + static_cast<long>(r.size() / 2), r.end());
+        median_radius = r[r.size() / 2];
+      }
+    }
+    const Polyline anchors = poly.size() >= 3 ? gaussian_smooth(poly, std::max(1.5 * h, 0.5 * median_radius)) : poly;
     for (int pass = 0; pass < 2 && poly.size() >= 2; ++pass) {
       const std::vector<double> s = arc_lengths(poly);
       Polyline next = poly;
@@ -379,7 +418,9 @@ CenterlineSection refine_centerline(const DistanceField& field,
         if (in_junction_zone(poly[i])) continue;
         const double r = field.surface_distance(poly[i]);
         const Vector3d t = tangent_at(poly, s, i, std::max({spacing, 0.5 * r, 2.0 * h}));
-        next[i] = maximize_in_normal_plane(field, poly[i], t, 0.5 * r + h);
+        SearchAnchor anchor;
+        if (median_radius > 0) anchor = {anchors[i], kRidgeAnchorWeight / median_radius};
+        next[i] = maximize_in_normal_plane_near(field, poly[i], t, 0.5 * r + h, anchor);
       }
       poly.swap(next);
     }

@@ -380,6 +380,25 @@ TEST(ExtractCenterline, ClosedAortaHasThreeEndsOneJunctionThreeBranches) {
     EXPECT_GT(median_radius[b], 2.5);
     EXPECT_LT(median_radius[b], 5.0);
   }
+  // No wandering along the flat ridges of the trunk's flattened sections: the total turning of
+  // each branch, between 2 mm chords, stays that of a gently curved vessel. Measured with free ends:
+  // 142 / 116 / 125 deg with the ridge anchor of refine_centerline, 125 / 207 / 138 without.
+  for (int32_t b = 0; b < cl.branch_count(); ++b) {
+    std::vector<Vector3d> chord_points;
+    double since = 0;
+    for (int32_t k = cl.branch_offsets[b]; k < cl.branch_offsets[b + 1]; ++k) {
+      const Vector3d q = cl.points.row(cl.branch_points[k]);
+      if (!chord_points.empty()) since += (q - chord_points.back()).norm();
+      if (chord_points.empty() || since >= 2.0) chord_points.push_back(q), since = 0;
+    }
+    double turning = 0;
+    for (size_t i = 1; i + 1 < chord_points.size(); ++i) {
+      const Vector3d a = (chord_points[i] - chord_points[i - 1]).normalized(), c = (chord_points[i + 1] - chord_points[i]).normalized();
+      turning += std::acos(std::clamp(a.dot(c), -1.0, 1.0)) * 180.0 / M_PI;
+    }
+    std::printf("aorta branch %d: total turning %.0f deg over %zu chords\n", b, turning, chord_points.size());
+    EXPECT_LT(turning, 160.0) << "branch " << b;
+  }
   std::printf("aorta: voxel %.3f mm, %lld voxels, voxelize %.2f s + %.2f s, skeleton %.2f s, refine %.2f s, "
               "median radii %.2f %.2f %.2f mm, length %.1f mm\n",
               vrep.voxel_size_mm, static_cast<long long>(vrep.active_voxels), vrep.estimate_seconds,
