@@ -57,6 +57,10 @@ struct Options {
   std::vector<std::string> scenes;
   std::vector<std::string> methods;  // empty = all
   bool verbose = false;              // per-frame statistics of the hash methods on stderr
+  // Which nodes look themselves up: every node (Teschner et al. 2003, the default) or only the
+  // boundary surface's (what the surface contact response needs; a node buried inside without any
+  // boundary node inside is then missed, see runtime/README.md).
+  collision::QueryVertices query = collision::QueryVertices::all;
   bool wants(const std::string& m) const {
     return methods.empty() || std::find(methods.begin(), methods.end(), m) != methods.end();
   }
@@ -448,6 +452,8 @@ nlohmann::json to_json(const std::vector<SceneReport>& reports) {
       m["median_ms"] = percentile(r.ms, 0.5);
       m["p99_ms"] = percentile(r.ms, 0.99);
       m["contacts"] = r.measured ? r.contacts / r.measured : 0.0;  // per frame
+      const bool surface = r.method == "fcl-aabb" || r.method == "fcl-obbrss";
+      m["contacts_are"] = surface ? "intersecting triangle pairs per frame" : "(vertex, tet) pairs per frame";
       m["precision"] = r.compared ? nlohmann::json(precision_of(r)) : nlohmann::json(nullptr);
       m["recall"] = r.compared ? nlohmann::json(recall_of(r)) : nlohmann::json(nullptr);
       // Beyond the schema, for the design notes:
@@ -463,7 +469,14 @@ nlohmann::json to_json(const std::vector<SceneReport>& reports) {
         m["hash_only_other_frames"] = r.hash_only_other;
       }
       if (r.method == "adaptive-hash" || r.method == "uniform-hash") {
-        m["cells_per_tet"] = r.cells_per_tet;
+        // Share of hashed tets (summed over the frames) mapped into k cells.
+        nlohmann::json cells = nlohmann::json::object();
+        int64_t total = 0;
+        for (int64_t c : r.cells_per_tet) total += c;
+        const char* label[] = {"0", "1", "2", "3", "4", "5", "6", "7", "8", "9-64", ">64"};
+        for (size_t k = 1; k < r.cells_per_tet.size(); ++k)
+          cells[label[k]] = total ? static_cast<double>(r.cells_per_tet[k]) / static_cast<double>(total) : 0.0;
+        m["cells_per_tet_share"] = cells;
         m["levels_used"] = r.levels;
       }
       methods.push_back(m);
@@ -478,6 +491,7 @@ nlohmann::json to_json(const std::vector<SceneReport>& reports) {
     scenes.push_back(sj);
   }
   nlohmann::json root;
+  root["timing"] = "thread CPU time per frame (update included), ms; one core";
   root["scenes"] = scenes;
   return root;
 }
@@ -548,11 +562,12 @@ void print_markdown(const std::vector<SceneReport>& reports) {
 int usage(std::FILE* out) {
   std::fprintf(out,
                "usage: vessel-bench collision [--json FILE] [--frames N] [--sampled N] [--scene NAME]... "
-               "[--data DIR]\n"
+               "[--data DIR] [--query all|boundary]\n"
                "  scenes: paper-2x50k tube-2x50k artificial-probe stretched mixed-sizes (default: all)\n"
                "  --frames N   frames per scene (default 100)\n"
                "  --sampled N  frames compared with brute force on large scenes (default 8)\n"
                "  --data DIR   shared data folder holding vmtk/aorta-surface.stl\n"
+               "  --query Q    nodes that look themselves up: all (default, as Teschner) or boundary\n"
                "  --method M   only this method (repeatable): adaptive-hash uniform-hash fcl-aabb fcl-obbrss\n"
                "               fcl-broadphase brute-force\n");
   return out == stdout ? 0 : 2;
@@ -584,6 +599,15 @@ int run_collision_bench(int argc, char** argv) {
     else if (a == "--data") opt.data_dir = value();
     else if (a == "--method") opt.methods.push_back(value());
     else if (a == "--verbose") opt.verbose = true;
+    else if (a == "--query") {
+      const std::string q = value();
+      if (q == "all") opt.query = collision::QueryVertices::all;
+      else if (q == "boundary") opt.query = collision::QueryVertices::boundary;
+      else {
+        std::fprintf(stderr, "vessel-bench collision: --query takes all or boundary, not '%s'\n", q.c_str());
+        return usage(stderr);
+      }
+    }
     else {
       std::fprintf(stderr, "vessel-bench collision: unknown option '%s'\n", a.c_str());
       return usage(stderr);
@@ -607,6 +631,7 @@ int run_collision_bench(int argc, char** argv) {
       else if (name == "stretched") scene = scaled_scene(name, "stretched", 3, opt.frames);
       else if (name == "mixed-sizes") scene = scaled_scene(name, "mixed-sizes", 3, opt.frames);
       if (scene.objects.empty()) continue;  // skipped, with its message
+      for (auto& o : scene.objects) o.query = opt.query;
       reports.push_back(run_scene(scene, opt));
     }
   } catch (const std::exception& e) {
@@ -614,9 +639,23 @@ int run_collision_bench(int argc, char** argv) {
     return 1;
   }
   print_markdown(reports);
+  double load[3] = {NAN, NAN, NAN};
+  if (std::FILE* f = std::fopen("/proc/loadavg", "r")) {
+    if (std::fscanf(f, "%lf %lf %lf", &load[0], &load[1], &load[2]) != 3) load[0] = load[1] = load[2] = NAN;
+    std::fclose(f);
+  }
+  char date[64] = "";
+  const std::time_t now = std::time(nullptr);
+  std::strftime(date, sizeof date, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+  std::printf("\nquery vertices: %s\n", opt.query == collision::QueryVertices::all ? "all nodes" : "boundary nodes");
+  std::printf("finished %s, load average %.2f %.2f %.2f (1, 5, 15 min)\n", date, load[0], load[1], load[2]);
   if (!opt.json_path.empty()) {
     try {
-      write_file_atomically(opt.json_path, to_json(reports).dump(2) + "\n");
+      nlohmann::json root = to_json(reports);
+      root["finished_utc"] = date;
+      root["query_vertices"] = opt.query == collision::QueryVertices::all ? "all" : "boundary";
+      root["load_average_1_5_15"] = {load[0], load[1], load[2]};
+      write_file_atomically(opt.json_path, root.dump(2) + "\n");
     } catch (const std::exception& e) {
       std::fprintf(stderr, "vessel-bench collision: %s\n", e.what());
       return 1;
