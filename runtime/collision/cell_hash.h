@@ -78,15 +78,20 @@ class CellHashTable {
   CellHashTable(int max_bucket_bits, int32_t max_entries)
       : max_bits_(max_bucket_bits),
         offset_((size_t(1) << max_bucket_bits) + 1, 0),
-        keys_(static_cast<size_t>(max_entries)),
-        boxes_(static_cast<size_t>(max_entries)),
-        items_(static_cast<size_t>(max_entries)) {}
+        entries_(static_cast<size_t>(max_entries)) {}
 
   // A float bounding box carried by each entry, so that a lookup can reject an entry whose
   // item cannot contain the point while scanning the bucket's contiguous entries, without
   // touching the item itself.
   struct Box {
     float lo[3], hi[3];
+  };
+  // One entry: stored together (one 40-byte record), because a lookup reads the key and then,
+  // for almost every entry of its bucket, the box: one random memory access instead of three.
+  struct Entry {
+    uint64_t key;  // cell_key() of the entry's cell
+    Box box;       // bounding box of the item, mm
+    int32_t item;  // what the entry refers to
   };
 
   // Bucket count for about `entries` entries at `buckets_per_entry` buckets each.
@@ -115,7 +120,7 @@ class CellHashTable {
       offset_[b] = running;  // one past the end of bucket b, until entries are placed
     }
     offset_[n] = running;
-    if (running > keys_.size()) {
+    if (running > entries_.size()) {
       overflowed_ = true;
       std::fill(offset_.begin(), offset_.begin() + n + 1, 0u);
       return false;
@@ -125,25 +130,24 @@ class CellHashTable {
   }
   // 4. Places an entry (each counted entry exactly once, in any order).
   void place(uint32_t bucket, uint64_t key, int32_t item, const Box& box) {
-    const uint32_t i = --offset_[bucket];
-    keys_[i] = key;
-    boxes_[i] = box;
-    items_[i] = item;
+    Entry& e = entries_[--offset_[bucket]];
+    e.key = key;
+    e.box = box;
+    e.item = item;
   }
   // After placing: bucket b holds entries [begin(b), end(b)).
   uint32_t begin(uint32_t bucket) const { return offset_[bucket]; }
   uint32_t end(uint32_t bucket) const { return offset_[bucket + 1]; }
-  uint64_t key(uint32_t i) const { return keys_[i]; }
-  int32_t item(uint32_t i) const { return items_[i]; }
-  // Raw arrays for tight loops: offsets (2^bits + 1), keys, boxes and items (size()).
+  uint64_t key(uint32_t i) const { return entries_[i].key; }
+  int32_t item(uint32_t i) const { return entries_[i].item; }
+  const Box& box(uint32_t i) const { return entries_[i].box; }
+  // Raw arrays for tight loops: offsets (2^bits + 1) and entries (size()).
   const uint32_t* offsets() const { return offset_.data(); }
-  const uint64_t* keys() const { return keys_.data(); }
-  const Box* boxes() const { return boxes_.data(); }
-  const int32_t* items() const { return items_.data(); }
+  const Entry* entries() const { return entries_.data(); }
 
   int bits() const { return bits_; }
   int32_t size() const { return size_; }
-  int32_t capacity() const { return static_cast<int32_t>(keys_.size()); }
+  int32_t capacity() const { return static_cast<int32_t>(entries_.size()); }
   bool overflowed() const { return overflowed_; }
 
  private:
@@ -152,9 +156,7 @@ class CellHashTable {
   int32_t size_ = 0;
   bool overflowed_ = false;
   std::vector<uint32_t> offset_;  // bucket offsets (2^max_bucket_bits + 1)
-  std::vector<uint64_t> keys_;    // cell_key() of each entry (max_entries)
-  std::vector<Box> boxes_;        // bounding box of each entry's item, mm (max_entries)
-  std::vector<int32_t> items_;    // what each entry refers to (max_entries)
+  std::vector<Entry> entries_;    // the entries, by bucket (max_entries)
 };
 
 }  // namespace vessel::collision

@@ -454,6 +454,8 @@ CollisionState make_collision_state(const CollisionScene& scene,
   if (capacity.max_roi_cells > (1 << 22))
     throw InputError(where, "capacity", "max_roi_cells is at most 2^22");
   state.table = CellHashTable(bits, static_cast<int32_t>(entries));
+  state.entry_bucket.assign(static_cast<size_t>(entries), 0u);
+  state.entry_key.assign(static_cast<size_t>(entries), 0u);
 
   state.roi_cells.assign(static_cast<size_t>(capacity.max_roi_cells), CollisionState::RoiCell{});
   state.roi_vertex_list.assign(static_cast<size_t>(capacity.max_roi_cells), 0);

@@ -171,6 +171,8 @@ struct CollisionState {
     CellHashTable::Box box;  // bounding box rounded outward to float: a conservative quick reject
     int32_t tet;             // global tet
     int32_t object;          // its object
+    int32_t nodes[4];        // its global nodes (a copy, so the narrow phase makes one random
+                             // access instead of two dependent ones)
   };
   struct TetBlock {      // the tet's block of grid cells
     int32_t cell[3];     // lowest cell per axis (wrapped to 32 bits)
@@ -181,6 +183,10 @@ struct CollisionState {
   std::vector<TetBlock> blocks;      // (ntet) capacity, first nhashed used
   int32_t nhashed = 0;
   CellHashTable table;
+  // Bucket and cell key of each entry of the frame, in the order the tets' cells are
+  // enumerated (table capacity each): hashed once, then placed from here.
+  std::vector<uint32_t> entry_bucket;
+  std::vector<uint64_t> entry_key;
   double uniform_cell_mm = 0.0;      // uniform grid: mean edge length of the rest positions
   // Per object, bit (level + 64) of the levels holding its tets this frame (nobject x 2 words).
   std::array<std::array<uint64_t, 2>, CollisionScene::kMaxObjects> levels_in_use{};

@@ -227,7 +227,7 @@ void compute_contact_forces(const CollisionScene& scene, const CollisionState& d
               const int32_t f = table.item(e);
               if (stamp[f] == r.search) continue;
               stamp[f] = r.search;
-              if (box_distance2(p, table.boxes()[e]) >= best2) continue;
+              if (box_distance2(p, table.box(e)) >= best2) continue;
               double q[3], w[3];
               closest_point_on_triangle(p, grid.node(b, tris[3 * f]), grid.node(b, tris[3 * f + 1]),
                                         grid.node(b, tris[3 * f + 2]), q, w);

@@ -69,9 +69,15 @@ struct ContactSink {
 // already applied: run the narrow phase (exact box test, then the exact orientation tests)
 // and record a contact, or flag the overflow when the contact capacity is exhausted.
 // tet_nodes: (ntet x 4) global nodes; x: (nvertex x 3) positions.
+inline void test_candidate_nodes(const int32_t* n, const double* x, int32_t v, int32_t t,
+                                 ContactSink& sink);
 inline void test_candidate(const int32_t* tet_nodes, const double* x, int32_t v, int32_t t,
                            ContactSink& sink) {
-  const int32_t* n = tet_nodes + 4 * static_cast<size_t>(t);
+  test_candidate_nodes(tet_nodes + 4 * static_cast<size_t>(t), x, v, t, sink);
+}
+// The same, given tet t's four global nodes n.
+inline void test_candidate_nodes(const int32_t* n, const double* x, int32_t v, int32_t t,
+                                 ContactSink& sink) {
   const double* p = x + 3 * static_cast<size_t>(v);
   const double* a = x + 3 * static_cast<size_t>(n[0]);
   const double* b = x + 3 * static_cast<size_t>(n[1]);
@@ -277,6 +283,7 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     }
     h.tet = t;
     h.object = static_cast<int32_t>(o);
+    for (int k = 0; k < 4; ++k) h.nodes[k] = n[k];
     const uint32_t lc = level_code(block);
     b.code = grid_code(lc, o);
     levels[o][lc >> 6] |= uint64_t(1) << (lc & 63);
@@ -333,19 +340,33 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
       }
     }
   };
+  // One pass hashes every cell, counts its bucket and keeps (bucket, key) in the scratch
+  // arrays, so placing reads them back in order instead of enumerating and hashing again.
+  uint32_t* entry_bucket = state.entry_bucket.data();
+  uint64_t* entry_key = state.entry_key.data();
+  const int64_t scratch = static_cast<int64_t>(state.entry_bucket.size());
+  int64_t e = 0;
   for (int32_t i = 0; i < nhashed; ++i) {
     const CollisionState::TetBlock& b = blocks[i];
     for_each_cell(b, [&](int64_t x, int64_t y, int64_t z) {
-      table.count(cell_bucket(b.code, x, y, z, bits));
+      const uint32_t bucket = cell_bucket(b.code, x, y, z, bits);
+      table.count(bucket);
+      if (e < scratch) {
+        entry_bucket[e] = bucket;
+        entry_key[e] = cell_key(b.code, x, y, z);
+      }
+      ++e;
     });
   }
+  // end_counting fails (overflow) whenever e exceeds the table's capacity, which the scratch
+  // arrays match, so every placed entry was kept.
   if (table.end_counting()) {
+    e = 0;
     for (int32_t i = 0; i < nhashed; ++i) {
       const CollisionState::TetBlock& b = blocks[i];
-      for_each_cell(b, [&](int64_t x, int64_t y, int64_t z) {
-        table.place(cell_bucket(b.code, x, y, z, bits), cell_key(b.code, x, y, z), i,
-                    hashed[i].box);
-      });
+      const CellHashTable::Box& box = hashed[i].box;
+      const int64_t cells = int64_t(b.count[0]) * b.count[1] * b.count[2];
+      for (int64_t c = 0; c < cells; ++c, ++e) table.place(entry_bucket[e], entry_key[e], i, box);
     }
   } else {
     st.overflowed = true;

@@ -18,13 +18,10 @@ void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptiv
   if (table.size() == 0) return;
   const int bits = table.bits();
   const uint32_t* offsets = table.offsets();
-  const uint64_t* keys = table.keys();
-  const CellHashTable::Box* boxes = table.boxes();
-  const int32_t* items = table.items();
+  const CellHashTable::Entry* entries = table.entries();
   const CollisionState::HashedTet* hashed = state.hashed.data();
   const uint32_t* coarse = state.vertex_coarse.data();
   const int32_t* query = scene.query_vertices.data();
-  const int32_t* tet_nodes = scene.tet_nodes.data();
   const double* x = state.positions.data();
   const bool roi = state.roi_active;
   int64_t queried = 0, lookups = 0, candidates = 0;
@@ -63,6 +60,12 @@ void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptiv
       }
       const double* p = x + 3 * static_cast<size_t>(v);
       const double px = p[0], py = p[1], pz = p[2];
+      // The point as a float interval [lo, hi] containing it: comparing it with the entries'
+      // outward-rounded float boxes rejects only points outside the tet's true box (if
+      // box_lo <= p <= box_hi then float box lo <= p <= p_hi and p_lo <= p <= float box hi).
+      const float px_lo = detail::float_down(px), px_hi = detail::float_up(px);
+      const float py_lo = detail::float_down(py), py_hi = detail::float_up(py);
+      const float pz_lo = detail::float_down(pz), pz_hi = detail::float_up(pz);
       ++queried;
       for (int l = 0; l < ngrid; ++l) {
         if (!(levels_here & level_mask[l])) continue;
@@ -73,15 +76,18 @@ void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptiv
         const uint32_t bucket = cell_bucket(code[l], cx, cy, cz, bits);
         ++lookups;
         for (uint32_t i = offsets[bucket], end = offsets[bucket + 1]; i < end; ++i) {
-          if (keys[i] != key) continue;
+          const CellHashTable::Entry& entry = entries[i];
+          if (entry.key != key) continue;
           ++candidates;
           // The entry's conservative float box first: contiguous memory, no gathers.
-          const CellHashTable::Box& b = boxes[i];
-          if (px < b.lo[0] || px > b.hi[0] || py < b.lo[1] || py > b.hi[1] || pz < b.lo[2] || pz > b.hi[2])
-            continue;
-          const CollisionState::HashedTet& h = hashed[items[i]];
+          // Evaluated without short-circuits: most candidates fail it, unpredictably.
+          const CellHashTable::Box& b = entry.box;
+          const bool inside = (px_hi >= b.lo[0]) & (px_lo <= b.hi[0]) & (py_hi >= b.lo[1]) &
+                              (py_lo <= b.hi[1]) & (pz_hi >= b.lo[2]) & (pz_lo <= b.hi[2]);
+          if (!inside) continue;
+          const CollisionState::HashedTet& h = hashed[entry.item];
           if (h.object == object && detail::skip_same_object(scene, v, h.tet)) continue;
-          detail::test_candidate(tet_nodes, x, v, h.tet, sink);
+          detail::test_candidate_nodes(h.nodes, x, v, h.tet, sink);
         }
       }
     }

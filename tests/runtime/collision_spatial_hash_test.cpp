@@ -324,6 +324,105 @@ TEST(CollisionSpatialHash, DisabledTetsAreSkipped) {
   }
 }
 
+// Self-collision of a vessel folded on itself (scene "tube-self-fold": a U whose arms are
+// pressed together): no contact while the arms are apart, contacts once they are pressed, and
+// every contact pairs a vertex of one arm with a tet of the other (rest x < 0 vs. x > 0), none
+// inside the bend, where neighbouring tets touch. All three methods agree.
+TEST(CollisionSpatialHash, SelfCollisionOfAFoldPairsOppositeArms) {
+  const Scene scene = collision_scenes::make_named_scene("tube-self-fold");
+  const CollisionScene cs = collision_scenes::make_scene(scene);
+  CollisionState st = make_collision_state(cs, collision_scenes::rest_pointers(scene));
+  const MatrixX3d& rest = scene.objects[0].rest.nodes;
+  std::vector<MatrixX3d> x;
+  for (int f : {0, scene.frames - 1}) {
+    SCOPED_TRACE("frame " + std::to_string(f));
+    scene.pose(f, x);
+    const auto p = pointers(x);
+    detect(cs, st, p.data(), Method::brute_force);
+    const ContactSet truth = contact_set(st);
+    for (Method m : {Method::adaptive_hash, Method::uniform_hash}) {
+      detect(cs, st, p.data(), m);
+      EXPECT_EQ(contact_set(st), truth) << method_name(m);
+    }
+    if (f == 0) {
+      EXPECT_TRUE(truth.empty()) << truth.size() << " contacts while the arms are 2r apart";
+      continue;
+    }
+    EXPECT_GT(truth.size(), 10u);
+    for (const auto& [v, t] : truth) {
+      double tet_x = 0.0;
+      for (int k = 0; k < 4; ++k) tet_x += 0.25 * rest(cs.tet_nodes[4 * static_cast<size_t>(t) + k], 0);
+      EXPECT_LT(rest(v, 0) * tet_x, 0.0) << "vertex " << v << " and tet " << t << " on the same arm";
+    }
+  }
+}
+
+// Neighbour skipping (SceneOptions::self_neighbour_rings): a node pushed into a tet of its
+// 1-ring is a contact with rings = 0 and skipped with rings = 1; a node from the far end pushed
+// into the same tet is found either way. With rings = 1, no contact names a tet with a node
+// sharing a tet with the vertex (checked against adjacency built here from the tets).
+TEST(CollisionSpatialHash, SelfCollisionSkipsTopologicalNeighbours) {
+  collision_scenes::Scene scene;
+  scene.name = "short-tube";
+  collision_scenes::SceneObject tube;
+  tube.name = "tube";
+  tube.rest = collision_scenes::structured_tube(1.0, 4.0, 2, 4);
+  scene.objects = {tube};
+  scene.pairs = {{0, 0}};
+  const MatrixX4i& tets = tube.rest.tets;
+  const MatrixX3d& rest = tube.rest.nodes;
+  const int32_t nv = static_cast<int32_t>(rest.rows());
+  std::vector<std::set<int32_t>> adjacent(static_cast<size_t>(nv));
+  for (Eigen::Index t = 0; t < tets.rows(); ++t)
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) adjacent[static_cast<size_t>(tets(t, i))].insert(tets(t, j));
+  // v: the first node at z = 0; t: a tet away from v whose nodes include a neighbour of v.
+  int32_t v = -1;
+  for (int32_t i = 0; i < nv && v < 0; ++i)
+    if (rest(i, 2) == 0.0) v = i;
+  int32_t near_tet = -1;
+  for (Eigen::Index t = 0; t < tets.rows() && near_tet < 0; ++t) {
+    bool has_v = false, touches = false;
+    for (int k = 0; k < 4; ++k) {
+      has_v = has_v || tets(t, k) == v;
+      touches = touches || adjacent[static_cast<size_t>(v)].count(tets(t, k));
+    }
+    if (!has_v && touches) near_tet = static_cast<int32_t>(t);
+  }
+  int32_t far = -1;  // a node at the other end, z = 4
+  for (int32_t i = 0; i < nv && far < 0; ++i)
+    if (rest(i, 2) == 4.0) far = i;
+  ASSERT_GE(v, 0);
+  ASSERT_GE(near_tet, 0);
+  ASSERT_GE(far, 0);
+  Vector3d centroid = Vector3d::Zero();
+  for (int k = 0; k < 4; ++k) centroid += 0.25 * rest.row(tets(near_tet, k)).transpose();
+  MatrixX3d x = rest;
+  x.row(v) = centroid.transpose();
+  x.row(far) = (centroid + Vector3d(1e-3, 0, 0)).transpose();  // also inside the small tet
+  for (int rings : {0, 1}) {
+    SCOPED_TRACE("rings " + std::to_string(rings));
+    SceneOptions options;
+    options.self_neighbour_rings = rings;
+    const CollisionScene cs = collision_scenes::make_scene(scene, options);
+    CollisionState st = make_collision_state(cs, collision_scenes::rest_pointers(scene));
+    for (Method m : {Method::brute_force, Method::adaptive_hash, Method::uniform_hash}) {
+      SCOPED_TRACE(method_name(m));
+      detect(cs, st, {x.data()}, m);
+      const ContactSet found = contact_set(st);
+      EXPECT_EQ(found.count({v, near_tet}), rings == 0 ? 1u : 0u);
+      EXPECT_EQ(found.count({far, near_tet}), 1u);
+      for (const auto& [cv, ct] : found)
+        for (int k = 0; k < 4; ++k) {
+          EXPECT_NE(tets(ct, k), cv) << "own tet reported";
+          if (rings == 1) {
+            EXPECT_EQ(adjacent[static_cast<size_t>(cv)].count(tets(ct, k)), 0u) << "neighbour reported";
+          }
+        }
+    }
+  }
+}
+
 TEST(CollisionSpatialHash, BadSceneInputIsRejected) {
   CollisionObjectDesc d;
   d.name = "broken";
