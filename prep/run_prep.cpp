@@ -1,5 +1,7 @@
 #include "prep/run_prep.h"
 
+#include "common/vessel_material.h"
+
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -318,7 +320,7 @@ PrepResult run_prep(const std::string& input_path, const PrepOptions& options) {
   p.medial_atoms = atoms.atoms;
   p.spokes = spokes;
   p.tet_mesh = sim.tet_mesh;
-  p.material = MaterialSection{};
+  p.material = calibrated_vessel_material();  // common/vessel_material.h
   p.visual_surface = visual;
   clock.end("sections ready");
 

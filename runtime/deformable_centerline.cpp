@@ -36,51 +36,69 @@ Vec3 atom_tangent(const CenterlineModel& model, const MatrixX3d& positions, int3
   return len > 1e-12 ? Vec3(t / len) : fallback;
 }
 
+namespace {
+
+// Adds the force of spring (i, j) of stiffness k and rest length l0 to both nodes (eq. (1)
+// without the damper: the centerline's damping is the mass-proportional d_i, applied by the
+// integrator). Flat rows of the row-major (n x 3) arrays; kernels::spring_force's rule for
+// coincident nodes (no force).
+inline void add_spring_force(const double* x, double* f, int32_t i, int32_t j, double k, double l0) {
+  const double d0 = x[3 * i] - x[3 * j], d1 = x[3 * i + 1] - x[3 * j + 1], d2 = x[3 * i + 2] - x[3 * j + 2];
+  const double length = std::sqrt(d0 * d0 + d1 * d1 + d2 * d2);
+  if (!(length > kernels::kDegenerateLengthMm)) return;
+  const double c = -k * (length - l0) / length;
+  f[3 * i] += c * d0, f[3 * i + 1] += c * d1, f[3 * i + 2] += c * d2;
+  f[3 * j] -= c * d0, f[3 * j + 1] -= c * d1, f[3 * j + 2] -= c * d2;
+}
+
+}  // namespace
+
 void centerline_forces(const CenterlineModel& model, CenterlineState& state) {
   const int32_t nlive = live_nodes(model, state);
-  for (int32_t i = 0; i < nlive; ++i) state.force.row(i).setZero();
-  const Vec3 zero = Vec3::Zero();
+  double* f = state.force.data();
+  const double* x = state.position.data();
+  for (int32_t k = 0; k < 3 * nlive; ++k) f[k] = 0.0;
 
-  // Centerline springs, eq. (1) (damping is the mass-proportional d_i of eq. (1), applied by
-  // the integrator).
-  for (int32_t s = 0; s < model.nspring; ++s) {
-    const int32_t i = model.spring_atoms(s, 0), j = model.spring_atoms(s, 1);
-    const Vec3 f = kernels::spring_force(row(state.position, i), row(state.position, j), zero, zero,
-                                         model.spring_stiffness[s], 0.0, model.spring_rest_length[s]);
-    state.force.row(i) += f.transpose();
-    state.force.row(j) -= f.transpose();
-  }
+  // Centerline springs, eq. (1).
+  const int32_t* ends = model.spring_atoms.data();  // row-major (nspring x 2)
+  for (int32_t s = 0; s < model.nspring; ++s)
+    add_spring_force(x, f, ends[2 * s], ends[2 * s + 1], model.spring_stiffness[s], model.spring_rest_length[s]);
   // Angular springs (directional form: the target turns with the hub's frame).
   for (int32_t g = 0; g < model.nangular; ++g) {
     const int32_t a = model.angular_atoms(g, 0), b = model.angular_atoms(g, 1), c = model.angular_atoms(g, 2);
-    const kernels::AngularSpringForce f =
+    const kernels::AngularSpringForce fg =
         model.angular_directional[g]
             ? kernels::directional_angular_force(row(state.position, a), row(state.position, b), row(state.position, c),
-                                                 model.angular_stiffness[g], row(state.angular_target, g))
+                                                 model.angular_stiffness[g], row(state.angular_target, g),
+                                                 /*with_angle=*/false)
             : kernels::cosine_angular_force(row(state.position, a), row(state.position, b), row(state.position, c),
                                             model.angular_stiffness[g], model.angular_rest_angle[g]);
-    state.angular_phi[g] = f.phi;
-    state.force.row(a) += f.fa.transpose();
-    state.force.row(b) += f.fb.transpose();
-    state.force.row(c) += f.fc.transpose();
-  }
-  // Return springs and the global force.
-  for (int32_t a = 0; a < model.natom; ++a) {
-    if (model.return_stiffness[a] > 0) {
-      state.force.row(a) += kernels::return_spring_force(row(state.position, a), row(model.rest_position, a),
-                                                         model.return_stiffness[a]).transpose();
+    for (int k = 0; k < 3; ++k) {
+      f[3 * a + k] += fg.fa[k];
+      f[3 * b + k] += fg.fb[k];
+      f[3 * c + k] += fg.fc[k];
     }
-    state.force.row(a) += state.external.row(a);
+  }
+  // Return springs (kernels::return_spring_force: −k (x − x0)) and the global force.
+  const double* x0 = model.rest_position.data();
+  const double* ext = state.external.data();
+  for (int32_t a = 0; a < model.natom; ++a) {
+    const double kr = model.return_stiffness[a];
+    for (int k = 0; k < 3; ++k) f[3 * a + k] += ext[3 * a + k] - kr * (x[3 * a + k] - x0[3 * a + k]);
   }
   // DAL springs.
   if (state.dal_active) {
-    for (int32_t s = 0; s < state.ndal_spring; ++s) {
-      const int32_t i = state.dal_spring_nodes(s, 0), j = state.dal_spring_nodes(s, 1);
-      const Vec3 f = kernels::spring_force(row(state.position, i), row(state.position, j), zero, zero,
-                                           model.dal_spring_stiffness, 0.0, state.dal_rest_length[s]);
-      state.force.row(i) += f.transpose();
-      state.force.row(j) -= f.transpose();
-    }
+    const int32_t* dal = state.dal_spring_nodes.data();  // row-major (capacity x 2)
+    for (int32_t s = 0; s < state.ndal_spring; ++s)
+      add_spring_force(x, f, dal[2 * s], dal[2 * s + 1], model.dal_spring_stiffness, state.dal_rest_length[s]);
+  }
+}
+
+void update_angular_angles(const CenterlineModel& model, CenterlineState& state) {
+  for (int32_t g = 0; g < model.nangular; ++g) {
+    const Vec3 p = row(state.position, model.angular_atoms(g, 0)) - row(state.position, model.angular_atoms(g, 1));
+    const Vec3 q = row(state.position, model.angular_atoms(g, 2)) - row(state.position, model.angular_atoms(g, 1));
+    state.angular_phi[g] = std::atan2(p.cross(q).norm(), p.dot(q));
   }
 }
 
@@ -241,6 +259,7 @@ int32_t advance_centerline(const CenterlineModel& model, CenterlineState& state,
     if (nsub >= model.options.max_substeps) break;
   }
   if (clamped) ++state.clamped_steps;
+  update_angular_angles(model, state);
   state.substeps += nsub;
   state.last_substeps = nsub;
   guard_centerline(model, state);

@@ -258,16 +258,13 @@ void forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, 
   }
 }
 
-// Filtered preconditioned conjugate gradients on A dv = rhs (held rows fixed at 0), from dv = 0. Stops when the preconditioned residual falls below
+// Filtered preconditioned conjugate gradients on A dv = rhs (held rows fixed at 0), from the
+// previous step's dv (settings.warm_start) or from 0. Stops when the preconditioned residual falls below
 // cg_tolerance relative to the right-hand side, or when the residual force per free node (RMS)
 // falls below cg_force_tolerance_mN, whichever comes first. Returns the iterations used.
 int solve_cg(const MassSpringSystem& sys, MassSpringState& st, double h,
              const IntegratorSettings& settings, StepStats& stats) {
   zero_held(st.held, st.rhs);
-  // Start from zero, not from the previous step's dv: measured here it needs fewer iterations
-  // (17 against 27 per step on the artificial vessel under LF(10)), and every CG iterate from
-  // zero lowers the step's quadratic energy model below its starting value.
-  st.dv.setZero();
   apply_preconditioner(st.precond, st.rhs, st.z);
   const double b_norm = dot_all(st.rhs, st.z);
   if (!std::isfinite(b_norm) || b_norm <= 0.0) {  // nothing drives the system, or NaN input
@@ -280,9 +277,26 @@ int solve_cg(const MassSpringSystem& sys, MassSpringState& st, double h,
   // The residual is a momentum error (mN·s); per node it must stay below h x the force tolerance.
   const double abs_stop = double(std::max(1, nfree)) * (h * settings.cg_force_tolerance_mN) *
                           (h * settings.cg_force_tolerance_mN);
-  st.residual = st.rhs;  // dv = 0: the residual is the right-hand side, z = P rhs already
+  // Warm start from the previous step's Δv (still in st.dv; zero after a reset, sleep or guard):
+  // under a steady or slowly varying load Δv changes little from one step to the next, so the
+  // start is already close. It is kept only when it lowers the step's quadratic model
+  // q(Δv) = ½ Δvᵀ A Δv − bᵀ Δv below q(0) = 0, so it is never a worse start than zero.
+  bool warm = false;
+  if (settings.warm_start) {
+    zero_held(st.held, st.dv);
+    apply_system(sys, st, h, st.dv, st.product);
+    const double q = 0.5 * dot_all(st.dv, st.product) - dot_all(st.rhs, st.dv);
+    warm = std::isfinite(q) && q < 0.0;
+  }
+  if (warm) {
+    st.residual = st.rhs - st.product;
+    apply_preconditioner(st.precond, st.residual, st.z);
+  } else {
+    st.dv.setZero();
+    st.residual = st.rhs;  // dv = 0: the residual is the right-hand side, z = P rhs already
+  }
   st.direction = st.z;
-  double rz = b_norm;
+  double rz = dot_all(st.residual, st.z);
   double rr = dot_all(st.residual, st.residual);
   const double rel_stop = settings.cg_tolerance * settings.cg_tolerance * b_norm;
   int iteration = 0;
@@ -372,6 +386,7 @@ IntegratorSettings integrator_settings(const ModelOptions& options) {
   s.cg_max_iterations = std::max(0, options.cg_max_iterations);
   s.cg_tolerance = options.cg_tolerance;
   s.cg_force_tolerance_mN = options.cg_force_tolerance_mN;
+  s.warm_start = options.cg_warm_start;
   s.max_speed_mm_per_s = options.max_speed_mm_per_s;
   s.max_displacement_mm = options.max_displacement_mm;
   return s;

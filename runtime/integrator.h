@@ -10,8 +10,13 @@
 //     (M + h C + h² K) Δv = h (f(x, v) − h K v),   v' = v + Δv,   x' = x + h v'
 //   where K = −∂f/∂x and C = −∂f/∂v. Each spring's K block drops its compressive transverse
 //   part (kernels/spring.h) and each four-node term (tet volume, bending hinge) uses its
-//   Gauss–Newton block, so the system matrix is symmetric positive definite and is solved by preconditioned conjugate
-//   gradients (block-Jacobi preconditioner, started from Δv = 0). The matrix is
+//   Gauss–Newton block, so the system matrix is symmetric positive definite and is solved by
+//   preconditioned conjugate gradients (block-Jacobi preconditioner, started from Δv = 0).
+//   ModelOptions::cg_warm_start (vessel-bench table1 --warm-start) starts from the previous
+//   step's Δv instead; measured no better here (7.83e9 against 6.72e9 instructions for 400
+//   updates of GF(400) on the artificial vessel: Δv rings with the stiff modes from step to
+//   step). Rebuilding the preconditioner only every 8 steps saved 4.5% of the instructions but
+//   raised CG iterations from 10.5 to 16.8 per update, so it is rebuilt every step. The matrix is
 //   never assembled: A·p is applied spring by spring from the per-step linearisation stored in
 //   MassSpringState (5 doubles per spring), which is cheaper than a CSR product at this size
 //   and needs no sparse structure. Backward Euler is unconditionally stable for springs and
@@ -19,7 +24,7 @@
 //   of the fastest modes, which a surgical trainer does not miss.
 // - Semi-implicit (symplectic) Euler: v' = v + h M⁻¹ f(x, v), x' = x + h v'. One force
 //   evaluation per substep, stable only for h below the limit above; kept as the paper's
-//   explicit baseline and for the measured stable-step comparison in /work/notes/runtime.md.
+//   explicit baseline and for the measured stable-step comparison in runtime/README.md.
 //
 // Pinned nodes (inverse mass 0) and nodes held by Inputs keep their position and get zero
 // velocity: their rows are filtered out of the CG system (Baraff and Witkin's constraint filter).
@@ -42,6 +47,7 @@ struct IntegratorSettings {
   int cg_max_iterations = 40;
   double cg_tolerance = 1e-3;
   double cg_force_tolerance_mN = 1e-3;
+  bool warm_start = false;
   double max_speed_mm_per_s = 1e5;
   double max_displacement_mm = 1e4;
 };

@@ -574,10 +574,25 @@ void reset_centerline_state(const CenterlineModel& model, CenterlineState& state
     state.angular_target.row(g) = model.angular_rest_binormal.row(g);
   }
   state.global_mode = false;
+  state.asleep = true;
   // Both mechanisms' axes at rest, then the configured reconstruction.
   update_spoke_axes(model, state, Reconstruction::basic);
   reconstruct_surface(model, state);
 }
+
+namespace {
+// Every atom within the sleep distance of rest and slower than the sleep speed (no DAL).
+bool centerline_at_rest(const CenterlineModel& model, const CenterlineState& state) {
+  if (state.dal_active) return false;
+  const double d2 = model.options.sleep_distance_mm * model.options.sleep_distance_mm;
+  const double v2 = model.options.sleep_speed_mm_per_s * model.options.sleep_speed_mm_per_s;
+  for (int32_t a = 0; a < model.natom; ++a)
+    if ((row3(state.position, a) - row3(model.rest_position, a)).squaredNorm() > d2 ||
+        row3(state.velocity, a).squaredNorm() > v2)
+      return false;
+  return true;
+}
+}  // namespace
 
 bool mm_is_global(const CenterlineModel& model, const MMForces& forces) {
   Vec3 total = Vec3::Zero();
@@ -631,8 +646,19 @@ void mm_step(const CenterlineModel& model, CenterlineState& state, const MMForce
       if (state.dal_active) release_dal(model, state);
     }
     state.global_mode = global;
-    advance_centerline(model, state, dt, /*refresh_frames=*/false);  // frames are those of the last reconstruction
-    reconstruct_surface(model, state);
+    if (global) state.asleep = false;
+    if (!state.asleep) {
+      advance_centerline(model, state, dt, /*refresh_frames=*/false);  // frames are those of the last reconstruction
+      if (!global && centerline_at_rest(model, state)) {
+        // Snap to rest and rebuild once; later local steps skip both (MMOptions::sleep_*).
+        for (int32_t a = 0; a < model.natom; ++a) {
+          state.position.row(a) = model.rest_position.row(a);
+          state.velocity.row(a).setZero();
+        }
+        state.asleep = true;
+      }
+      reconstruct_surface(model, state);
+    }
     ++state.steps;
   }
   mm_compose_surface(model, state, local_rest_positions, surface_positions);

@@ -55,7 +55,9 @@ struct MMOptions {
   int32_t dal_reach_springs = 8;          // DAL spans atoms within this many springs of a loaded atom; 0 = all
 
   // Explicit substepping (semi-implicit Euler, see deformable_centerline.h).
-  double substep_safety = 0.8;  // fraction of the Gershgorin bound on the critical step
+  double substep_safety = 0.8;  // fraction of the Gershgorin bound on the critical step (0.95
+                                // measured: the artificial vessel released after GF(400) kept
+                                // 0.8 mm of 12 mm after 4 s, so the margin is needed)
   int32_t max_substeps = 20000;  // per mm_step call; beyond it the step is clamped (counted)
 
   // Surface lines for the crossing test: number of azimuth sectors; 0 = estimated from the mesh.
@@ -64,6 +66,13 @@ struct MMOptions {
   // Blow-up guard: an atom further than this from rest (or non-finite) resets the centerline
   // to rest. 0 = 100 x the model's bounding-box diagonal.
   double blowup_distance_mm = 0.0;
+
+  // Sleeping (like ModelOptions::sleep_*): in local mode, a centerline whose atoms are all
+  // within sleep_distance_mm of rest and slower than sleep_speed_mm_per_s is snapped to rest,
+  // its surface rebuilt once, and then neither integrated nor rebuilt until a global force
+  // arrives (a resting centerline with no force stays exactly at rest, so this skips no motion).
+  double sleep_distance_mm = 1e-6;
+  double sleep_speed_mm_per_s = 1e-4;
 
   // Angular springs on every pair of neighbours of every atom (also across junctions), paper
   // section 2.1; and return springs on every atom. Set to false to study Fig. 2(A).
@@ -178,7 +187,7 @@ struct CenterlineState {
   MatrixX3d force;     // total force of the last substep, mN (same)
   VectorXd node_inv_mass;  // 1/kg; 0 for a virtual atom not in use (same rows)
   MatrixX3d external;  // global force distributed to each atom this step, mN (natom x 3)
-  VectorXd angular_phi;  // angle of each angular spring at the last force evaluation, rad (nangular)
+  VectorXd angular_phi;  // angle of each angular spring at the end of the last advance, rad (nangular)
   MatrixX3d angular_target;  // kb* = Q_b kb0, the hub-frame-turned rest binormal, set per step (nangular x 3)
 
   // Dynamic assistant lines (live part of a fixed-capacity pool).
@@ -208,6 +217,7 @@ struct CenterlineState {
 
   // Switching.
   bool global_mode = false;  // the last step's force was above the threshold
+  bool asleep = true;        // at rest with no global force: not integrated (MMOptions::sleep_*)
 
   // Counters (never reset by the step).
   int64_t steps = 0;

@@ -1,6 +1,8 @@
 #include "runtime/model.h"
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "common/error.h"
 #include "runtime/surface_mass_spring.h"
@@ -36,8 +38,10 @@ bool Model::has(ModelKind kind) const {
 
 namespace {
 
-// Marks the points lying on a cap plane: within tolerance of the plane through a capped end
-// point (normal = the end's cap normal) and within twice the end radius of that point.
+// Marks the points of each capped end's cap: on its plane (through the capped end point, normal
+// = the end's cap normal, within a tolerance) or beyond it, and within twice the end radius of
+// that point. A flat cap is its plane; a rounded cap (prep/find_rounded_caps.h: the VMTK aorta's
+// smoothed ends) bulges up to a radius beyond the plane of its rim, and is held whole.
 // Returns a 0/1 flag per point.
 VectorXi points_on_caps(const MatrixX3d& points, const CenterlineSection& centerline) {
   VectorXi on_cap = VectorXi::Zero(points.rows());
@@ -56,10 +60,29 @@ VectorXi points_on_caps(const MatrixX3d& points, const CenterlineSection& center
     const double plane_tolerance = 0.02 * radius;
     for (Eigen::Index i = 0; i < points.rows(); ++i) {
       const Eigen::Vector3d d = points.row(i).transpose() - centre;
-      if (std::abs(d.dot(normal)) <= plane_tolerance && d.norm() <= 2.0 * radius) on_cap[i] = 1;
+      if (d.dot(normal) >= -plane_tolerance && d.norm() <= 2.0 * radius) on_cap[i] = 1;
     }
   }
   return on_cap;
+}
+
+// The medial atom nearest to each capped (held) end point of the centerline: hold_ends holds
+// the vessel's cap rings in the mass-spring models, and the MM-Model's centerline is held at the
+// same places (its end atoms carry the cap rings' spokes), so that a global force bends all
+// three models between the same supports. Free ends (end_kind 2) are not held.
+std::vector<int32_t> atoms_at_held_ends(const CenterlineSection& centerline, const MedialAtomsSection& atoms) {
+  std::vector<int32_t> held;
+  const Eigen::Index natom = atoms.position.rows();
+  if (natom == 0) return held;
+  for (Eigen::Index e = 0; e < centerline.end_points.size(); ++e) {
+    if (e >= centerline.end_kind.size() || centerline.end_kind[e] == 2) continue;
+    const int32_t p = centerline.end_points[e];
+    if (p < 0 || p >= centerline.points.rows()) continue;
+    Eigen::Index nearest = 0;
+    (atoms.position.rowwise() - centerline.points.row(p)).rowwise().squaredNorm().minCoeff(&nearest);
+    if (std::find(held.begin(), held.end(), int32_t(nearest)) == held.end()) held.push_back(int32_t(nearest));
+  }
+  return held;
 }
 
 }  // namespace
@@ -119,7 +142,10 @@ Model build_model(const Package& package, const ModelOptions& options, const std
     mm_package.spokes = package.spokes;
     mm_package.centerline = package.centerline;
     mm_package.material = model.material;
-    model.mm = build_centerline_model(mm_package, options.mm, package_name);
+    MMOptions mm_options = options.mm;
+    if (options.hold_ends && package.centerline)
+      for (const int32_t a : atoms_at_held_ends(*package.centerline, *package.medial_atoms)) mm_options.pinned_atoms.push_back(a);
+    model.mm = build_centerline_model(mm_package, mm_options, package_name);
   }
   return model;
 }

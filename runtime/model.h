@@ -38,6 +38,7 @@ struct ModelOptions {
   int cg_max_iterations = 40;      // implicit Euler: conjugate-gradient iteration cap
   double cg_tolerance = 1e-3;      // implicit Euler: relative residual |r|/|b| (preconditioned norm)
   double cg_force_tolerance_mN = 1e-3;  // ... or absolute: RMS residual force per free node, mN
+  bool cg_warm_start = false;      // implicit Euler: start CG from the previous step's Δv (measured: no gain, see integrator.h)
 
   // Stiffness-proportional (Rayleigh) damping: each spring's damper is d = beta k (mN·s/mm),
   // likewise for the bending hinges and tet volume terms.
@@ -50,9 +51,10 @@ struct ModelOptions {
   // mN/mm; 0 = edge springs only, as in the paper.
   double tet_volume_stiffness_mN_per_mm = 0.0;
 
-  // The paper's vessel is held at its ends: pin every node on a cap plane (found from the
-  // centerline's end points and cap normals). Without a centerline section nothing is pinned
-  // by this rule.
+  // The paper's vessel is held at its ends: pin every node of each cap (on or beyond its plane,
+  // found from the centerline's capped end points and cap normals). Without a centerline nothing is pinned
+  // by this rule. The MM-Model's centerline is held at the same ends: the atom nearest to each
+  // capped end point is pinned (added to mm.pinned_atoms).
   bool hold_ends = true;
   std::vector<int32_t> pinned_vertices;  // more surface vertices to pin (each also pins its tet node)
 

@@ -1,5 +1,7 @@
 #include "runtime/scenes.h"
 
+#include "common/vessel_material.h"
+
 #include <algorithm>
 #include <cmath>
 #include <array>
@@ -16,22 +18,11 @@
 namespace vessel::runtime::scenes {
 
 MaterialSection scene_material() {
-  // Calibrated on the artificial vessel held at both ends (static response, see
-  // /work/notes/runtime.md): LF(10) moves the loaded point 0.34 mm (surface) / 0.33 mm (volume),
-  // about a tenth of the 4 mm radius; GF(400) moves the loaded cross-section 7.5 mm / 7.2 mm,
-  // about one 8 mm diameter. The MM-Model keeps the package defaults for its centerline
-  // springs (200 mN/mm) and angular springs (2000 mN·mm/rad); its atom return springs are set
-  // so that GF(400) moves the centerline about one diameter too. LF loads it carries on the
-  // surface mass-spring, so LF(10) matches the surface model.
-  MaterialSection m;
-  m.density_kg_per_mm3 = 1.06e-6;  // vessel wall, 1060 kg/m³
-  m.wall_thickness_mm = 1.0;
-  m.surface_stiffness_mN_per_mm = 80.0;   // edge springs
-  m.bending_stiffness_mN_per_mm = 40.0;   // hinges: E = ½ k ℓ² (θ − θ0)²
-  m.volume_stiffness_mN_per_mm = 24.0;    // tet edge springs
-  m.return_stiffness_mN_per_mm = 4.5;     // MM-Model: each medial atom to its rest position
-  m.damping_per_s = 5.0;
-  return m;
+  // The constants prep writes into packages (common/vessel_material.h), calibrated on this
+  // artificial vessel held at both ends: LF(10) moves the loaded point 0.34 mm (surface) / 0.33 mm
+  // (volume), about a tenth of the 4 mm radius; GF(400) moves the loaded cross-section 7.5 / 7.2
+  // mm, about one 8 mm diameter, and the MM-Model's centerline about as much.
+  return calibrated_vessel_material();
 }
 
 ModelOptions scene_model_options() {

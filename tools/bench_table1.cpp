@@ -2,8 +2,12 @@
 // vessel-bench stable-dt: the largest stable time step of each model and integrator.
 //
 //   vessel-bench table1 [--json FILE] [--updates N] [--dt S] [--integrator NAME] [--data DIR]
-//                       [--no-aorta] [--aorta PACKAGE]
-//   vessel-bench stable-dt [--json FILE]
+//                       [--no-aorta] [--aorta PACKAGE] [--model NAME] [--load NAME]
+//                       [--trace CSV] [--cg-tolerance R] [--cg-force-tolerance MN] [--warm-start]
+//   vessel-bench stable-dt [--json FILE] [--seconds S]
+// --model/--load time only those rows; --trace writes every timed update (wall and thread CPU
+// time, CG iterations, MM substeps), which shows where the p90 comes from; the --cg-* flags
+// override the solver settings for experiments (the table uses the scenes' defaults).
 //
 // An update is one runtime::step() call of dt (default 1 ms, a haptic rate) with the load held
 // from the first update on; its time is the wall-clock time of that call (the displacements:
@@ -88,19 +92,39 @@ double thread_cpu_us() {
   return double(t.tv_sec) * 1e6 + double(t.tv_nsec) * 1e-3;
 }
 
+// Optional per-update trace (--trace FILE): one CSV line per timed update.
+struct TraceSink {
+  std::string text;
+  bool on = false;
+};
+TraceSink& trace_sink() {
+  static TraceSink sink;
+  return sink;
+}
+
 Row time_updates(const Model& model, ModelKind kind, const runtime::scenes::Table1Load& load, int updates, double dt) {
   State state = runtime::make_state(model);
   Inputs inputs;
   inputs.model = kind;
   runtime::scenes::apply_load(model, load, inputs);
   std::vector<double> wall(static_cast<size_t>(updates)), cpu(static_cast<size_t>(updates));
+  TraceSink& trace = trace_sink();
   for (int i = 0; i < updates; ++i) {
+    const int64_t cg0 = state.stats.cg_iterations;
+    const int64_t sub0 = state.mm.substeps;
     const double c0 = thread_cpu_us();
     const auto t0 = std::chrono::steady_clock::now();
     runtime::step(model, state, inputs, dt);
     const auto t1 = std::chrono::steady_clock::now();
     cpu[size_t(i)] = thread_cpu_us() - c0;
     wall[size_t(i)] = std::chrono::duration<double, std::micro>(t1 - t0).count();
+    if (trace.on) {
+      char line[160];
+      std::snprintf(line, sizeof line, "%s,%s,%d,%.2f,%.2f,%lld,%lld\n", load.name, runtime::model_kind_name(kind), i,
+                    wall[size_t(i)], cpu[size_t(i)], static_cast<long long>(state.stats.cg_iterations - cg0),
+                    static_cast<long long>(state.mm.substeps - sub0));
+      trace.text += line;
+    }
   }
   Row row;
   row.load = load.name;
@@ -117,6 +141,17 @@ Row time_updates(const Model& model, ModelKind kind, const runtime::scenes::Tabl
   return row;
 }
 
+struct RowFilter {
+  std::string model, load;  // empty = all
+  bool keeps(const char* load_name, ModelKind kind) const {
+    return (model.empty() || model == runtime::model_kind_name(kind)) && (load.empty() || load == load_name);
+  }
+};
+RowFilter& row_filter() {
+  static RowFilter filter;
+  return filter;
+}
+
 VesselTable run_table(const std::string& vessel, const Model& model, int tets, int tet_nodes, int updates, double dt) {
   VesselTable table;
   table.vessel = vessel;
@@ -125,6 +160,7 @@ VesselTable run_table(const std::string& vessel, const Model& model, int tets, i
   table.tet_nodes = tet_nodes;
   for (const auto& load : runtime::scenes::table1_loads())
     for (const ModelKind kind : kModels) {
+      if (!row_filter().keeps(load.name, kind)) continue;
       if (!model.has(kind)) {
         std::fprintf(stderr, "  %s: %s is not built for this vessel, skipped\n", vessel.c_str(), runtime::model_kind_name(kind));
         continue;
@@ -169,6 +205,18 @@ void print_markdown(const VesselTable& t, double dt, const std::string& integrat
       const Row* r = find_row(t, load.name, kind);
       if (!r) std::printf(" | –");
       else std::printf(" | %.2f / %.2f, %.1f CG%s", r->point_mm, r->section_mm, r->cg_per_update, r->resets ? ", RESETS" : "");
+    }
+    std::printf(" |\n");
+  }
+  // Thread CPU time is what our code used; wall time also holds preemption by other processes.
+  std::printf("\nMedian thread CPU time per update, µs (less disturbed by other processes than wall time):\n\n");
+  std::printf("| load | surface-ms | volume-ms | mm |\n|---|---:|---:|---:|\n");
+  for (const auto& load : loads) {
+    std::printf("| %s", load.name);
+    for (const ModelKind kind : kModels) {
+      const Row* r = find_row(t, load.name, kind);
+      if (!r) std::printf(" | –");
+      else std::printf(" | %.1f", r->cpu_median_us);
     }
     std::printf(" |\n");
   }
@@ -235,6 +283,15 @@ int run_table1(int argc, char** argv) {
   app.add_option("--data", data_dir, "folder holding vmtk/aorta-surface.stl");
   app.add_option("--aorta", aorta_package, "use this aorta package instead of prepping the STL");
   app.add_flag("--no-aorta", no_aorta, "only the artificial vessel");
+  std::string trace_path;
+  double cg_tolerance = -1, cg_force_tolerance = -1;
+  bool warm_start = false;
+  app.add_option("--cg-tolerance", cg_tolerance, "implicit Euler: relative CG tolerance (default: the scenes')");
+  app.add_option("--cg-force-tolerance", cg_force_tolerance, "implicit Euler: RMS residual force per node, mN (default: the scenes')");
+  app.add_flag("--warm-start", warm_start, "implicit Euler: start CG from the previous step's solution instead of zero");
+  app.add_option("--model", row_filter().model, "only this model (surface-ms, volume-ms, mm)");
+  app.add_option("--load", row_filter().load, "only this load, e.g. GF(400)");
+  app.add_option("--trace", trace_path, "write every timed update as CSV (load,model,update,wall_us,cpu_us,cg,mm_substeps)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -244,6 +301,10 @@ int run_table1(int argc, char** argv) {
     runtime::ModelOptions options = runtime::scenes::scene_model_options();
     options.integrator = parse_integrator(integrator);
     options.substeps = substeps;
+    trace_sink().on = !trace_path.empty();
+    if (cg_tolerance >= 0) options.cg_tolerance = cg_tolerance;
+    if (cg_force_tolerance >= 0) options.cg_force_tolerance_mN = cg_force_tolerance;
+    if (warm_start) options.cg_warm_start = true;
     std::vector<VesselTable> tables;
 
     std::fprintf(stderr, "artificial vessel (datasets::paper_artificial_vessel, ring-tube tets)...\n");
@@ -290,6 +351,8 @@ int run_table1(int argc, char** argv) {
     }
     if (!aorta_note.empty()) std::printf("\n### aorta: %s\n", aorta_note.c_str());
 
+    if (!trace_path.empty())
+      write_file_atomically(trace_path, "load,model,update,wall_us,cpu_us,cg_iterations,mm_substeps\n" + trace_sink().text);
     if (!json_path.empty()) {
       nlohmann::json out;
       out["tables"] = nlohmann::json::array();

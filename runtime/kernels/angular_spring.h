@@ -137,17 +137,18 @@ inline double directional_angular_energy(const Eigen::Vector3d& xa, const Eigen:
 /// (floored: kFoldFloor |e2| ê1 and kFoldFloor |e1| ê2),
 ///   g1 = ∂E/∂e1 = k (2 e2 x r − ∂D/∂e1 (kb·r))/D,   g2 = ∂E/∂e2 = −k (2 e1 x r + ∂D/∂e2 (kb·r))/D,
 ///   fa = g1,   fb = g2 − g1,   fc = −g2.
-/// `phi` returns the included angle.
+/// `phi` returns the included angle when with_angle is set (an atan2 the force does not need;
+/// hot loops pass false and get phi = 0).
 inline AngularSpringForce directional_angular_force(const Eigen::Vector3d& xa, const Eigen::Vector3d& xb,
                                                     const Eigen::Vector3d& xc, double k,
-                                                    const Eigen::Vector3d& target) {
+                                                    const Eigen::Vector3d& target, bool with_angle = true) {
   AngularSpringForce out;
   const Eigen::Vector3d e1 = xb - xa, e2 = xc - xb;
   const double l1 = e1.norm(), l2 = e2.norm();
   if (!(l1 > kAngularDegenerateArmMm) || !(l2 > kAngularDegenerateArmMm)) return out;
   const Eigen::Vector3d cr = e1.cross(e2);
   const double dot = e1.dot(e2);
-  out.phi = std::atan2(cr.norm(), -dot);
+  if (with_angle) out.phi = std::atan2(cr.norm(), -dot);
   const double raw = l1 * l2 + dot;
   const bool floored = raw < kFoldFloor * l1 * l2;
   const double den = floored ? kFoldFloor * l1 * l2 : raw;

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include "runtime/deformable_centerline.h"
 #include "runtime/mm_model.h"
@@ -131,7 +132,13 @@ TEST(MMCenterline, StableFromTinyToLargeStepsAndForces) {
       // The return springs alone would hold the load at |F|/k_r per atom; the springs spread it,
       // so no atom may go further than that.
       EXPECT_LT(r.max_disp, force / m.material.return_stiffness_mN_per_mm) << dt << " " << force;
-      EXPECT_GT(r.max_disp, 0.0);
+      // Below the switch threshold the force is local (the surface mass-spring's): the resting
+      // centerline sleeps and does not move at all; above it, the centerline moves.
+      if (force > m.switch_force_mN) {
+        EXPECT_GT(r.max_disp, 0.0) << dt << " " << force;
+      } else {
+        EXPECT_EQ(r.max_disp, 0.0) << dt << " " << force;
+      }
       EXPECT_TRUE(s.surface_base.allFinite());
     }
   }
@@ -160,6 +167,31 @@ TEST(MMCenterline, ReturnsToRestWhenTheLoadIsRemoved) {
   EXPECT_GT(r.max_disp, 1.0);
   EXPECT_LT(r.final_disp, 0.01 * r.max_disp) << "max " << r.max_disp;
   EXPECT_FALSE(s.dal_active);
+}
+
+// Issue 4's stiffness ratio of 1e4, on the centerline: every other centerline spring 1e4 times
+// stiffer. The explicit substep follows the stiffest element (h ∝ 1/sqrt(k)), so this costs
+// ~100 times more substeps, but stays finite, bounded and returns to rest.
+TEST(MMCenterline, StiffnessRatioOf1e4BetweenSprings) {
+  const Package pkg = mm_test::make_fixture_package(mm_test::curved_centerline(11), {8, 1, true, 0.5});
+  CenterlineModel m = build_centerline_model(pkg);
+  for (int32_t sp = 0; sp < m.nspring; sp += 2) m.spring_stiffness[sp] *= 1e4;
+  for (const double force : {100.0, 1e3, 1e4}) {
+    CenterlineState s = make_centerline_state(m);
+    const LoadRun r = run_load(m, s, force, 1e-3, 0.15, 2.0, 5);
+    SCOPED_TRACE("force " + std::to_string(force));
+    EXPECT_TRUE(r.finite);
+    EXPECT_EQ(r.resets, 0);
+    EXPECT_EQ(s.clamped_steps, 0);
+    EXPECT_GT(r.max_disp, 0.01);
+    EXPECT_LT(r.max_disp, force / m.material.return_stiffness_mN_per_mm);
+    // 1e4 mN throws this light 25 mm fixture hundreds of mm against its weak return springs; it
+    // stays bounded, and the return to rest is checked up to 1e3 mN.
+    if (force <= 1e3) {
+      EXPECT_LT(r.final_disp, 0.01 * r.max_disp) << "max " << r.max_disp;
+    }
+    std::printf("stiffness ratio 1e4, %g mN: largest %.3g mm, after release %.3g mm\n", force, r.max_disp, r.final_disp);
+  }
 }
 
 TEST(MMCenterline, SteadyLoadForATenthOfAMillionSteps) {

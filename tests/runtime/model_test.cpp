@@ -71,6 +71,23 @@ TEST(BuildModel, HoldEndsPinsBothCapRingsAndCentres) {
   EXPECT_EQ(free_model.surface_ms->system.inv_mass[70], 0.0);
 }
 
+// hold_ends also holds the MM-Model's centerline at the same ends: exactly the two end atoms
+// (one spring each) are pinned, and nothing without hold_ends.
+TEST(BuildModel, HoldEndsPinsTheEndAtomsOfTheCenterline) {
+  const Package package = scenes::small_tube_package(12, 12);
+  const Model model = build_model(package, scenes::scene_model_options());
+  ASSERT_TRUE(model.mm);
+  const CenterlineModel& mm = *model.mm;
+  for (int32_t a = 0; a < mm.natom; ++a) {
+    const int32_t degree = mm.neighbour_offsets[a + 1] - mm.neighbour_offsets[a];
+    EXPECT_EQ(mm.inv_mass[a] == 0.0, degree == 1) << "atom " << a << " with " << degree << " springs";
+  }
+  ModelOptions free_options = scenes::scene_model_options();
+  free_options.hold_ends = false;
+  const Model free_model = build_model(package, free_options);
+  EXPECT_GT(free_model.mm->inv_mass.minCoeff(), 0.0);
+}
+
 TEST(BuildModel, VolumeModelFromTets) {
   const Package package = scenes::small_tube_package(12, 12);
   const Model model = build_model(package, scenes::scene_model_options());

@@ -70,6 +70,7 @@ TEST_P(StepAllocationPerModel, NoHeapAllocationWhileStepping) {
   const long n = allocations_during([&] {
     for (int i = 0; i < 500; ++i) {
       if (i == 250) inputs.clear_forces();  // load removed half way
+      if (i == 400) inputs.add_force(model.nvert / 2, Eigen::Vector3d(0, 0, -10));  // then a local poke
       step(model, state, inputs, 1e-3);
     }
     step(model, state, inputs, -1.0);  // rejected step
