@@ -11,8 +11,8 @@
 // Error: the same model and scene run with --reference-substeps integrator substeps per step and
 // a tight conjugate-gradient tolerance is the reference; the error is the largest distance of any
 // surface vertex from the reference over the whole run, in mm and relative to the largest
-// displacement. It is the price of the time step and of the solver's tolerance, which is what a
-// trainer trades for speed.
+// displacement, and the same at the end of each phase (after its transient). It is the price of
+// the time step and of the solver's tolerance, which is what a trainer trades for speed.
 //
 // Units: mm, s, kg; forces mN.
 #include <CLI/CLI.hpp>
@@ -60,6 +60,7 @@ const std::vector<Phase>& press_release() {
 
 struct RunResult {
   std::vector<double> step_us;       // wall time of each step, µs (nstep)
+  std::vector<size_t> phase_end;     // index of the last step of each phase (nphase)
   std::vector<MatrixX3d> surfaces;   // the surface after each step, mm (nstep of nvert x 3)
   double max_displacement = 0.0;     // largest displacement of any surface vertex from rest, mm
   StepStats stats;
@@ -91,6 +92,7 @@ RunResult run_scene(const Model& model, ModelKind kind, double dt) {
       r.max_displacement = std::max(r.max_displacement, (state.surface - model.surface_rest).rowwise().norm().maxCoeff());
       r.surfaces.push_back(state.surface);
     }
+    r.phase_end.push_back(r.surfaces.size() - 1);
   }
   r.stats = state.stats;
   return r;
@@ -149,8 +151,8 @@ int main(int argc, char** argv) {
                 integrator_name(options.integrator), reference_substeps);
     std::printf("Scene press-release: GF(200) over 10 points (ramp 50 ms) 0.15 s, release 0.1 s, LF(10) (ramp 20 ms) 0.1 s, "
                 "release 0.1 s; both ends held.\n\n");
-    std::printf("| model | median µs/step | p90 µs | steps | largest displacement mm | error vs reference mm | "
-                "error %% | CG it/step | guard resets |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    std::printf("| model | median µs/step | p90 µs | steps | largest displacement mm | error vs reference mm (%% of it) | "
+                "at phase ends mm (%%) | CG it/step | guard resets |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     nlohmann::json out = {{"package", package_path}, {"dt_s", dt}, {"reference_substeps", reference_substeps},
                           {"units", {{"length", "mm"}, {"time", "s"}, {"force", "mN"}}}, {"models", nlohmann::json::array()}};
     bool all_finite = true;
@@ -161,16 +163,21 @@ int main(int argc, char** argv) {
       }
       const RunResult ref = run_scene(reference, kind, dt);
       const RunResult run = run_scene(model, kind, dt);
-      double error = 0.0;
+      double error = 0.0, settled_error = 0.0;
       for (size_t s = 0; s < run.surfaces.size() && s < ref.surfaces.size(); ++s)
         error = std::max(error, (run.surfaces[s] - ref.surfaces[s]).rowwise().norm().maxCoeff());
+      for (size_t s : run.phase_end)
+        if (s < ref.surfaces.size())
+          settled_error = std::max(settled_error, (run.surfaces[s] - ref.surfaces[s]).rowwise().norm().maxCoeff());
       const double relative = ref.max_displacement > 0 ? error / ref.max_displacement : 0.0;
       const double cg = run.stats.steps > 0 ? double(run.stats.cg_iterations) / double(run.stats.steps) : 0.0;
       const bool finite = run.finite && ref.finite && std::isfinite(error);
       all_finite = all_finite && finite;
-      std::printf("| %s | %.1f | %.1f | %zu | %.3f | %.4f | %.2f | %.1f | %lld |\n", model_kind_name(kind),
+      const double settled_relative = ref.max_displacement > 0 ? settled_error / ref.max_displacement : 0.0;
+      std::printf("| %s | %.1f | %.1f | %zu | %.3f | %.3f (%.1f) | %.3f (%.1f) | %.1f | %lld |\n", model_kind_name(kind),
                   quantile(run.step_us, 0.5), quantile(run.step_us, 0.9), run.step_us.size(), run.max_displacement,
-                  error, 100.0 * relative, cg, static_cast<long long>(run.stats.node_resets));
+                  error, 100.0 * relative, settled_error, 100.0 * settled_relative, cg,
+                  static_cast<long long>(run.stats.node_resets));
       out["models"].push_back({{"model", model_kind_name(kind)},
                                {"median_us", quantile(run.step_us, 0.5)},
                                {"p90_us", quantile(run.step_us, 0.9)},
@@ -178,6 +185,8 @@ int main(int argc, char** argv) {
                                {"max_displacement_mm", run.max_displacement},
                                {"error_mm", error},
                                {"error_relative", relative},
+                               {"phase_end_error_mm", settled_error},
+                               {"phase_end_error_relative", settled_relative},
                                {"cg_iterations_per_step", cg},
                                {"guard_resets", run.stats.node_resets},
                                {"finite", finite}});

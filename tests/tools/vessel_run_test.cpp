@@ -39,6 +39,8 @@ TEST(VesselRun, EveryModelRunsTheDefaultSceneAndReportsSpeedAndError) {
     EXPECT_GT(moved, 0.05);  // GF(200) bends the tube visibly
     EXPECT_GE(error, 0.0);
     EXPECT_LT(error, 0.5 * moved);  // the 1 ms step follows the reference's motion
+    // After each phase's transient the two runs agree better than during it.
+    EXPECT_LE(m.at("phase_end_error_mm").get<double>(), error);
     EXPECT_GT(m.at("median_us").get<double>(), 0.0);
   }
   const std::string table = test::read_all(dir / "out.txt");
