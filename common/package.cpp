@@ -260,8 +260,10 @@ class SectionReader {
       fail(name, "has " + std::to_string(a.rows) + " rows, more than this reader indexes");
     out.resize(Eigen::Index(a.rows), expected_cols);
     Scalar* dst = out.data();
-    // Matrices here are row-major or vectors, so storage order matches the file.
-    std::memcpy(dst, a.data, size_t(a.rows) * a.cols * sizeof(Scalar));
+    // Matrices here are row-major or vectors, so storage order matches the file. An empty
+    // array has no storage (dst is null), and memcpy from or to null is undefined even for 0
+    // bytes (UBSan, found by tests/reliability/sigkill_prep_test under the sanitizer build).
+    if (a.rows > 0) std::memcpy(dst, a.data, size_t(a.rows) * a.cols * sizeof(Scalar));
     if constexpr (std::is_same_v<Scalar, double>) {
       for (Eigen::Index i = 0; i < out.size(); ++i)
         if (!std::isfinite(dst[i]))

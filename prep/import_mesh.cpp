@@ -8,10 +8,13 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
+#include <vector>
 
 #include "common/error.h"
 #include "prep/mesh_format.h"
@@ -42,6 +45,56 @@ std::string read_head(const std::string& path, size_t max_bytes) {
 bool looks_like_text(const std::string& head) {
   const size_t n = std::min<size_t>(head.size(), 512);
   return std::find(head.begin(), head.begin() + static_cast<std::ptrdiff_t>(n), '\0') == head.begin() + static_cast<std::ptrdiff_t>(n);
+}
+
+// The faces of an ASCII OFF file, line by line (after the counts line and the vertex lines;
+// blank and '#' lines skipped): each needs a whole-number corner count of at least 3, that many
+// whole-number indices below the vertex count on its line (colours may follow). assimp 5.2's
+// OFF reader trusts these and read out of bounds on a corrupt face line ("3 0 \x02ply2 1" then
+// "243 6 3", found by fuzzing: a SEGV inside libassimp).
+void check_off_faces(const std::string& path, uint64_t nvertex, uint64_t nface) {
+  std::ifstream in(path, std::ios::binary);
+  std::string line;
+  int stage = 0;  // 0: header keyword / counts, 1: vertices, 2: faces
+  uint64_t vertices_seen = 0, faces_seen = 0, line_number = 0;
+  auto whole = [](const std::string& t) {
+    return !t.empty() && t.size() <= 18 && std::all_of(t.begin(), t.end(), [](unsigned char c) { return std::isdigit(c); });
+  };
+  while (faces_seen < nface && std::getline(in, line)) {
+    ++line_number;
+    std::istringstream words(line);
+    std::vector<std::string> tokens;
+    for (std::string t; words >> t;) {
+      if (t[0] == '#') break;
+      tokens.push_back(t);
+    }
+    if (tokens.empty()) continue;
+    if (stage == 0) {
+      // The keyword may share the line with the counts ("OFF 8 12 0") or stand alone.
+      const bool keyword = tokens[0].size() >= 3 && tokens[0].compare(tokens[0].size() - 3, 3, "OFF") == 0;
+      if (keyword && tokens.size() == 1) continue;
+      stage = nvertex > 0 ? 1 : 2;
+      continue;
+    }
+    if (stage == 1) {
+      if (++vertices_seen == nvertex) stage = 2;
+      continue;
+    }
+    ++faces_seen;
+    auto fail = [&](const std::string& problem) {
+      throw InputError(path, "line " + std::to_string(line_number) + " (face " + std::to_string(faces_seen - 1) + ")", problem);
+    };
+    if (!whole(tokens[0])) fail("corner count '" + tokens[0].substr(0, 24) + "' is not a whole number");
+    const uint64_t corners = std::stoull(tokens[0]);
+    if (corners < 3) fail("a face needs at least 3 corners, this one has " + tokens[0]);
+    if (corners > tokens.size() - 1)
+      fail("claims " + tokens[0] + " corners but the line has " + std::to_string(tokens.size() - 1) + " values");
+    for (uint64_t k = 1; k <= corners; ++k) {
+      if (!whole(tokens[k])) fail("vertex index '" + tokens[k].substr(0, 24) + "' is not a whole number");
+      if (std::stoull(tokens[k]) >= nvertex)
+        fail("vertex index " + tokens[k] + " is out of range (" + std::to_string(nvertex) + " vertices)");
+    }
+  }
 }
 
 // A header claiming more elements than the file has bytes for is refused here, before
@@ -99,6 +152,7 @@ void check_claimed_counts(const std::string& path, const std::string& extension,
       const uint64_t need = counts[0] * 6 + counts[1] * 8;
       if (need > size)
         refuse(std::to_string(counts[0]) + " vertices and " + std::to_string(counts[1]) + " faces", need);
+      check_off_faces(path, counts[0], counts[1]);
     }
     return;
   }
@@ -108,9 +162,10 @@ void check_claimed_counts(const std::string& path, const std::string& extension,
     // ASCII value takes at least 2 bytes ("0 ").
     std::istringstream in(head);
     std::string line;
-    bool binary = false;
+    bool binary = false, big_endian = false;
     uint64_t need = 0;
-    struct Element { std::string name; uint64_t count; uint64_t bytes; };
+    struct Property { bool list; uint64_t count_bytes; uint64_t item_bytes; };
+    struct Element { std::string name; uint64_t count; uint64_t bytes; std::vector<Property> properties; };
     std::vector<Element> elements;
     auto scalar_size = [](const std::string& t) -> uint64_t {
       if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
@@ -126,29 +181,112 @@ void check_claimed_counts(const std::string& path, const std::string& extension,
         std::string kind;
         words >> kind;
         binary = kind != "ascii";
+        big_endian = kind == "binary_big_endian";
       } else if (keyword == "element") {
-        Element e{"", 0, 0};
+        Element e{"", 0, 0, {}};
         std::string count;
         words >> e.name >> count;
+        // Not a whole number: assimp would misread the header and (fuzzing found) search the
+        // file for minutes, so it is refused here.
         if (count.empty() || count.size() > 18 ||
             !std::all_of(count.begin(), count.end(), [](unsigned char c) { return std::isdigit(c); }))
-          return;
+          throw InputError(path, "header",
+                           "element '" + e.name + "' count '" + count.substr(0, 24) + "' is not a whole number (corrupt file)");
         e.count = std::stoull(count);
         elements.push_back(e);
       } else if (keyword == "property" && !elements.empty()) {
         std::string type;
         words >> type;
+        Property property{false, 0, 0};
+        if (type == "list") {
+          std::string item;
+          words >> type >> item;
+          property = {true, scalar_size(type), scalar_size(item)};
+        } else {
+          property = {false, 0, scalar_size(type)};
+        }
+        elements.back().properties.push_back(property);
         // a list costs at least its count field (an empty list)
-        if (type == "list") words >> type;
         elements.back().bytes += binary ? scalar_size(type) : 2;
       } else if (keyword == "end_header") {
         for (const Element& e : elements) {
           need += e.count * std::max<uint64_t>(e.bytes, 1);
           if (need > size) refuse(std::to_string(e.count) + " " + e.name + " elements", need);
         }
+        // The body: every list's count must fit in the bytes left. assimp sizes each list from
+        // its count before reading it, so one corrupt count (an 18 KB file whose face line
+        // starts with 34137931030072, found by fuzzing) made it allocate ~18 GB and run for
+        // minutes. A body we cannot follow is left to assimp.
+        const size_t body = head.find("end_header");
+        const size_t newline = body == std::string::npos ? body : head.find('\n', body);
+        if (newline == std::string::npos) return;
+        std::ifstream file(path, std::ios::binary);
+        std::string bytes((std::istreambuf_iterator<char>(file)), std::istreambuf_iterator<char>());
+        size_t at = newline + 1;
+        auto refuse_list = [&](const Element& e, uint64_t index, uint64_t count, uint64_t left) {
+          throw InputError(path, "element '" + e.name + "' " + std::to_string(index),
+                           "a list claims " + std::to_string(count) + " entries, but only " + std::to_string(left) +
+                               " bytes follow (corrupt file)");
+        };
+        if (binary) {
+          auto read_uint = [&](uint64_t n) -> uint64_t {
+            uint64_t v = 0;
+            for (uint64_t k = 0; k < n; ++k) {
+              const uint64_t byte = uint8_t(bytes[at + (big_endian ? k : n - 1 - k)]);
+              v = (v << 8) | byte;
+            }
+            at += n;
+            return v;
+          };
+          for (const Element& e : elements)
+            for (uint64_t i = 0; i < e.count; ++i)
+              for (const Property& p : e.properties) {
+                if (!p.list) {
+                  if (at + p.item_bytes > bytes.size()) return;
+                  at += p.item_bytes;
+                  continue;
+                }
+                if (at + p.count_bytes > bytes.size()) return;
+                const uint64_t count = read_uint(p.count_bytes);
+                const uint64_t left = bytes.size() - at;
+                if (count > left / std::max<uint64_t>(p.item_bytes, 1)) refuse_list(e, i, count, left);
+                at += count * p.item_bytes;
+              }
+        } else {
+          // One token at a time; a list count must be a whole number whose entries (at least
+          // 2 bytes each, "0 ") fit in the rest of the file.
+          auto next_token = [&](size_t& begin, size_t& end) {
+            while (at < bytes.size() && std::isspace(static_cast<unsigned char>(bytes[at]))) ++at;
+            begin = at;
+            while (at < bytes.size() && !std::isspace(static_cast<unsigned char>(bytes[at]))) ++at;
+            end = at;
+            return end > begin;
+          };
+          size_t begin = 0, end = 0;
+          for (const Element& e : elements)
+            for (uint64_t i = 0; i < e.count; ++i)
+              for (const Property& p : e.properties) {
+                if (!next_token(begin, end)) return;
+                if (!p.list) continue;
+                const std::string token = bytes.substr(begin, end - begin);
+                if (!std::all_of(token.begin(), token.end(), [](unsigned char c) { return std::isdigit(c); }))
+                  throw InputError(path, "element '" + e.name + "' " + std::to_string(i),
+                                   "list count '" + token.substr(0, 24) + "' is not a whole number (corrupt file)");
+                const uint64_t left = bytes.size() - at;
+                const uint64_t count = token.size() > 18 ? UINT64_MAX : std::stoull(token);
+                if (count > left / 2 + 1) refuse_list(e, i, count, left);
+                for (uint64_t k = 0; k < count; ++k)
+                  if (!next_token(begin, end)) return;
+              }
+        }
         return;
       }
     }
+    // No end_header in the first 64 KB (a real header is a few hundred bytes): assimp would
+    // search the whole file for it and, on a corrupt one found by fuzzing (a 400-byte cube
+    // whose "end_header" had bytes inserted), ran for minutes.
+    if (head.compare(0, 3, "ply") == 0)
+      throw InputError(path, "header", "no 'end_header' line in the first 64 KB: not a PLY header (corrupt file)");
   }
 }
 

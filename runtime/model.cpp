@@ -101,6 +101,13 @@ Model build_model(const Package& package, const ModelOptions& options, const std
   Model model;
   model.options = options;
   model.source = package_name;
+  if (options.material) {
+    // A caller's material gets the checks the package reader gives a package's: finite, and
+    // positive (or non-negative where zero makes sense).
+    Package material_only;
+    material_only.material = *options.material;
+    validate_package(material_only, package_name + " (ModelOptions::material)");
+  }
   model.material = options.material ? *options.material : (package.material ? *package.material : MaterialSection{});
   const SurfaceSection& surface = *package.surface;
   model.nvert = int32_t(surface.vertices.rows());

@@ -21,3 +21,5 @@ if(VESSEL_BUILD_PREP)
   add_subdirectory(prep)
 endif()
 add_subdirectory(tools)
+include(fuzz/fuzz.cmake)                 # issue 6: fuzz replay tests, bad-input corpus
+include(reliability/reliability.cmake)   # issue 6: determinism, soak, faults

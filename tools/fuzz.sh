@@ -2,11 +2,14 @@
 # Builds the libFuzzer targets with Debian's clang 14 and runs each for SECONDS seconds
 # (issue 6: "CI runs each target for 60 seconds").
 #   tools/fuzz.sh [SECONDS] [TARGET...]      TARGET in: package mesh tet_mesh (default: all)
+# Installs clang-14 and libclang-rt-14-dev (libFuzzer and the sanitizer runtimes for clang)
+# with apt-get unless VESSEL_SKIP_APT=1; the other packages come from tools/setup.sh.
 # Build dir: build-fuzz (override with FUZZ_BUILD_DIR). Only the readers under test are compiled
 # (tests/fuzz/fuzz.cmake): never CGAL Mesh_3 or OpenVDB. New interesting inputs go to
 # $FUZZ_BUILD_DIR/corpus/<target>/ (the committed seeds in tests/fuzz/corpus/ are read only);
 # a crashing input is written to $FUZZ_BUILD_DIR/findings/<target>/ and the script exits
-# non-zero. Copy it to tests/fuzz/regressions/<target>/ once fixed.
+# non-zero. Once fixed, copy it to tests/fuzz/regressions/<target>/ (replayed by the
+# fuzz_<target>_regression_test of the normal suite).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 SECONDS_PER_TARGET="${1:-60}"
@@ -14,7 +17,14 @@ shift || true
 TARGETS=("$@")
 [ ${#TARGETS[@]} -eq 0 ] && TARGETS=(package mesh tet_mesh)
 BUILD="${FUZZ_BUILD_DIR:-build-fuzz}"
-JOBS="${JOBS:-2}"
+JOBS="${JOBS:-$(nproc)}"
+
+if [ "${VESSEL_SKIP_APT:-0}" != 1 ]; then
+  export DEBIAN_FRONTEND=noninteractive
+  SUDO=""
+  [ "$(id -u)" = 0 ] || SUDO="sudo"
+  $SUDO apt-get install -y --no-install-recommends clang-14 libclang-rt-14-dev
+fi
 
 SAN="-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g -O1"
 cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
@@ -23,8 +33,11 @@ cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 cmake --build "$BUILD" -j"$JOBS" --target $(printf 'fuzz_%s ' "${TARGETS[@]}")
 
 export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}"
+# Third-party leaks only (see the file); ours stay findings.
+export LSAN_OPTIONS="${LSAN_OPTIONS:-suppressions=$PWD/tests/fuzz/lsan.supp:print_suppressions=0}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
 status=0
+summary=()
 for t in "${TARGETS[@]}"; do
   mkdir -p "$BUILD/corpus/$t" "$BUILD/findings/$t"
   echo "== fuzz_$t for ${SECONDS_PER_TARGET}s"
@@ -34,8 +47,12 @@ for t in "${TARGETS[@]}"; do
       -max_total_time="$SECONDS_PER_TARGET" -timeout=10 -rss_limit_mb=2048 -max_len=65536 \
       -artifact_prefix="$BUILD/findings/$t/" -print_final_stats=1 2>"$BUILD/fuzz_$t.log"; then
     echo "fuzz_$t: FINDING, see $BUILD/fuzz_$t.log and $BUILD/findings/$t/" >&2
+    grep -E "ERROR|SUMMARY|Test unit written" "$BUILD/fuzz_$t.log" | head -5 >&2 || true
     status=1
   fi
-  grep -E "stat::number_of_executed_units|stat::peak_rss_mb|^#[0-9]+.*DONE" "$BUILD/fuzz_$t.log" || true
+  execs=$(grep -E "stat::number_of_executed_units" "$BUILD/fuzz_$t.log" | awk '{print $2}' | tail -1)
+  cov=$(grep -E "^#[0-9]+.*cov:" "$BUILD/fuzz_$t.log" | tail -1 | sed -E 's/.*cov: ([0-9]+).*/\1/')
+  summary+=("fuzz_$t: ${execs:-?} executions in ${SECONDS_PER_TARGET} s, coverage ${cov:-?} edges, corpus $(ls "$BUILD/corpus/$t" | wc -l) new inputs")
 done
+printf '%s\n' "${summary[@]}"
 exit $status

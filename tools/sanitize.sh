@@ -1,15 +1,26 @@
 #!/usr/bin/env bash
-# Builds everything with -fsanitize=address,undefined -fno-sanitize-recover=all and runs the whole
-# test suite under it (issue 6). Expects the Debian packages of tools/setup.sh to be installed.
+# Builds the project with -fsanitize=address,undefined -fno-sanitize-recover=all (VESSEL_SANITIZE)
+# and runs the whole test suite under it (issue 6). Run by .ci/run after tools/test.sh, whose
+# setup installs the Debian packages (or run tools/setup.sh first; VESSEL_SKIP_APT=1 skips apt).
+#   BUILD_DIR (default build-asan)
+# Flags chosen for CI time (measured in tests/README.md): -O1 (ASan's recommended level; -O0
+# makes the suite several times slower, -O2 compiles CGAL/OpenVDB markedly slower), -g0 (no
+# DWARF: the CGAL translation units' debug info dominates compile and link time; reports still
+# name the functions, from the symbol table), assertions on (no NDEBUG, so Eigen's bounds checks
+# run too), no benchmarks (vessel-bench is not part of the suite).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
-export VESSEL_SKIP_APT="${VESSEL_SKIP_APT:-1}"
-export BUILD_DIR="${BUILD_DIR:-build-asan}"
-export BUILD_TYPE="${BUILD_TYPE:-RelWithDebInfo}"
-export CMAKE_ARGS="-DVESSEL_SANITIZE=ON -DVESSEL_BUILD_BENCHMARKS=OFF ${CMAKE_ARGS:-}"
-source tools/setup.sh
-# Leak checking stays on; TBB's and OpenVDB's process-lifetime singletons are reported as
-# "still reachable", not as leaks.
-export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1:strict_string_checks=1}"
+BUILD_DIR="${BUILD_DIR:-build-asan}"
+JOBS="${JOBS:-$(nproc)}"
+cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g0" \
+  -DVESSEL_SANITIZE=ON -DVESSEL_BUILD_BENCHMARKS=OFF -DVESSEL_BUILD_TESTS=ON ${CMAKE_ARGS:-}
+cmake --build "$BUILD_DIR" -j"$JOBS"
+# Leaks are errors too. detect_stack_use_after_return stays off (the default): it doubles the
+# stack use of the deep CGAL recursion. UBSan prints the stack of any report and stops.
+export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1:strict_string_checks=1:check_initialization_order=1}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
-ctest --test-dir "$BUILD_DIR" --output-on-failure -j"$(nproc)" --timeout 1800
+# Leaks wholly inside third-party libraries (assimp's glTF importer, replayed by the fuzz
+# regression test) are suppressed; see the file. Ours stay errors.
+export LSAN_OPTIONS="${LSAN_OPTIONS:-suppressions=$PWD/tests/fuzz/lsan.supp:print_suppressions=0}"
+ctest --test-dir "$BUILD_DIR" --output-on-failure -j"$JOBS" --timeout 1800

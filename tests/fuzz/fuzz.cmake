@@ -13,7 +13,9 @@ function(vessel_add_fuzz_regression target lib)
     SOURCES ${VESSEL_FUZZ_DIR}/regression_test.cpp ${VESSEL_FUZZ_DIR}/${target}_fuzz.cpp
     LIBS ${lib})
   target_include_directories(fuzz_${target}_regression_test PRIVATE ${PROJECT_SOURCE_DIR})
-  target_compile_definitions(fuzz_${target}_regression_test PRIVATE VESSEL_FUZZ_TARGET="${target}")
+    # The GoogleTest suite is named after the target, so ctest's names are unique.
+  target_compile_definitions(fuzz_${target}_regression_test PRIVATE VESSEL_FUZZ_TARGET="${target}"
+    VESSEL_FUZZ_SUITE=FuzzRegression_${target})
 endfunction()
 
 if(NOT VESSEL_FUZZ)

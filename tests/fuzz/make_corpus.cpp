@@ -150,6 +150,8 @@ int main(int argc, char** argv) {
     const fs::path bad = root / "bad_inputs";
     const fs::path tmp = fs::temp_directory_path() / "vessel_make_corpus";
     fs::create_directories(tmp);
+    for (const char* target : {"package", "mesh", "tet_mesh"}) fs::create_directories(corpus / target);
+    fs::create_directories(bad);
 
     TubeOptions coarse;
     coarse.ring_points = 8;
@@ -184,7 +186,8 @@ int main(int argc, char** argv) {
       const std::string files[] = {format_stl_binary(mesh), format_obj(mesh), format_ply_ascii(mesh),
                                    format_off(mesh), format_gltf(mesh)};
       for (int k = 0; k < 5; ++k) spit(corpus / "mesh" / (name + "_" + mesh_ext[k]), std::string(1, char(k)) + files[k]);
-      spit(corpus / "mesh" / (name + "_stl_ascii"), std::string(1, char(0)) + format_stl_ascii(mesh));
+      // ASCII STL of the cube only: the tube's is 146 KB, over the fuzzer's -max_len.
+      if (name == "cube") spit(corpus / "mesh" / (name + "_stl_ascii"), std::string(1, char(0)) + format_stl_ascii(mesh));
     }
 
     // --- tet-mesh seeds ----------------------------------------------------------------

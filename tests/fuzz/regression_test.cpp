@@ -39,13 +39,13 @@ void replay(const fs::path& file) {
 
 const fs::path kFuzzDir = fs::path(VESSEL_SOURCE_DIR) / "tests" / "fuzz";
 
-TEST(FuzzRegression, SeedCorpusIsPresentAndReadsCleanly) {
+TEST(VESSEL_FUZZ_SUITE, SeedCorpusIsPresentAndReadsCleanly) {
   const std::vector<fs::path> seeds = inputs_in(kFuzzDir / "corpus" / VESSEL_FUZZ_TARGET);
   ASSERT_GE(seeds.size(), 3u) << "seed corpus for " << VESSEL_FUZZ_TARGET << " is missing";
   for (const fs::path& f : seeds) replay(f);
 }
 
-TEST(FuzzRegression, EveryInputThatEverCrashedNowGivesInputErrorOrReads) {
+TEST(VESSEL_FUZZ_SUITE, EveryInputThatEverCrashedNowGivesInputErrorOrReads) {
   for (const fs::path& f : inputs_in(kFuzzDir / "regressions" / VESSEL_FUZZ_TARGET)) replay(f);
 }
 

@@ -20,24 +20,7 @@
 #include "runtime/collision/contact_response.h"
 #include "tools/collision_scenes.h"
 
-// Counts heap allocations (compute_contact_forces must make none). malloc/free pairs; GCC
-// cannot see that new and delete are both replaced here.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-static std::atomic<long> g_allocations{0};
-void* operator new(std::size_t n) {
-  ++g_allocations;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  ++g_allocations;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#include "tests/counting_allocator.h"  // compute_contact_forces must make no allocation
 
 namespace vessel::collision {
 namespace {

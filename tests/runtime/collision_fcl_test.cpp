@@ -16,6 +16,12 @@
 #include "tools/collision_scenes.h"
 #include "tools/fcl_reference.h"
 
+// Debian's libfcl is not built with AddressSanitizer: FCL destructors inlined into this (sanitized)
+// executable free memory that the uninstrumented library allocated, which ASan would report as an
+// allocation/deallocation mismatch. Only this executable turns that one check off (the hook is
+// read by ASan alone; without it the function is never called).
+extern "C" __attribute__((used)) const char* __asan_default_options() { return "alloc_dealloc_mismatch=0"; }
+
 namespace vessel::collision {
 namespace {
 

@@ -21,24 +21,7 @@
 #include "runtime/collision/spatial_hash.h"
 #include "tools/collision_scenes.h"
 
-// Counts every heap allocation of this executable (the frame loop must make none). The
-// replacements pair malloc with free; GCC cannot see that new and delete are both replaced here.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-static std::atomic<long> g_allocations{0};
-void* operator new(std::size_t n) {
-  ++g_allocations;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  ++g_allocations;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#include "tests/counting_allocator.h"
 
 namespace vessel::collision {
 namespace {

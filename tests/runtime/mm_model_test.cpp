@@ -12,19 +12,7 @@
 #include "runtime/surface_reconstruction.h"
 #include "tests/runtime/mm_fixtures.h"
 
-// Heap allocation counter for the no-allocation test (replaces the global operator new; the
-// replacement is itself malloc-based, which GCC's mismatch heuristic does not know).
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-static std::atomic<long> g_allocations{0};
-void* operator new(std::size_t n) {
-  ++g_allocations;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-#pragma GCC diagnostic pop
+#include "tests/counting_allocator.h"
 
 namespace vessel::runtime {
 namespace {

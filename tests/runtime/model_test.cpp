@@ -171,6 +171,44 @@ TEST(BuildModel, RejectsBadSurfaces) {
   EXPECT_THROW(build_model(scenes::small_tube_package(6, 8), options), InputError);
 }
 
+// A material passed in ModelOptions is checked as a package's is: nonsense stiffness, density or
+// damping is refused with the field's name, never simulated.
+TEST(BuildModel, RejectsANonsenseMaterialInTheOptions) {
+  struct Case {
+    double MaterialSection::*field;
+    double value;
+    const char* name;
+  };
+  const Case cases[] = {
+      {&MaterialSection::surface_stiffness_mN_per_mm, -80.0, "surface_stiffness_mN_per_mm"},
+      {&MaterialSection::volume_stiffness_mN_per_mm, std::nan(""), "volume_stiffness_mN_per_mm"},
+      {&MaterialSection::density_kg_per_mm3, 0.0, "density_kg_per_mm3"},
+      {&MaterialSection::damping_per_s, -1.0, "damping_per_s"},
+      {&MaterialSection::return_stiffness_mN_per_mm, INFINITY, "return_stiffness_mN_per_mm"},
+  };
+  for (const Case& c : cases) {
+    ModelOptions options = scenes::scene_model_options();
+    MaterialSection m = scenes::scene_material();
+    m.*(c.field) = c.value;
+    options.material = m;
+    try {
+      build_model(scenes::small_tube_package(6, 8), options, "tube.vpkg");
+      ADD_FAILURE() << c.name << " = " << c.value << " was accepted";
+    } catch (const InputError& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(c.name), std::string::npos) << what;
+      EXPECT_NE(what.find("tube.vpkg"), std::string::npos) << what;
+    }
+  }
+  // A sound material in the options is taken as it is.
+  ModelOptions options = scenes::scene_model_options();
+  MaterialSection stiffer = scenes::scene_material();
+  stiffer.surface_stiffness_mN_per_mm *= 10;
+  options.material = stiffer;
+  EXPECT_EQ(build_model(scenes::small_tube_package(6, 8), options).material.surface_stiffness_mN_per_mm,
+            stiffer.surface_stiffness_mN_per_mm);
+}
+
 TEST(BuildModel, RejectsBadTetMeshes) {
   Package inverted = scenes::small_tube_package(6, 8);
   std::swap(inverted.tet_mesh->tets(3, 0), inverted.tet_mesh->tets(3, 1));
