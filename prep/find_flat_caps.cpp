@@ -1,46 +1,24 @@
 #include "prep/find_flat_caps.h"
 
+#include "prep/triangle_neighbours.h"
+
 #include <algorithm>
 #include <cmath>
 #include <map>
 #include <queue>
 
 namespace vessel::prep {
-namespace {
-
-struct EdgeKey {
-  int32_t a, b;
-  bool operator<(const EdgeKey& o) const { return a < o.a || (a == o.a && b < o.b); }
-};
-
-}  // namespace
 
 std::vector<Cap> find_flat_caps(const SurfaceMesh& mesh, const FlatCapOptions& options) {
   const Eigen::Index nf = mesh.triangles.rows();
   const auto& V = mesh.vertices;
-  std::vector<Vector3d> normal(static_cast<size_t>(nf));
-  std::vector<double> area(static_cast<size_t>(nf));
+  const TriangleGeometry geometry = triangle_geometry(mesh);
+  const std::vector<Vector3d>& normal = geometry.normal;
+  const std::vector<double>& area = geometry.area;
   double total_area = 0;
-  for (Eigen::Index f = 0; f < nf; ++f) {
-    const Vector3d a = V.row(mesh.triangles(f, 0)), b = V.row(mesh.triangles(f, 1)), c = V.row(mesh.triangles(f, 2));
-    const Vector3d n = (b - a).cross(c - a);
-    area[size_t(f)] = 0.5 * n.norm();
-    normal[size_t(f)] = n.norm() > 0 ? Vector3d(n.normalized()) : Vector3d::Zero();
-    total_area += area[size_t(f)];
-  }
-  // Triangles across each edge (a closed manifold: two per edge).
-  std::map<EdgeKey, std::vector<int32_t>> edge_faces;
-  for (Eigen::Index f = 0; f < nf; ++f)
-    for (int k = 0; k < 3; ++k) {
-      const int32_t u = mesh.triangles(f, k), w = mesh.triangles(f, (k + 1) % 3);
-      edge_faces[{std::min(u, w), std::max(u, w)}].push_back(int32_t(f));
-    }
-  auto neighbours = [&](int32_t f, int k) -> int32_t {
-    const int32_t u = mesh.triangles(f, k), w = mesh.triangles(f, (k + 1) % 3);
-    const auto& fs = edge_faces[{std::min(u, w), std::max(u, w)}];
-    if (fs.size() != 2) return -1;
-    return fs[0] == f ? fs[1] : fs[0];
-  };
+  for (const double x : area) total_area += x;
+  const TriangleNeighbours triangle_neighbours(mesh);
+  auto neighbours = [&](int32_t f, int k) { return triangle_neighbours.across(f, k); };
 
   const double cos_tol = std::cos(options.max_normal_angle_deg * M_PI / 180.0);
   std::vector<int32_t> region(static_cast<size_t>(nf), -1);

@@ -1,10 +1,11 @@
 #include "prep/find_rounded_caps.h"
 
+#include "prep/triangle_neighbours.h"
+
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
 #include <cmath>
-#include <map>
 #include <queue>
 
 namespace vessel::prep {
@@ -31,27 +32,12 @@ std::vector<RoundedCap> find_rounded_caps(const SurfaceMesh& mesh, const Centerl
                                           const RoundedCapOptions& options) {
   const auto& V = mesh.vertices;
   const Eigen::Index nf = mesh.triangles.rows();
-  std::vector<Vector3d> normal(static_cast<size_t>(nf)), centroid(static_cast<size_t>(nf));
-  std::vector<double> area(static_cast<size_t>(nf));
-  for (Eigen::Index f = 0; f < nf; ++f) {
-    const Vector3d a = V.row(mesh.triangles(f, 0)), b = V.row(mesh.triangles(f, 1)), c = V.row(mesh.triangles(f, 2));
-    const Vector3d n = (b - a).cross(c - a);
-    area[size_t(f)] = 0.5 * n.norm();
-    normal[size_t(f)] = n.norm() > 0 ? Vector3d(n.normalized()) : Vector3d::Zero();
-    centroid[size_t(f)] = (a + b + c) / 3.0;
-  }
-  std::map<std::pair<int32_t, int32_t>, std::vector<int32_t>> edge_faces;
-  for (Eigen::Index f = 0; f < nf; ++f)
-    for (int k = 0; k < 3; ++k) {
-      const int32_t u = mesh.triangles(f, k), w = mesh.triangles(f, (k + 1) % 3);
-      edge_faces[{std::min(u, w), std::max(u, w)}].push_back(int32_t(f));
-    }
-  auto across = [&](int32_t f, int k) -> int32_t {
-    const int32_t u = mesh.triangles(f, k), w = mesh.triangles(f, (k + 1) % 3);
-    const auto& fs = edge_faces[{std::min(u, w), std::max(u, w)}];
-    if (fs.size() != 2) return -1;
-    return fs[0] == f ? fs[1] : fs[0];
-  };
+  const TriangleGeometry geometry = triangle_geometry(mesh);
+  const std::vector<Vector3d>& normal = geometry.normal;
+  const std::vector<Vector3d>& centroid = geometry.centroid;
+  const std::vector<double>& area = geometry.area;
+  const TriangleNeighbours neighbours(mesh);
+  auto across = [&](int32_t f, int k) { return neighbours.across(f, k); };
 
   const double cos_max = std::cos(options.max_normal_angle_deg * M_PI / 180.0);
   std::vector<RoundedCap> found;
