@@ -1,5 +1,7 @@
 #include "prep/distance_field.h"
 
+#include "common/closest_point_on_triangle.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -16,29 +18,11 @@ namespace {
 using FloatAccessor = openvdb::tree::ValueAccessor<const openvdb::FloatTree, /*IsSafe=*/false>;
 using IndexAccessor = openvdb::tree::ValueAccessor<const openvdb::Int32Tree, /*IsSafe=*/false>;
 
-// Closest point to p on triangle (a, b, c): Ericson, Real-Time Collision Detection, 5.1.5.
+// Closest point to p on triangle (a, b, c) (common/closest_point_on_triangle.h).
 Vector3d closest_point_on_triangle(const Vector3d& p, const Vector3d& a, const Vector3d& b,
                                    const Vector3d& c) {
-  const Vector3d ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0.0 && d2 <= 0.0) return a;
-  const Vector3d bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0.0 && d4 <= d3) return b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) return a + ab * (d1 / (d1 - d3));
-  const Vector3d cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0.0 && d5 <= d6) return c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) return a + ac * (d2 / (d2 - d6));
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0)
-    return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
-  const double denom = va + vb + vc;
-  if (!(std::abs(denom) > 0.0)) return a;  // degenerate triangle
-  const double v = vb / denom, w = vc / denom;
-  return a + ab * v + ac * w;
+  const Vector3d w = closest_point_weights_on_triangle(p, a, b, c);
+  return w[0] * a + w[1] * b + w[2] * c;
 }
 
 }  // namespace

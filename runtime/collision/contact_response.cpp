@@ -1,5 +1,7 @@
 #include "runtime/collision/contact_response.h"
 
+#include "common/closest_point_on_triangle.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -11,47 +13,12 @@ namespace vessel::collision {
 
 void closest_point_on_triangle(const double* p, const double* a, const double* b, const double* c,
                                double* q, double* w) {
-  double ab[3], ac[3], ap[3];
+  using V = Eigen::Map<const Eigen::Vector3d>;
+  const Eigen::Vector3d weights = closest_point_weights_on_triangle(V(p), V(a), V(b), V(c));
   for (int k = 0; k < 3; ++k) {
-    ab[k] = b[k] - a[k];
-    ac[k] = c[k] - a[k];
-    ap[k] = p[k] - a[k];
+    w[k] = weights[k];
+    q[k] = weights[0] * a[k] + weights[1] * b[k] + weights[2] * c[k];
   }
-  auto dot = [](const double* u, const double* v) { return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]; };
-  auto set = [&](double w0, double w1, double w2) {
-    w[0] = w0;
-    w[1] = w1;
-    w[2] = w2;
-    for (int k = 0; k < 3; ++k) q[k] = w0 * a[k] + w1 * b[k] + w2 * c[k];
-  };
-  const double d1 = dot(ab, ap), d2 = dot(ac, ap);
-  if (d1 <= 0 && d2 <= 0) return set(1, 0, 0);  // vertex region a
-  double bp[3];
-  for (int k = 0; k < 3; ++k) bp[k] = p[k] - b[k];
-  const double d3 = dot(ab, bp), d4 = dot(ac, bp);
-  if (d3 >= 0 && d4 <= d3) return set(0, 1, 0);  // vertex region b
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) {  // edge region ab
-    const double v = d1 / (d1 - d3);
-    return set(1 - v, v, 0);
-  }
-  double cp[3];
-  for (int k = 0; k < 3; ++k) cp[k] = p[k] - c[k];
-  const double d5 = dot(ab, cp), d6 = dot(ac, cp);
-  if (d6 >= 0 && d5 <= d6) return set(0, 0, 1);  // vertex region c
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) {  // edge region ac
-    const double v = d2 / (d2 - d6);
-    return set(1 - v, 0, v);
-  }
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {  // edge region bc
-    const double v = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-    return set(0, 1 - v, v);
-  }
-  const double denom = 1.0 / (va + vb + vc);  // face region
-  const double v = vb * denom, u = vc * denom;
-  return set(1 - v - u, v, u);
 }
 
 ContactResponseState make_contact_response_state(const CollisionScene& scene,

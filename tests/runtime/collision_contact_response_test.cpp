@@ -59,6 +59,18 @@ TEST(ContactResponse, ClosestPointOnTriangleMatchesDenseSampling) {
         ASSERT_GE(dist(p, x), d - 1e-12);
       }
   }
+  // Degenerate triangles (three collinear or coincident corners) give finite weights and a point
+  // on the triangle, never NaN: the response step must stay finite on a collapsed boundary face.
+  const double a[3] = {0, 0, 0}, b[3] = {1, 1, 1}, c[3] = {2, 2, 2}, p[3] = {0.5, 1.5, 0.2};
+  for (const double* corner : {b, a}) {
+    double q[3], w[3];
+    closest_point_on_triangle(p, a, corner, corner == a ? a : c, q, w);
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_TRUE(std::isfinite(w[k]) && std::isfinite(q[k]));
+      EXPECT_GE(w[k], -1e-12);
+    }
+    EXPECT_NEAR(w[0] + w[1] + w[2], 1.0, 1e-12);
+  }
 }
 
 std::vector<const double*> pointers(const std::vector<MatrixX3d>& x) {
