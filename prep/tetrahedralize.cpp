@@ -4,7 +4,10 @@
 // Boost.Graph, inlined into CGAL's feature-polyline splitting, trips g++ 12's
 // -Wmaybe-uninitialized inside <bits/new_allocator.h>. The warning is reported at the header's
 // location, which is included before any push/pop region could cover it, hence file-wide.
+// (clang, used for the sanitizer build, has no such warning and would warn about the pragma.)
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 
 #include "prep/tetrahedralize.h"
 

@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # Builds the project with -fsanitize=address,undefined -fno-sanitize-recover=all (VESSEL_SANITIZE)
 # and runs the whole test suite under it (issue 6). Run by .ci/run after tools/test.sh, whose
-# setup installs the Debian packages (or run tools/setup.sh first; VESSEL_SKIP_APT=1 skips apt).
-#   BUILD_DIR (default build-asan)
-# Flags chosen for CI time (measured in tests/README.md): -O1 (ASan's recommended level; -O0
+# setup installs the other Debian packages (or run tools/setup.sh first). Installs clang-14 and
+# its sanitizer runtimes (libclang-rt-14-dev) with apt-get unless VESSEL_SKIP_APT=1.
+#   BUILD_DIR (default build-asan), SANITIZE_CC / SANITIZE_CXX (default clang-14 / clang++-14)
+# Compiler: Debian's clang 14, the fuzzers' compiler. Measured on the whole project (tests/README.md):
+# it builds the sanitized tree in about half the CPU time of g++ 12 (1101 s vs 2063 s), the
+# CGAL Mesh_3 translation unit in 126 s vs 204 s. Flags chosen for CI time: -O1 (ASan's recommended level; -O0
 # makes the suite several times slower, -O2 compiles CGAL/OpenVDB markedly slower), -g0 (no
 # DWARF: the CGAL translation units' debug info dominates compile and link time; reports still
 # name the functions, from the symbol table), assertions on (no NDEBUG, so Eigen's bounds checks
@@ -12,7 +15,13 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 BUILD_DIR="${BUILD_DIR:-build-asan}"
 JOBS="${JOBS:-$(nproc)}"
-cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+if [ "${VESSEL_SKIP_APT:-0}" != 1 ]; then
+  export DEBIAN_FRONTEND=noninteractive
+  SUDO=""
+  [ "$(id -u)" = 0 ] || SUDO="sudo"
+  $SUDO apt-get install -y --no-install-recommends clang-14 libclang-rt-14-dev
+fi
+CC="${SANITIZE_CC:-clang-14}" CXX="${SANITIZE_CXX:-clang++-14}" cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g0" \
   -DVESSEL_SANITIZE=ON -DVESSEL_BUILD_BENCHMARKS=OFF -DVESSEL_BUILD_TESTS=ON ${CMAKE_ARGS:-}
 cmake --build "$BUILD_DIR" -j"$JOBS"

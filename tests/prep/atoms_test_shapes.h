@@ -163,18 +163,39 @@ inline double signed_volume(const SurfaceMesh& m) {
   return vol;
 }
 
-// Generalized winding number of a closed mesh about p (Jacobson et al. 2013): 1 inside, 0 outside,
-// 1/2 on a face. Independent of CGAL.
-inline double winding_number(const SurfaceMesh& m, const Vec3& p) {
-  double sum = 0;
-  for (Eigen::Index f = 0; f < m.triangles.rows(); ++f) {
-    const Vec3 a = Vec3(m.vertices.row(m.triangles(f, 0))) - p;
-    const Vec3 b = Vec3(m.vertices.row(m.triangles(f, 1))) - p;
-    const Vec3 c = Vec3(m.vertices.row(m.triangles(f, 2))) - p;
-    const double la = a.norm(), lb = b.norm(), lc = c.norm();
-    sum += 2.0 * std::atan2(a.dot(b.cross(c)), la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb);
+// Generalized winding number of a closed mesh (Jacobson et al. 2013): 1 inside, 0 outside,
+// 1/2 on a face. Independent of CGAL. The corners are copied once into a flat array
+// (9 doubles per triangle): the checks call it for thousands of points, and per-call Eigen row
+// gathers dominated the suite's time under the sanitizers.
+class WindingNumber {
+ public:
+  explicit WindingNumber(const SurfaceMesh& m) : corners_(size_t(9 * m.triangles.rows())) {
+    for (Eigen::Index f = 0; f < m.triangles.rows(); ++f)
+      for (int k = 0; k < 3; ++k)
+        for (int d = 0; d < 3; ++d) corners_[size_t(9 * f + 3 * k + d)] = m.vertices(m.triangles(f, k), d);
   }
-  return sum / (4.0 * M_PI);
-}
+
+  double operator()(const Vec3& p) const {
+    const double px = p.x(), py = p.y(), pz = p.z();
+    double sum = 0;
+    for (size_t i = 0; i < corners_.size(); i += 9) {
+      const double* q = corners_.data() + i;
+      const double ax = q[0] - px, ay = q[1] - py, az = q[2] - pz;
+      const double bx = q[3] - px, by = q[4] - py, bz = q[5] - pz;
+      const double cx = q[6] - px, cy = q[7] - py, cz = q[8] - pz;
+      const double la = std::sqrt(ax * ax + ay * ay + az * az), lb = std::sqrt(bx * bx + by * by + bz * bz),
+                   lc = std::sqrt(cx * cx + cy * cy + cz * cz);
+      const double det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx);
+      const double ab = ax * bx + ay * by + az * bz, bc = bx * cx + by * cy + bz * cz, ca = cx * ax + cy * ay + cz * az;
+      sum += 2.0 * std::atan2(det, la * lb * lc + ab * lc + bc * la + ca * lb);
+    }
+    return sum / (4.0 * M_PI);
+  }
+
+ private:
+  std::vector<double> corners_;  // corner coordinates of each triangle, mm (ntri x 3 corners x 3)
+};
+
+inline double winding_number(const SurfaceMesh& m, const Vec3& p) { return WindingNumber(m)(p); }
 
 }  // namespace vessel::test

@@ -60,6 +60,7 @@ inline Checked check_spokes(const SurfaceMesh& surface, const PlacedMedialAtoms&
   Checked out;
   EXPECT_EQ(spokes.vertex.size(), nvert);
   EXPECT_EQ(spokes.atom.size(), nvert);
+  const WindingNumber winding_number(surface);
   std::set<int32_t> vertices(spokes.vertex.data(), spokes.vertex.data() + spokes.vertex.size());
   EXPECT_EQ(Eigen::Index(vertices.size()), nvert) << "a node has no spoke or two";
   EXPECT_EQ(*vertices.begin(), 0);
@@ -105,7 +106,7 @@ inline Checked check_spokes(const SurfaceMesh& surface, const PlacedMedialAtoms&
       bool outside = false;
       for (int k = 0; k < samples; ++k) {
         const double t = (k + 0.5) / double(samples);
-        if (winding_number(surface, b + t * (c - b)) < 0.5) {
+        if (winding_number(b + t * (c - b)) < 0.5) {
           ++out.outside_samples;
           outside = true;
         }
