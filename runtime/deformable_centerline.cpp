@@ -225,6 +225,14 @@ int32_t advance_centerline(const CenterlineModel& model, CenterlineState& state,
   if (!(dt > 0) || !std::isfinite(dt)) return 0;
   if (refresh_frames) update_atom_frames(model, state);
   update_angular_targets(model, state);
+  if (model.options.centerline_integrator == CenterlineIntegrator::implicit_euler) {
+    advance_centerline_implicit(model, state, dt);
+    update_angular_angles(model, state);
+    state.substeps += 1;
+    state.last_substeps = 1;
+    guard_centerline(model, state);
+    return 1;
+  }
   // The bound uses the current configuration: evaluate the forces (the first substep's) first.
   // It is re-evaluated every kReboundEvery substeps, because a large step can change the
   // stiffness a lot (compressed arms stiffen the angular springs).
@@ -308,6 +316,9 @@ int32_t distribute_global_forces(const CenterlineModel& model, CenterlineState& 
 void build_dal(const CenterlineModel& model, CenterlineState& state, const Vec3& direction) {
   release_dal(model, state);
   const double len = direction.norm();
+  state.solver_pattern_dirty = true;
+  state.factor_valid = false;
+  state.history_valid = false;
   if (!(len > 0) || !std::isfinite(len)) return;
   const Vec3 f = direction / len;
   state.dal_direction = f;
@@ -379,6 +390,9 @@ void build_dal(const CenterlineModel& model, CenterlineState& state, const Vec3&
 }
 
 void release_dal(const CenterlineModel& model, CenterlineState& state) {
+  state.solver_pattern_dirty = true;
+  state.factor_valid = false;
+  state.history_valid = false;
   state.dal_active = false;
   state.ndal_spring = 0;
   state.dal_direction.setZero();

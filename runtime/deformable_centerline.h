@@ -2,18 +2,27 @@
 // joined by springs (eq. (1)), angular springs (kernels/angular_spring.h), return springs
 // (kernels/return_spring.h) and dynamic assistant lines (DALs, Fig. 2(B)).
 //
-// Integrator: semi-implicit (symplectic) Euler with substeps and implicit mass damping,
-//   v ← (v + h M⁻¹ f(x)) / (1 + h d),   x ← x + h v,
-// with the substep h = safety · 2/ω̂ and ω̂² a Gershgorin bound on the largest eigenvalue of
-// M⁻¹K, recomputed from the current configuration at every call. The system is small (tens of
-// atoms, a few hundred springs with a DAL), so a force evaluation costs well under a
-// microsecond and substepping is cheaper than a linear solve; it is exact for the nonlinear
-// angular springs (no Hessian needed), deterministic, and stable for any caller dt because the
-// number of substeps follows dt (up to MMOptions::max_substeps). Measured figures are in
-// /work/notes/mm.md.
+// Integrators (MMOptions::centerline_integrator):
+// - implicit_euler (default): one linearised implicit step per call (backward Euler, then BDF2
+//   once the run has a history: MMOptions::centerline_bdf2),
+//     (M (1 + h d) + h² K) v⁺ = M v + h f,  x⁺ = x + h v⁺   (backward Euler),
+//   solved directly by a block profile LDLᵀ in a preallocated buffer, with a lagged Jacobian
+//   (runtime/centerline_implicit.cpp says how the unknowns are ordered, why the profile is
+//   narrow and when K is refreshed). Stable for any dt; one force evaluation and one solve per
+//   call whatever dt is.
+// - substepped_explicit: semi-implicit (symplectic) Euler with substeps and implicit mass damping,
+//     v ← (v + h M⁻¹ f(x)) / (1 + h d),   x ← x + h v,
+//   with the substep h = safety · 2/ω̂ and ω̂² a Gershgorin bound on the largest eigenvalue of
+//   M⁻¹K, recomputed from the current configuration. Exact for the nonlinear springs (no
+//   Hessian) and stable for any caller dt because the number of substeps follows dt (up to
+//   MMOptions::max_substeps), but its cost grows with dt (~17 substeps per ms on the artificial
+//   vessel). Kept as the accurate reference the implicit step is tested against.
+// Measured figures: runtime/README.md (MM-Model, Integrator) and /work/notes/mmspeed.md.
 //
 // None of these functions allocates or throws.
 #pragma once
+
+#include <vector>
 
 #include "runtime/mm_model.h"
 
@@ -30,13 +39,23 @@ void update_angular_angles(const CenterlineModel& model, CenterlineState& state)
 // The stable explicit substep at the current configuration, s (safety factor applied).
 double centerline_stable_substep(const CenterlineModel& model, const CenterlineState& state);
 
-// Advances the centerline by dt with as many substeps as stability needs. Returns the number
-// of substeps taken. Applies the blow-up guard afterwards. The directional angular springs aim
+// Advances the centerline by dt: one implicit step, or as many explicit substeps as stability
+// needs (MMOptions::centerline_integrator). Returns the number of (sub)steps taken. Applies the blow-up guard afterwards. The directional angular springs aim
 // at their rest binormals turned by the hub frames (state.atom_rotation), which are held for
 // the whole call: refreshed first from the current positions when refresh_frames is set
 // (mm_step passes false, its last reconstruction having just computed them).
 int32_t advance_centerline(const CenterlineModel& model, CenterlineState& state, double dt,
                            bool refresh_frames = true);
+
+// One linearised backward Euler step of length h (the implicit integrator, without frames,
+// angles or the guard: advance_centerline does those).
+void advance_centerline_implicit(const CenterlineModel& model, CenterlineState& state, double h);
+
+// Build time (allocates): the solve order of the atoms (reverse Cuthill–McKee over springs and
+// angular-spring ends) and the profile size with every virtual atom and DAL spring live, for
+// CenterlineModel::solve_order and envelope_capacity (solve_order must be set first).
+std::vector<int32_t> centerline_solve_order(const CenterlineModel& model);
+int32_t centerline_envelope_capacity(const CenterlineModel& model);
 
 // Atom frames carried along the centerline (state.tangent, state.atom_rotation; see
 // CenterlineModel::frame_order): discrete parallel transport over the spanning tree of the

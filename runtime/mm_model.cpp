@@ -518,6 +518,13 @@ CenterlineModel build_centerline_model(const Package& package, const MMOptions& 
   m.ndal_spring_capacity = 2 * (natom + 3 * nspring);
   m.dal_spring_stiffness = options.dal_stiffness_factor * m.material.centerline_stiffness_mN_per_mm;
 
+  // ---- implicit step: solve order and profile capacity (runtime/centerline_implicit.cpp) ----
+  {
+    const std::vector<int32_t> order = centerline_solve_order(m);
+    m.solve_order = Eigen::Map<const VectorXi>(order.data(), Eigen::Index(order.size()));
+    m.envelope_capacity = centerline_envelope_capacity(m);
+  }
+
   // ---- blow-up guard ----
   if (options.blowup_distance_mm > 0) {
     m.blowup_distance_mm = options.blowup_distance_mm;
@@ -556,6 +563,18 @@ CenterlineState make_centerline_state(const CenterlineModel& model) {
   s.spoke_coef_tb.setZero(model.nspoke);
   s.spoke_coef_t.setZero(model.nspoke);
   s.spoke_respaced.assign(model.nspoke, 0);
+  s.node_slot.setConstant(nnode, -1);
+  s.slot_first.setZero(nnode);
+  s.slot_start.setZero(nnode + 1);
+  s.solver_envelope.setZero(std::max(model.envelope_capacity, 1));
+  s.solver_rhs.setZero(3 * nnode);
+  s.stiffness_times_velocity.setZero(nnode, 3);
+  s.solver_stiffness.setZero(std::max(model.envelope_capacity, 1));
+  s.factor_position.setZero(nnode, 3);
+  s.previous_position.setZero(nnode, 3);
+  s.previous_velocity.setZero(nnode, 3);
+  s.stepped_position.setZero(nnode, 3);
+  s.element_block.setConstant(3 * model.nspring + 6 * model.nangular + 3 * model.ndal_spring_capacity + nnode, -1);
   reset_centerline_state(model, s);
   return s;
 }
@@ -575,6 +594,9 @@ void reset_centerline_state(const CenterlineModel& model, CenterlineState& state
   }
   state.global_mode = false;
   state.asleep = true;
+  state.solver_pattern_dirty = true;
+  state.factor_valid = false;
+  state.history_valid = false;
   // Both mechanisms' axes at rest, then the configured reconstruction.
   update_spoke_axes(model, state, Reconstruction::basic);
   reconstruct_surface(model, state);

@@ -42,8 +42,24 @@ enum class Reconstruction : uint8_t {
   advanced = 1,  // theta = lambda theta_i, spokes turn about the tangents, crossings re-spaced
 };
 
+// How the deformable centerline is integrated (runtime/deformable_centerline.h).
+enum class CenterlineIntegrator : uint8_t {
+  implicit_euler = 0,      // one linearised backward Euler step per call, profile LDLᵀ (default)
+  substepped_explicit = 1, // semi-implicit Euler with stability-bounded substeps (session 1-2 default)
+};
+
 struct MMOptions {
   Reconstruction reconstruction = Reconstruction::advanced;
+  CenterlineIntegrator centerline_integrator = CenterlineIntegrator::implicit_euler;
+  // Implicit step (runtime/centerline_implicit.cpp): second-order BDF2 after the first step of a
+  // run (default; backward Euler, the first step's scheme, damps the slow bending modes visibly at
+  // dt = 1 ms); and the lagged Jacobian: the stiffness matrix is re-assembled and re-factorized
+  // only when a spring (or DAL spring) has turned or stretched by more than this fraction of its
+  // rest length since the last factorization, scaled down by min(1, m/(k h²)) for stiff springs
+  // (0 = every step), or when the pattern or the step changed. (0.2 was measured too loose:
+  // Stability.TimeStepsFrom1e4To1over30 then saw 2.1% between dt = 1e-4 and 1e-3 s.)
+  bool centerline_bdf2 = true;
+  double jacobian_refresh_strain = 0.1;
   bool respace_crossings = true;  // advanced only: the paper's V1/V2 re-spacing of crossed spokes
 
   // Dynamic assistant lines (paper section 2.1, Fig. 2(B)).
@@ -54,7 +70,8 @@ struct MMOptions {
   double dal_rebuild_angle_rad = 0.35;    // rebuild the DAL when the force direction turns more
   int32_t dal_reach_springs = 8;          // DAL spans atoms within this many springs of a loaded atom; 0 = all
 
-  // Explicit substepping (semi-implicit Euler, see deformable_centerline.h).
+  // Explicit substepping (semi-implicit Euler, see deformable_centerline.h), when
+  // centerline_integrator is substepped_explicit.
   double substep_safety = 0.8;  // fraction of the Gershgorin bound on the critical step (0.95
                                 // measured: the artificial vessel released after GF(400) kept
                                 // 0.8 mm of 12 mm after 4 s, so the margin is needed)
@@ -135,6 +152,12 @@ struct CenterlineModel {
   VectorXd return_stiffness;  // mN/mm (natom); 0 = none
   double damping_per_s = 0;   // mass-proportional damping of eq. (1), d_i = damping m_i, 1/s
 
+  // ---- implicit step (runtime/centerline_implicit.cpp): unknowns ordered atom by atom along
+  // solve_order (reverse Cuthill–McKee over springs and angular-spring ends), each atom's live
+  // virtual atoms first, so the matrix is a narrow profile ----
+  VectorXi solve_order;        // atoms in solve order (natom)
+  int32_t envelope_capacity = 0;  // profile values (9 per 3x3 block) with every node and DAL spring live
+
   // ---- DAL capacity (fixed: no allocation when a DAL is built) ----
   int32_t nvirtual_capacity = 0;    // 2 natom
   int32_t ndal_spring_capacity = 0; // 2 (natom + 3 nspring)
@@ -198,6 +221,35 @@ struct CenterlineState {
   VectorXd dal_rest_length;    // mm (ndal_spring_capacity)
   VectorXi dal_hops;           // scratch: springs from the nearest loaded atom (natom)
   VectorXi dal_queue;          // scratch: breadth-first queue (natom)
+
+  // Implicit step (profile LDLᵀ, runtime/centerline_implicit.cpp). The pattern (which nodes
+  // are unknowns, the profile) is rebuilt when solver_pattern_dirty (a DAL was built or dropped).
+  bool solver_pattern_dirty = true;
+  int32_t nslot = 0;         // unknowns: one 3-vector (block row) per live, unpinned node
+  VectorXi node_slot;        // block row of each node, -1 if not an unknown (natom + nvirtual_capacity)
+  VectorXi slot_first;       // first block column of each block row's profile (natom + nvirtual_capacity)
+  VectorXi slot_start;       // first block of each block row in solver_envelope (natom + nvirtual_capacity + 1)
+  VectorXd solver_envelope;  // the matrix M (1 + h d) + h² K in 3x3 blocks, then its LDLᵀ factor (envelope_capacity)
+  VectorXd solver_rhs;       // right-hand side, then Δv, per block row, mm/s (3 (natom + nvirtual_capacity))
+  MatrixX3d stiffness_times_velocity;  // scratch: K v per node, mN/s (natom + nvirtual_capacity) x 3
+  // Where each element's 3x3 blocks go in solver_envelope, set with the pattern: (9 block
+  // index) << 1 | transposed, -1 when a node is not an unknown. Centerline spring s: 3 s + (ii,
+  // jj, ij); angular spring g: 3 nspring + 6 g + (aa, bb, cc, ba, ca, cb); DAL spring s:
+  // 3 nspring + 6 nangular + 3 s + (ii, jj, ij); node i's diagonal block:
+  // 3 nspring + 6 nangular + 3 ndal_spring_capacity + i.
+  // (3 nspring + 6 nangular + 3 ndal_spring_capacity + natom + nvirtual_capacity)
+  VectorXi element_block;
+  VectorXd solver_stiffness;  // K at the last assembly, same profile (envelope_capacity)
+  MatrixX3d factor_position;  // node positions K was assembled at, mm (natom + nvirtual_capacity) x 3
+  double factor_h = 0;        // h' of the factor M (1 + h' d) + h'² K (h, or 2h/3 for BDF2), s
+  bool factor_valid = false;  // solver_envelope holds the factor of K at factor_position and factor_h
+  MatrixX3d previous_position;  // x_{n-1} for BDF2, mm (natom + nvirtual_capacity) x 3
+  MatrixX3d previous_velocity;  // v_{n-1}, mm/s (same)
+  MatrixX3d stepped_position;   // x_n as the last implicit step left it (anything else restarts BDF2) (same)
+  double previous_h = 0;        // dt of the last implicit step, s
+  bool history_valid = false;   // previous_* belong to this run (same pattern, same dt)
+  int64_t refactorizations = 0;  // assemblies + factorizations of the implicit matrix (never reset)
+  int64_t pivot_fixes = 0;   // non-SPD pivot blocks replaced (0 on an SPD matrix; counted, never reset)
 
   // Atom frames as moved by the centerline (computed by the reconstruction).
   MatrixX3d tangent;  // current tangent of each atom (natom x 3)

@@ -12,6 +12,7 @@ target_sources(vessel_runtime PRIVATE
 target_sources(vessel_runtime PRIVATE
   mm_model.cpp
   deformable_centerline.cpp
+  centerline_implicit.cpp
   surface_reconstruction.cpp
 )
 

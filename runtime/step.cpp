@@ -105,7 +105,12 @@ void step_mm(const Model& model, State& state, const Inputs& inputs, double dt) 
       local_forced = local_forced || f.force_mN.squaredNorm() > 0.0;
     }
   run_mass_spring(model, local, state.mm_local, inputs, identity, local_forced, dt, state.stats);
-  mm_step(mm, state.mm, forces, dt, state.mm_local.position, state.surface);
+  // A sleeping local part sits exactly at rest (update_sleep snaps it): no local displacement to
+  // compose, so the surface is the reconstruction itself (saves a pass over every node).
+  if (state.mm_local.asleep)
+    mm_step(mm, state.mm, forces, dt, state.surface);
+  else
+    mm_step(mm, state.mm, forces, dt, state.mm_local.position, state.surface);
 }
 
 }  // namespace

@@ -71,6 +71,7 @@ TEST(MMCenterline, EnergyIsConservedWithoutDamping) {
   Package pkg = mm_test::make_fixture_package(mm_test::straight_centerline(15));
   pkg.material->damping_per_s = 0.0;
   MMOptions opt;
+  opt.centerline_integrator = CenterlineIntegrator::substepped_explicit;  // backward Euler damps by design
   opt.substep_safety = 0.2;  // symplectic Euler's energy error is O(h omega): keep it small
   const CenterlineModel m = build_centerline_model(pkg, opt);
   CenterlineState s = make_centerline_state(m);
@@ -146,9 +147,12 @@ TEST(MMCenterline, StableFromTinyToLargeStepsAndForces) {
 
 TEST(MMCenterline, SameMotionWhateverTheTimeStep) {
   // Substepping makes the result nearly independent of the caller's dt (the substep follows
-  // stability, not dt): the deflection after 0.2 s agrees within a few percent.
+  // stability, not dt): the deflection after 0.2 s agrees within a few percent. (The implicit
+  // step's dependence on dt is tested in mm_implicit_test.cpp.)
   const Package pkg = mm_test::make_fixture_package(mm_test::straight_centerline(21));
-  const CenterlineModel m = build_centerline_model(pkg);
+  MMOptions opt;
+  opt.centerline_integrator = CenterlineIntegrator::substepped_explicit;
+  const CenterlineModel m = build_centerline_model(pkg, opt);
   double ref = -1;
   for (double dt : {1e-4, 1.0 / 30}) {
     CenterlineState s = make_centerline_state(m);
@@ -170,8 +174,10 @@ TEST(MMCenterline, ReturnsToRestWhenTheLoadIsRemoved) {
 }
 
 // Issue 4's stiffness ratio of 1e4, on the centerline: every other centerline spring 1e4 times
-// stiffer. The explicit substep follows the stiffest element (h ∝ 1/sqrt(k)), so this costs
-// ~100 times more substeps, but stays finite, bounded and returns to rest.
+// stiffer. Stays finite, bounded and returns to rest. (With the substepped integrator the substep
+// follows the stiffest element, ~100 times more substeps; with the implicit one the lagged
+// Jacobian's tolerance shrinks with m/(k h²), so it is refreshed nearly every step here: with a
+// plain 5% strain tolerance this test kept 1.9 mm of 8.8 mm ringing after release.)
 TEST(MMCenterline, StiffnessRatioOf1e4BetweenSprings) {
   const Package pkg = mm_test::make_fixture_package(mm_test::curved_centerline(11), {8, 1, true, 0.5});
   CenterlineModel m = build_centerline_model(pkg);

@@ -15,4 +15,5 @@ vessel_add_test(mm_centerline_test SOURCES mm_centerline_test.cpp LIBS vessel_ru
 vessel_add_test(mm_switching_test SOURCES mm_switching_test.cpp LIBS vessel_runtime)
 vessel_add_test(mm_reconstruction_test SOURCES mm_reconstruction_test.cpp LIBS vessel_runtime)
 vessel_add_test(mm_artificial_test SOURCES mm_artificial_test.cpp LIBS vessel_scenes)
+vessel_add_test(mm_implicit_test SOURCES mm_implicit_test.cpp LIBS vessel_scenes)
 vessel_add_test(solver_accuracy_test SOURCES solver_accuracy_test.cpp LIBS vessel_scenes)

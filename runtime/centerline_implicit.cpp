@@ -1,0 +1,516 @@
+// The implicit step of the deformable centerline (MMOptions::centerline_integrator =
+// implicit_euler, the default): one linearised implicit step per call, as the mass-spring models
+// do (Baraff and Witkin 1998), but solved directly, since the system is small and narrow.
+// Backward Euler on the first step of a run, then BDF2 (MMOptions::centerline_bdf2):
+//
+//   backward Euler: (M (1 + h d) + h² K) v⁺ = M v + h f(x),                 x⁺ = x + h v⁺
+//   BDF2 (h' = 2h/3): (M (1 + h' d) + h'² K) v⁺ = M v̂ + h' (f(x) − K (x − x₋)/3),
+//                     v̂ = (4 v − v₋)/3,  x⁺ = (4 x − x₋)/3 + h' v⁺
+//
+// f the centerline's forces (springs eq. (1), angular, return and DAL springs, the global load),
+// d the mass-proportional damping of eq. (1) and K a positive semi-definite approximation of
+// −∂f/∂x: each spring's k [n nᵀ + max(0, 1 − l0/l)(I − n nᵀ)] (the compressive transverse term
+// dropped, as in runtime/integrator.cpp), the Gauss–Newton part k JᵀJ of each angular spring
+// (J = ∂kb/∂x for the directional form, ∂cos φ/∂x for the cosine form; the residual's curvature
+// term dropped) and k_r I for each return spring. The matrix is symmetric positive definite.
+//
+// Ordering and solver: one 3-vector unknown (a 3x3 block row) per live, unpinned node, grouped
+// atom by atom along CenterlineModel::solve_order (a reverse Cuthill–McKee order of the atom
+// graph whose edges are the springs and the ends of the angular springs), each atom's live
+// virtual atoms before it. An element couples only atoms at most two springs apart, so a block
+// row's profile reaches back at most about two atom groups. A block profile LDLᵀ
+// (kernels/profile_ldlt.h) has no fill outside that profile, so the factor lives in a buffer
+// sized once (CenterlineModel::envelope_capacity, the profile with every virtual atom live). The
+// pattern (which nodes are unknowns, the profile, where each element's blocks go) is rebuilt
+// only when a DAL is built or dropped (CenterlineState::solver_pattern_dirty).
+//
+// Lagged Jacobian: K is re-assembled and the matrix re-factorized only when some spring has moved
+// more than its tolerance since the last assembly (jacobian_is_stale) or h' changed; the forces
+// f(x) are exact every step, so equilibria are exact. No allocation, no throw.
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "runtime/deformable_centerline.h"
+#include "runtime/kernels/angular_spring.h"
+#include "runtime/kernels/profile_ldlt.h"
+#include "runtime/kernels/spring.h"
+
+namespace vessel::runtime {
+
+namespace {
+
+// The live unknowns (one 3x3 block row per live, unpinned node) and the block profile for the
+// given node masses and DAL springs. node_slot (nnode), first (nnode), start (nnode + 1).
+// Returns the number of block rows; start[nslot] is the profile size in blocks. No allocation.
+int32_t build_pattern(const CenterlineModel& model, const double* node_inv_mass, bool dal_active,
+                      const int32_t* dal_pairs, int32_t ndal, int32_t* node_slot, int32_t* first, int32_t* start) {
+  const int32_t nnode = model.natom + model.nvirtual_capacity;
+  for (int32_t i = 0; i < nnode; ++i) node_slot[i] = -1;
+  int32_t nslot = 0;
+  for (int32_t o = 0; o < model.natom; ++o) {
+    const int32_t a = model.solve_order[o];
+    if (dal_active)
+      for (int side = 0; side < 2; ++side) {
+        const int32_t v = model.natom + 2 * a + side;
+        if (node_inv_mass[v] > 0) node_slot[v] = nslot++;
+      }
+    if (node_inv_mass[a] > 0) node_slot[a] = nslot++;
+  }
+  for (int32_t r = 0; r < nslot; ++r) first[r] = r;
+  auto couple = [&](int32_t p, int32_t q) {
+    const int32_t sp = node_slot[p], sq = node_slot[q];
+    if (sp < 0 || sq < 0) return;
+    const int32_t hi = std::max(sp, sq);
+    first[hi] = std::min(first[hi], std::min(sp, sq));
+  };
+  for (int32_t s = 0; s < model.nspring; ++s) couple(model.spring_atoms(s, 0), model.spring_atoms(s, 1));
+  for (int32_t g = 0; g < model.nangular; ++g) {
+    const int32_t a = model.angular_atoms(g, 0), b = model.angular_atoms(g, 1), c = model.angular_atoms(g, 2);
+    couple(a, b);
+    couple(b, c);
+    couple(a, c);
+  }
+  if (dal_active)
+    for (int32_t s = 0; s < ndal; ++s) couple(dal_pairs[2 * s], dal_pairs[2 * s + 1]);
+  start[0] = 0;
+  for (int32_t r = 0; r < nslot; ++r) start[r + 1] = start[r] + (r - first[r] + 1);
+  return nslot;
+}
+
+using Vec3 = Eigen::Vector3d;
+using Mat3 = Eigen::Matrix3d;
+
+inline Vec3 node(const double* x, int32_t i) { return Vec3(x[3 * i], x[3 * i + 1], x[3 * i + 2]); }
+inline void add3(double* f, int32_t i, const Vec3& v) { f[3 * i] += v[0]; f[3 * i + 1] += v[1]; f[3 * i + 2] += v[2]; }
+inline Mat3 cross_matrix(const Vec3& v) {
+  Mat3 m;
+  m << 0, -v[2], v[1], v[2], 0, -v[0], -v[1], v[0], 0;
+  return m;
+}
+
+// Block location code of element_block for the block (rows of node p, columns of node q).
+inline int32_t block_code(const int32_t* node_slot, const int32_t* first, const int32_t* start, int32_t p, int32_t q) {
+  const int32_t sp = node_slot[p], sq = node_slot[q];
+  if (sp < 0 || sq < 0) return -1;
+  if (sp >= sq) return (9 * (start[sp] + sq - first[sp])) << 1;
+  return ((9 * (start[sq] + sp - first[sq])) << 1) | 1;
+}
+
+// Adds scale · B (B(i, j) = b[3 i + j]) at a block code (transposed when the code says so).
+inline void add_block(double* blocks, int32_t code, const double* b, double scale) {
+  if (code < 0) return;
+  double* out = blocks + (code >> 1);
+  if (code & 1) {
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) out[3 * i + j] += scale * b[3 * j + i];
+  } else {
+    for (int k = 0; k < 9; ++k) out[k] += scale * b[k];
+  }
+}
+
+// A spring of eq. (1) between nodes i and j: force into f, K (v_i − v_j) into kv, h² K into its
+// three blocks (ii, jj, ij; K symmetric so no transposition is needed).
+inline void spring_element(const double* x, const double* v, double* f, double* kv, double* blocks,
+                           const int32_t* code, double h2, int32_t i, int32_t j, double k, double l0) {
+  const double d0 = x[3 * i] - x[3 * j], d1 = x[3 * i + 1] - x[3 * j + 1], d2 = x[3 * i + 2] - x[3 * j + 2];
+  const double length = std::sqrt(d0 * d0 + d1 * d1 + d2 * d2);
+  if (!(length > kernels::kDegenerateLengthMm)) return;
+  const double inv = 1.0 / length;
+  const double n[3] = {d0 * inv, d1 * inv, d2 * inv};
+  const double c = -k * (length - l0) * inv;
+  f[3 * i] += c * d0, f[3 * i + 1] += c * d1, f[3 * i + 2] += c * d2;
+  f[3 * j] -= c * d0, f[3 * j + 1] -= c * d1, f[3 * j + 2] -= c * d2;
+  const double alpha = std::max(0.0, 1.0 - l0 * inv);  // transverse term, tension only
+  const double axial = k * (1.0 - alpha), transverse = k * alpha;
+  // K = axial n nᵀ + transverse I.
+  const double dv[3] = {v[3 * i] - v[3 * j], v[3 * i + 1] - v[3 * j + 1], v[3 * i + 2] - v[3 * j + 2]};
+  const double ndv = axial * (n[0] * dv[0] + n[1] * dv[1] + n[2] * dv[2]);
+  double b[9];
+  for (int r = 0; r < 3; ++r) {
+    const double w = ndv * n[r] + transverse * dv[r];
+    kv[3 * i + r] += w;
+    kv[3 * j + r] -= w;
+    for (int q = 0; q < 3; ++q) b[3 * r + q] = h2 * axial * n[r] * n[q];
+    b[4 * r] += h2 * transverse;
+  }
+  if (code[0] >= 0) { double* o = blocks + (code[0] >> 1); for (int q = 0; q < 9; ++q) o[q] += b[q]; }
+  if (code[1] >= 0) { double* o = blocks + (code[1] >> 1); for (int q = 0; q < 9; ++q) o[q] += b[q]; }
+  if (code[2] >= 0) { double* o = blocks + (code[2] >> 1); for (int q = 0; q < 9; ++q) o[q] -= b[q]; }
+}
+
+// An angular spring on (a, b, c) with the 3x9 Jacobian J = [Ja Jb Jc] of its residual and
+// Gauss–Newton stiffness k JᵀJ: k Jᵀ(J v) into kv, h² k JᵀJ into its six blocks (aa, bb, cc, ba,
+// ca, cb).
+inline void gauss_newton_element(const double* v, double* kv, double* blocks, const int32_t* code, double h2,
+                                 const int32_t (&n)[3], const Mat3 (&jac)[3], double k) {
+  const Vec3 jv = jac[0] * node(v, n[0]) + jac[1] * node(v, n[1]) + jac[2] * node(v, n[2]);
+  for (int p = 0; p < 3; ++p) add3(kv, n[p], k * (jac[p].transpose() * jv));
+  constexpr int kPairs[6][2] = {{0, 0}, {1, 1}, {2, 2}, {1, 0}, {2, 0}, {2, 1}};
+  for (int e = 0; e < 6; ++e) {
+    if (code[e] < 0) continue;
+    const Eigen::Matrix<double, 3, 3, Eigen::RowMajor> jtj = jac[kPairs[e][0]].transpose() * jac[kPairs[e][1]];
+    add_block(blocks, code[e], jtj.data(), h2 * k);
+  }
+}
+
+// Directional angular spring (kernels::directional_angular_force): its force, and
+// J = ∂kb/∂x: with J1 = ∂kb/∂e1 = −(2/D)[e2]× − kb ∂D/∂e1ᵀ/D and J2 = ∂kb/∂e2 = (2/D)[e1]× −
+// kb ∂D/∂e2ᵀ/D, Ja = −J1, Jb = J1 − J2, Jc = J2.
+inline void directional_element(const double* x, const double* v, double* f, double* kv, double* blocks,
+                                const int32_t* code, double h2, int32_t a, int32_t b, int32_t c, double k,
+                                const Vec3& target) {
+  const Vec3 e1 = node(x, b) - node(x, a), e2 = node(x, c) - node(x, b);
+  const double l1 = e1.norm(), l2 = e2.norm();
+  if (!(l1 > kernels::kAngularDegenerateArmMm) || !(l2 > kernels::kAngularDegenerateArmMm)) return;
+  const Vec3 cr = e1.cross(e2);
+  const double raw = l1 * l2 + e1.dot(e2);
+  const bool floored = raw < kernels::kFoldFloor * l1 * l2;
+  const double den = floored ? kernels::kFoldFloor * l1 * l2 : raw;
+  const Vec3 kb = (2.0 / den) * cr;
+  const Vec3 r = kb - target;
+  const double kr = kb.dot(r);
+  const Vec3 dd1 = floored ? Vec3(kernels::kFoldFloor * l2 / l1 * e1) : Vec3(l2 / l1 * e1 + e2);
+  const Vec3 dd2 = floored ? Vec3(kernels::kFoldFloor * l1 / l2 * e2) : Vec3(l1 / l2 * e2 + e1);
+  const Vec3 g1 = (k / den) * (2.0 * e2.cross(r) - dd1 * kr);
+  const Vec3 g2 = (-k / den) * (2.0 * e1.cross(r) + dd2 * kr);
+  add3(f, a, g1);
+  add3(f, b, g2 - g1);
+  add3(f, c, -g2);
+  const Mat3 j1 = (-2.0 / den) * cross_matrix(e2) - (1.0 / den) * kb * dd1.transpose();
+  const Mat3 j2 = (2.0 / den) * cross_matrix(e1) - (1.0 / den) * kb * dd2.transpose();
+  const int32_t nodes[3] = {a, b, c};
+  const Mat3 jac[3] = {-j1, j1 - j2, j2};
+  gauss_newton_element(v, kv, blocks, code, h2, nodes, jac, k);
+}
+
+// Cosine angular spring (kernels::cosine_angular_force): force and the rank-one Gauss–Newton
+// stiffness (k/s0²) ∇cos ∇cosᵀ.
+inline void cosine_element(const double* x, const double* v, double* f, double* kv, double* blocks,
+                           const int32_t* code, double h2, int32_t a, int32_t b, int32_t c, double k, double phi0) {
+  const Vec3 pa = node(x, a) - node(x, b), pc = node(x, c) - node(x, b);
+  const double la = pa.norm(), lc = pc.norm();
+  if (!(la > kernels::kAngularDegenerateArmMm) || !(lc > kernels::kAngularDegenerateArmMm)) return;
+  const Vec3 ua = pa / la, uc = pc / lc;
+  const double cosphi = ua.dot(uc);
+  const double s0 = std::max(std::sin(phi0) * std::sin(phi0), 0.01);
+  const double ks = k / s0;
+  const Vec3 ga = (uc - cosphi * ua) / la, gc = (ua - cosphi * uc) / lc, gb = -ga - gc;
+  const double m = -ks * (cosphi - std::cos(phi0));
+  add3(f, a, m * ga);
+  add3(f, b, m * gb);
+  add3(f, c, m * gc);
+  // Rank one: J has the single row ∇cos, stored as the first row of each 3x3 block.
+  const int32_t nodes[3] = {a, b, c};
+  Mat3 jac[3] = {Mat3::Zero(), Mat3::Zero(), Mat3::Zero()};
+  jac[0].row(0) = ga.transpose();
+  jac[1].row(0) = gb.transpose();
+  jac[2].row(0) = gc.transpose();
+  gauss_newton_element(v, kv, blocks, code, h2, nodes, jac, ks);
+}
+
+// Block codes of every element (CenterlineState::element_block) for the current pattern.
+void locate_element_blocks(const CenterlineModel& model, CenterlineState& state) {
+  const int32_t* slot = state.node_slot.data();
+  const int32_t* first = state.slot_first.data();
+  const int32_t* start = state.slot_start.data();
+  int32_t* code = state.element_block.data();
+  auto pair3 = [&](int32_t* out, int32_t i, int32_t j) {
+    out[0] = block_code(slot, first, start, i, i);
+    out[1] = block_code(slot, first, start, j, j);
+    out[2] = block_code(slot, first, start, i, j);
+  };
+  for (int32_t s = 0; s < model.nspring; ++s) pair3(code + 3 * s, model.spring_atoms(s, 0), model.spring_atoms(s, 1));
+  int32_t* ang = code + 3 * model.nspring;
+  for (int32_t g = 0; g < model.nangular; ++g) {
+    const int32_t n[3] = {model.angular_atoms(g, 0), model.angular_atoms(g, 1), model.angular_atoms(g, 2)};
+    constexpr int kPairs[6][2] = {{0, 0}, {1, 1}, {2, 2}, {1, 0}, {2, 0}, {2, 1}};
+    for (int e = 0; e < 6; ++e) ang[6 * g + e] = block_code(slot, first, start, n[kPairs[e][0]], n[kPairs[e][1]]);
+  }
+  int32_t* dal = ang + 6 * model.nangular;
+  for (int32_t s = 0; s < state.ndal_spring; ++s)
+    pair3(dal + 3 * s, state.dal_spring_nodes(s, 0), state.dal_spring_nodes(s, 1));
+  int32_t* diag = dal + 3 * model.ndal_spring_capacity;
+  for (int32_t i = 0; i < model.natom + model.nvirtual_capacity; ++i) diag[i] = block_code(slot, first, start, i, i);
+}
+
+}  // namespace
+
+std::vector<int32_t> centerline_solve_order(const CenterlineModel& model) {
+  const int32_t n = model.natom;
+  // Atom graph: springs and angular-spring ends (the couplings of the matrix between atoms).
+  std::vector<std::vector<int32_t>> adj(size_t(std::max(n, 0)));
+  auto link = [&](int32_t p, int32_t q) {
+    if (p == q) return;
+    adj[size_t(p)].push_back(q);
+    adj[size_t(q)].push_back(p);
+  };
+  for (int32_t s = 0; s < model.nspring; ++s) link(model.spring_atoms(s, 0), model.spring_atoms(s, 1));
+  for (int32_t g = 0; g < model.nangular; ++g) link(model.angular_atoms(g, 0), model.angular_atoms(g, 2));
+  for (auto& l : adj) {
+    std::sort(l.begin(), l.end());
+    l.erase(std::unique(l.begin(), l.end()), l.end());
+  }
+  // Reverse Cuthill–McKee per connected component, from a pseudo-peripheral atom (the last atom
+  // reached by a breadth-first search, twice).
+  std::vector<int32_t> order, level(size_t(n), -1);
+  std::vector<char> placed(size_t(n), 0);
+  auto bfs_last = [&](int32_t root) {
+    std::fill(level.begin(), level.end(), -1);
+    std::vector<int32_t> queue{root};
+    level[size_t(root)] = 0;
+    for (size_t h = 0; h < queue.size(); ++h)
+      for (int32_t y : adj[size_t(queue[h])])
+        if (level[size_t(y)] < 0) { level[size_t(y)] = level[size_t(queue[h])] + 1; queue.push_back(y); }
+    return queue.back();
+  };
+  for (int32_t seed = 0; seed < n; ++seed) {
+    if (placed[size_t(seed)]) continue;
+    const int32_t start = bfs_last(bfs_last(seed));
+    std::vector<int32_t> component{start};
+    placed[size_t(start)] = 1;
+    for (size_t h = 0; h < component.size(); ++h) {
+      std::vector<int32_t> next;
+      for (int32_t y : adj[size_t(component[h])])
+        if (!placed[size_t(y)]) { placed[size_t(y)] = 1; next.push_back(y); }
+      std::sort(next.begin(), next.end(), [&](int32_t p, int32_t q) {
+        return adj[size_t(p)].size() != adj[size_t(q)].size() ? adj[size_t(p)].size() < adj[size_t(q)].size() : p < q;
+      });
+      component.insert(component.end(), next.begin(), next.end());
+    }
+    order.insert(order.end(), component.rbegin(), component.rend());
+  }
+  return order;
+}
+
+int32_t centerline_envelope_capacity(const CenterlineModel& model) {
+  const int32_t nnode = model.natom + model.nvirtual_capacity;
+  std::vector<double> inv_mass(size_t(nnode), 1.0);
+  // Every DAL spring build_dal can make (CenterlineModel::ndal_spring_capacity).
+  std::vector<int32_t> pairs;
+  auto vnode = [&model](int32_t a, int side) { return model.natom + 2 * a + side; };
+  for (int32_t a = 0; a < model.natom; ++a)
+    for (int side = 0; side < 2; ++side) pairs.insert(pairs.end(), {a, vnode(a, side)});
+  for (int32_t s = 0; s < model.nspring; ++s) {
+    const int32_t i = model.spring_atoms(s, 0), j = model.spring_atoms(s, 1);
+    for (int side = 0; side < 2; ++side)
+      pairs.insert(pairs.end(), {vnode(i, side), vnode(j, side), i, vnode(j, side), j, vnode(i, side)});
+  }
+  std::vector<int32_t> node_slot(static_cast<size_t>(nnode)), first(static_cast<size_t>(nnode)),
+      start(static_cast<size_t>(nnode + 1));
+  const int32_t nslot = build_pattern(model, inv_mass.data(), true, pairs.data(), int32_t(pairs.size() / 2),
+                                      node_slot.data(), first.data(), start.data());
+  return 9 * start[size_t(nslot)];
+}
+
+namespace {
+
+// K (the stiffness approximation, without mass or h) into state.solver_stiffness, at the
+// current positions.
+void assemble_stiffness(const CenterlineModel& model, CenterlineState& state) {
+  const int32_t nnode = state.dal_active ? model.natom + model.nvirtual_capacity : model.natom;
+  double* blocks = state.solver_stiffness.data();
+  const int32_t nvalues = 9 * state.slot_start[state.nslot];
+  for (int32_t k = 0; k < nvalues; ++k) blocks[k] = 0.0;
+  // The element functions also add forces and K v: into scratch, discarded (centerline_forces
+  // computes the step's forces).
+  double* f = state.force.data();
+  double* kv = state.stiffness_times_velocity.data();
+  for (int32_t k = 0; k < 3 * nnode; ++k) f[k] = kv[k] = 0.0;
+  const double* x = state.position.data();
+  const double* v = state.velocity.data();
+  const int32_t* code = state.element_block.data();
+  const int32_t* angular_code = code + 3 * model.nspring;
+  const int32_t* dal_code = angular_code + 6 * model.nangular;
+  const int32_t* diag_code = dal_code + 3 * model.ndal_spring_capacity;
+  const int32_t* ends = model.spring_atoms.data();  // row-major (nspring x 2)
+  for (int32_t s = 0; s < model.nspring; ++s)
+    spring_element(x, v, f, kv, blocks, code + 3 * s, 1.0, ends[2 * s], ends[2 * s + 1], model.spring_stiffness[s],
+                   model.spring_rest_length[s]);
+  for (int32_t g = 0; g < model.nangular; ++g) {
+    const int32_t a = model.angular_atoms(g, 0), b = model.angular_atoms(g, 1), c = model.angular_atoms(g, 2);
+    if (model.angular_directional[g])
+      directional_element(x, v, f, kv, blocks, angular_code + 6 * g, 1.0, a, b, c, model.angular_stiffness[g],
+                          Vec3(state.angular_target(g, 0), state.angular_target(g, 1), state.angular_target(g, 2)));
+    else
+      cosine_element(x, v, f, kv, blocks, angular_code + 6 * g, 1.0, a, b, c, model.angular_stiffness[g],
+                     model.angular_rest_angle[g]);
+  }
+  if (state.dal_active) {
+    const int32_t* dal = state.dal_spring_nodes.data();  // row-major (capacity x 2)
+    for (int32_t s = 0; s < state.ndal_spring; ++s)
+      spring_element(x, v, f, kv, blocks, dal_code + 3 * s, 1.0, dal[2 * s], dal[2 * s + 1],
+                     model.dal_spring_stiffness, state.dal_rest_length[s]);
+  }
+  for (int32_t a = 0; a < model.natom; ++a) {
+    if (diag_code[a] < 0) continue;
+    double* block = blocks + (diag_code[a] >> 1);
+    block[0] += model.return_stiffness[a];
+    block[4] += model.return_stiffness[a];
+    block[8] += model.return_stiffness[a];
+  }
+  state.factor_position = state.position;
+}
+
+// The factor of M (1 + h' d) + h'² K into state.solver_envelope.
+void factorize(const CenterlineModel& model, CenterlineState& state, double hp) {
+  const int32_t nnode = state.dal_active ? model.natom + model.nvirtual_capacity : model.natom;
+  const int32_t nvalues = 9 * state.slot_start[state.nslot];
+  const double* k = state.solver_stiffness.data();
+  double* a = state.solver_envelope.data();
+  const double h2 = hp * hp;
+  for (int32_t q = 0; q < nvalues; ++q) a[q] = h2 * k[q];
+  const int32_t* diag_code =
+      state.element_block.data() + 3 * model.nspring + 6 * model.nangular + 3 * model.ndal_spring_capacity;
+  for (int32_t i = 0; i < nnode; ++i) {
+    if (state.node_slot[i] < 0) continue;
+    const double m = (1.0 / state.node_inv_mass[i]) * (1.0 + hp * model.damping_per_s);
+    double* block = a + (diag_code[i] >> 1);
+    block[0] += m;
+    block[4] += m;
+    block[8] += m;
+  }
+  state.pivot_fixes += kernels::block_profile_ldlt_factor(state.nslot, state.slot_first.data(), state.slot_start.data(), a);
+  state.factor_h = hp;
+  state.factor_valid = true;
+  ++state.refactorizations;
+}
+
+// Has any spring turned or stretched by more than its tolerance since K was assembled? A lagged
+// K is stable while the stiffness it misses stays small against the mass term (for one spring of
+// stiffness k turned by θ the error has eigenvalues ≈ ±k θ, against m/h'² on the diagonal), so
+// the tolerance on |Δ(x_i − x_j)|/l0 is strain · min(1, m/(k h'²)), m the lighter node's mass:
+// `strain` for the vessel's springs at 1 ms, much less for very stiff springs or large steps
+// (measured: tests/runtime/mm_centerline_test.cpp StiffnessRatioOf1e4BetweenSprings kept
+// ringing with the plain strain rule).
+bool jacobian_is_stale(const CenterlineModel& model, const CenterlineState& state, double strain, double hp) {
+  const double* x = state.position.data();
+  const double* xf = state.factor_position.data();
+  const double* im = state.node_inv_mass.data();
+  const double h2 = hp * hp;
+  auto moved = [&](int32_t i, int32_t j, double l0, double k) {
+    double d2 = 0;
+    for (int q = 0; q < 3; ++q) {
+      const double d = (x[3 * i + q] - x[3 * j + q]) - (xf[3 * i + q] - xf[3 * j + q]);
+      d2 += d * d;
+    }
+    const double stiffness = k * h2 * std::max(im[i], im[j]);
+    const double tolerance = strain * l0 * (stiffness > 1.0 ? 1.0 / stiffness : 1.0);
+    return !(d2 <= tolerance * tolerance);  // NaN counts as moved
+  };
+  const int32_t* ends = model.spring_atoms.data();
+  for (int32_t s = 0; s < model.nspring; ++s)
+    if (moved(ends[2 * s], ends[2 * s + 1], model.spring_rest_length[s], model.spring_stiffness[s])) return true;
+  if (state.dal_active) {
+    const int32_t* dal = state.dal_spring_nodes.data();
+    for (int32_t s = 0; s < state.ndal_spring; ++s)
+      if (moved(dal[2 * s], dal[2 * s + 1], state.dal_rest_length[s], model.dal_spring_stiffness)) return true;
+  }
+  return false;
+}
+
+// y = K w over the nodes' block rows (symmetric block profile product), K = solver_stiffness.
+void stiffness_product(const CenterlineState& state, const double* w, double* y) {
+  const double* k = state.solver_stiffness.data();
+  const int32_t* first = state.slot_first.data();
+  const int32_t* start = state.slot_start.data();
+  for (int32_t q = 0; q < 3 * state.nslot; ++q) y[q] = 0.0;
+  for (int32_t r = 0; r < state.nslot; ++r) {
+    const double* b = k + 9 * start[r];
+    const double w0 = w[3 * r], w1 = w[3 * r + 1], w2 = w[3 * r + 2];
+    for (int32_t c = first[r]; c < r; ++c, b += 9) {
+      y[3 * r] += b[0] * w[3 * c] + b[1] * w[3 * c + 1] + b[2] * w[3 * c + 2];
+      y[3 * r + 1] += b[3] * w[3 * c] + b[4] * w[3 * c + 1] + b[5] * w[3 * c + 2];
+      y[3 * r + 2] += b[6] * w[3 * c] + b[7] * w[3 * c + 1] + b[8] * w[3 * c + 2];
+      y[3 * c] += b[0] * w0 + b[3] * w1 + b[6] * w2;
+      y[3 * c + 1] += b[1] * w0 + b[4] * w1 + b[7] * w2;
+      y[3 * c + 2] += b[2] * w0 + b[5] * w1 + b[8] * w2;
+    }
+    y[3 * r] += b[0] * w0 + b[1] * w1 + b[2] * w2;
+    y[3 * r + 1] += b[3] * w0 + b[4] * w1 + b[5] * w2;
+    y[3 * r + 2] += b[6] * w0 + b[7] * w1 + b[8] * w2;
+  }
+}
+
+}  // namespace
+
+void advance_centerline_implicit(const CenterlineModel& model, CenterlineState& state, double h) {
+  if (state.solver_pattern_dirty) {
+    state.nslot = build_pattern(model, state.node_inv_mass.data(), state.dal_active, state.dal_spring_nodes.data(),
+                                state.ndal_spring, state.node_slot.data(), state.slot_first.data(),
+                                state.slot_start.data());
+    locate_element_blocks(model, state);
+    state.solver_pattern_dirty = false;
+    state.factor_valid = false;
+    state.history_valid = false;
+  }
+  const int32_t nnode = state.dal_active ? model.natom + model.nvirtual_capacity : model.natom;
+  const int32_t* slot = state.node_slot.data();
+  double* x = state.position.data();
+  double* v = state.velocity.data();
+  double* xp = state.previous_position.data();
+  double* vp = state.previous_velocity.data();
+
+  // BDF2 needs the previous step of the same run: same dt, and the positions as that step left
+  // them (a snap to rest, a guard reset or a caller's edit restarts with backward Euler).
+  bool bdf2 = model.options.centerline_bdf2 && state.history_valid && std::abs(state.previous_h - h) <= 1e-9 * h;
+  if (bdf2) {
+    const double* xs = state.stepped_position.data();
+    for (int32_t q = 0; q < 3 * nnode && bdf2; ++q) bdf2 = x[q] == xs[q];
+  }
+  const double hp = bdf2 ? 2.0 * h / 3.0 : h;  // BDF2: x+ = (4 x − x₋)/3 + (2h/3) v+
+
+  // Lagged Jacobian (MMOptions::jacobian_refresh_strain).
+  const double strain = model.options.jacobian_refresh_strain;
+  if (!state.factor_valid || !(strain > 0) || jacobian_is_stale(model, state, strain, hp)) {
+    assemble_stiffness(model, state);
+    factorize(model, state, hp);
+  } else if (state.factor_h != hp) {
+    factorize(model, state, hp);
+  }
+
+  // Forces at x_n, then the right-hand side:
+  //   backward Euler: (M (1 + h d) + h² K) v+ = M v + h f
+  //   BDF2:           (M (1 + h' d) + h'² K) v+ = M v̂ + h' (f − K (x − x₋)/3),  v̂ = (4 v − v₋)/3
+  // (K linearises f about x_n: f(x+) ≈ f − K (x+ − x_n), x+ − x_n = (x − x₋)/3 + h' v+).
+  centerline_forces(model, state);
+  const double* f = state.force.data();
+  double* rhs = state.solver_rhs.data();
+  double* kw = state.stiffness_times_velocity.data();  // scratch, per block row
+  if (bdf2) {
+    for (int32_t i = 0; i < nnode; ++i) {
+      const int32_t si = slot[i];
+      if (si < 0) continue;
+      for (int k = 0; k < 3; ++k) rhs[3 * si + k] = (x[3 * i + k] - xp[3 * i + k]) / 3.0;
+    }
+    stiffness_product(state, rhs, kw);
+  }
+  for (int32_t i = 0; i < nnode; ++i) {
+    const int32_t si = slot[i];
+    if (si < 0) continue;
+    const double m = 1.0 / state.node_inv_mass[i];
+    for (int k = 0; k < 3; ++k) {
+      const int32_t q = 3 * i + k;
+      rhs[3 * si + k] = bdf2 ? m * (4.0 * v[q] - vp[q]) / 3.0 + hp * (f[q] - kw[3 * si + k]) : m * v[q] + h * f[q];
+    }
+  }
+  kernels::block_profile_ldlt_solve(state.nslot, state.slot_first.data(), state.slot_start.data(),
+                                    state.solver_envelope.data(), rhs);
+  for (int32_t i = 0; i < nnode; ++i) {
+    const int32_t si = slot[i];
+    if (si < 0) continue;
+    for (int k = 0; k < 3; ++k) {
+      const int32_t q = 3 * i + k;
+      const double x_base = bdf2 ? (4.0 * x[q] - xp[q]) / 3.0 : x[q];
+      xp[q] = x[q];
+      vp[q] = v[q];
+      v[q] = rhs[3 * si + k];
+      x[q] = x_base + hp * v[q];
+    }
+  }
+  for (int32_t q = 0; q < 3 * nnode; ++q) state.stepped_position.data()[q] = x[q];
+  state.previous_h = h;
+  state.history_valid = true;
+}
+
+}  // namespace vessel::runtime
