@@ -341,11 +341,24 @@ SceneReport run_scene(const Scene& scene, const Options& opt) {
   // The hash methods on every frame (compared on the sampled ones).
   std::vector<int> hash_penetrates(static_cast<size_t>(scene.frames), 0);
   std::vector<uint8_t> hash_contained(static_cast<size_t>(scene.frames), 0);
-  for (Method m : {Method::adaptive_hash, Method::uniform_hash}) {
-    if (!opt.wants(collision::method_name(m))) continue;
-    CollisionState st = collision::make_collision_state(cs, rest);
+  // The adaptive hash twice: with the paper's level rule, and with our extent rule
+  // (collision::LevelRule; reported as "adaptive-hash-extent", beyond the schema).
+  struct Variant {
+    const char* name;
+    Method method;
+    collision::LevelRule rule;
+  };
+  const Variant variants[] = {{"adaptive-hash", Method::adaptive_hash, collision::LevelRule::paper},
+                              {"adaptive-hash-extent", Method::adaptive_hash, collision::LevelRule::extent},
+                              {"uniform-hash", Method::uniform_hash, collision::LevelRule::paper}};
+  for (const Variant& variant : variants) {
+    const Method m = variant.method;
+    if (!opt.wants(variant.name)) continue;
+    collision::CollisionCapacity capacity;
+    capacity.level_rule = variant.rule;
+    CollisionState st = collision::make_collision_state(cs, rest, capacity);
     MethodResult r;
-    r.method = collision::method_name(m);
+    r.method = variant.name;
     for (int f = 0; f < scene.frames; ++f) {
       scene.pose(f, x);
       const auto p = pointers(x);
@@ -369,7 +382,7 @@ SceneReport run_scene(const Scene& scene, const Options& opt) {
       r.levels = std::max(r.levels, st.stats.levels_used);
       ++r.measured;
       if (have_truth && sampled.count(f)) compare(pairs_of(st), truth[f], r);
-      if (m == Method::adaptive_hash) {
+      if (m == Method::adaptive_hash && variant.rule == collision::LevelRule::paper) {
         hash_penetrates[static_cast<size_t>(f)] = st.ncontact > 0;
         if (st.ncontact > 0 && cs.objects.size() == 2) {
           const ContactPairs c = pairs_of(st);
@@ -468,7 +481,7 @@ nlohmann::json to_json(const std::vector<SceneReport>& reports) {
         m["hash_only_contained_frames"] = r.hash_only_contained;
         m["hash_only_other_frames"] = r.hash_only_other;
       }
-      if (r.method == "adaptive-hash" || r.method == "uniform-hash") {
+      if (r.method.rfind("adaptive-hash", 0) == 0 || r.method == "uniform-hash") {
         // Share of hashed tets (summed over the frames) mapped into k cells.
         nlohmann::json cells = nlohmann::json::object();
         int64_t total = 0;
@@ -522,7 +535,7 @@ void print_markdown(const std::vector<SceneReport>& reports) {
   std::printf("\n");
   for (const SceneReport& s : reports) {
     for (const MethodResult& r : s.methods) {
-      if (r.method == "adaptive-hash" || r.method == "uniform-hash") {
+      if (r.method.rfind("adaptive-hash", 0) == 0 || r.method == "uniform-hash") {
         int64_t total = 0;
         for (int64_t c : r.cells_per_tet) total += c;
         std::printf("%s %s: cells per tet (share of hashed tets) ", s.name.c_str(), r.method.c_str());
@@ -548,14 +561,17 @@ void print_markdown(const std::vector<SceneReport>& reports) {
         if (r.method == m) return &r;
       return nullptr;
     };
-    const MethodResult *adaptive = find("adaptive-hash"), *uniform = find("uniform-hash");
-    if (!adaptive) continue;
-    const double a = percentile(adaptive->ms, 0.5);
+    const MethodResult* uniform = find("uniform-hash");
     double fastest_fcl = INFINITY;
     for (const char* m : {"fcl-aabb", "fcl-obbrss", "fcl-broadphase"})
       if (const MethodResult* r = find(m)) fastest_fcl = std::min(fastest_fcl, percentile(r->ms, 0.5));
-    std::printf("%s: adaptive %.3f ms; %.1fx faster than the fastest FCL variant; %.2fx the uniform hash's speed\n",
-                s.name.c_str(), a, fastest_fcl / a, uniform ? percentile(uniform->ms, 0.5) / a : NAN);
+    for (const char* name : {"adaptive-hash", "adaptive-hash-extent"}) {
+      const MethodResult* adaptive = find(name);
+      if (!adaptive) continue;
+      const double a = percentile(adaptive->ms, 0.5);
+      std::printf("%s: %s %.3f ms; %.2fx faster than the fastest FCL variant; %.2fx the uniform hash's speed\n",
+                  s.name.c_str(), name, a, fastest_fcl / a, uniform ? percentile(uniform->ms, 0.5) / a : NAN);
+    }
   }
 }
 
@@ -568,8 +584,8 @@ int usage(std::FILE* out) {
                "  --sampled N  frames compared with brute force on large scenes (default 8)\n"
                "  --data DIR   shared data folder holding vmtk/aorta-surface.stl\n"
                "  --query Q    nodes that look themselves up: all (default, as Teschner) or boundary\n"
-               "  --method M   only this method (repeatable): adaptive-hash uniform-hash fcl-aabb fcl-obbrss\n"
-               "               fcl-broadphase brute-force\n");
+               "  --method M   only this method (repeatable): adaptive-hash adaptive-hash-extent uniform-hash\n"
+               "               fcl-aabb fcl-obbrss fcl-broadphase brute-force\n");
   return out == stdout ? 0 : 2;
 }
 

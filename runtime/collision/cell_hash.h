@@ -36,8 +36,9 @@ constexpr int64_t kMaxCellCoordinate = int64_t(1) << 40;
 // than calling std::floor, which is a library call without SSE4.1.
 inline int64_t floor_to_cell(double x) {
   constexpr double kLimit = double(kMaxCellCoordinate);
-  if (x >= kLimit) return kMaxCellCoordinate;
-  if (x <= -kLimit) return -kMaxCellCoordinate;
+  // Clamp first (min / max, no branches; +-inf clamp too), then truncate and correct.
+  x = x < kLimit ? x : kLimit;
+  x = x > -kLimit ? x : -kLimit;
   const int64_t i = static_cast<int64_t>(x);  // truncates toward zero
   return i - static_cast<int64_t>(x < static_cast<double>(i));
 }
@@ -158,5 +159,103 @@ class CellHashTable {
   std::vector<uint32_t> offset_;  // bucket offsets (2^max_bucket_bits + 1)
   std::vector<Entry> entries_;    // the entries, by bucket (max_entries)
 };
+
+// The per-frame table of the tet-vertex detection (spatial_hash.h): the same counting-sort
+// build as CellHashTable, with a smaller entry (24 bytes instead of 40) that carries the tet's
+// box QUANTIZED relative to the entry's own cell (quantized_box_word() below) instead of a float
+// box. A lookup's candidate test is then one 64-bit compare of the key and three integer
+// operations on one word (box_word_contains), branch-free; see spatial_hash.cpp.
+class QuantizedCellTable {
+ public:
+  struct Entry {
+    uint64_t key;  // cell_key() of the entry's cell
+    uint64_t box;  // the item's box in this cell's coordinates (quantized_box_word)
+    int32_t item;  // index of the hashed tet
+    int32_t pad;
+  };
+  QuantizedCellTable() = default;
+  QuantizedCellTable(int max_bucket_bits, int32_t max_entries)
+      : max_bits_(max_bucket_bits),
+        offset_((size_t(1) << max_bucket_bits) + 1, 0),
+        entries_(static_cast<size_t>(max_entries)) {}
+
+  // Bucket count for `entries` entries at about `entries_per_bucket` entries each (a cell's
+  // entries share a bucket, and a cell holds several, so fewer buckets than entries suffice).
+  int bits_for(int64_t entries, int entries_per_bucket) const {
+    int bits = 1;
+    while (bits < max_bits_ && (int64_t(1) << bits) * entries_per_bucket < entries) ++bits;
+    return bits;
+  }
+  void begin_frame(int bits) {
+    bits_ = bits < 1 ? 1 : (bits > max_bits_ ? max_bits_ : bits);
+    std::fill(offset_.begin(), offset_.begin() + (size_t(1) << bits_) + 1, 0u);
+    size_ = 0;
+    overflowed_ = false;
+  }
+  void count(uint32_t bucket) { ++offset_[bucket]; }
+  bool end_counting() {
+    const size_t n = size_t(1) << bits_;
+    uint32_t running = 0;
+    for (size_t b = 0; b < n; ++b) {
+      running += offset_[b];
+      offset_[b] = running;
+    }
+    offset_[n] = running;
+    if (running > entries_.size()) {
+      overflowed_ = true;
+      std::fill(offset_.begin(), offset_.begin() + n + 1, 0u);
+      return false;
+    }
+    size_ = static_cast<int32_t>(running);
+    return true;
+  }
+  void place(uint32_t bucket, uint64_t key, uint64_t box, int32_t item) {
+    Entry& e = entries_[--offset_[bucket]];
+    e.key = key;
+    e.box = box;
+    e.item = item;
+  }
+  const uint32_t* offsets() const { return offset_.data(); }
+  const Entry* entries() const { return entries_.data(); }
+  int bits() const { return bits_; }
+  int32_t size() const { return size_; }
+  int32_t capacity() const { return static_cast<int32_t>(entries_.size()); }
+  bool overflowed() const { return overflowed_; }
+
+ private:
+  int max_bits_ = 1;
+  int bits_ = 1;
+  int32_t size_ = 0;
+  bool overflowed_ = false;
+  std::vector<uint32_t> offset_;  // bucket offsets (2^max_bucket_bits + 1)
+  std::vector<Entry> entries_;    // the entries, by bucket (max_entries)
+};
+
+// --- quantized boxes (exact, conservative) -----------------------------------------------------
+// Within the cell c (integer coordinate, per axis) of a grid with factor inv (cell = 1 / inv mm),
+// a coordinate x maps to the step
+//   q_c(x) = clamp(floor((fl(x * inv) - c) * 128), 0, 127),
+// 7 bits. Rounded multiplication, rounded subtraction of a constant, the exact scaling by 128,
+// floor and clamping are each monotone non-decreasing, so q_c is: lo <= p <= hi implies
+// q_c(lo) <= q_c(p) <= q_c(hi). A tet's box and a vertex use the same expression (the same t =
+// fl(x * inv) that gives their cells), so the quantized test never rejects a point of the box;
+// it only admits points within 1/128 cell of it, which the exact narrow phase then rejects.
+constexpr double kQuantSteps = 128.0;
+inline uint64_t quantize_in_cell(double t, double c) {
+  const double v = (t - c) * kQuantSteps;  // t = x * inv, finite or +-inf (never NaN)
+  return v >= 0.0 ? (v < 127.0 ? static_cast<uint64_t>(static_cast<int64_t>(v)) : 127u) : 0u;
+}
+// The 64-bit words compared per candidate: byte k (k = 0, 1, 2 for x, y, z) holds a low step,
+// byte 4 + k the complement 127 - (high step). For a box: (q(lo), 127 - q(hi)); for a point p:
+// (q(p), 127 - q(p)). The point is inside iff every byte of the point's word is >= the box's:
+// q(lo) <= q(p) and q(p) <= q(hi). All bytes are < 128, so one subtraction compares all eight
+// without borrows (SWAR): byte i of (P | 0x80..) - B keeps its high bit iff P_i >= B_i.
+inline uint64_t point_word(uint64_t qx, uint64_t qy, uint64_t qz) {
+  return qx | qy << 8 | qz << 16 | (127u - qx) << 32 | (127u - qy) << 40 | (127u - qz) << 48;
+}
+inline bool box_word_contains(uint64_t box, uint64_t point) {
+  constexpr uint64_t kHigh = 0x8080808080808080ull;
+  return (((point | kHigh) - box) & kHigh) == kHigh;
+}
 
 }  // namespace vessel::collision

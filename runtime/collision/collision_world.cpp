@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <ctime>
 #include <limits>
 #include <map>
@@ -131,21 +132,109 @@ CollisionScene make_collision_scene(const std::vector<CollisionObjectDesc>& obje
     obj.query_end = static_cast<int32_t>(scene.query_vertices.size());
   }
 
-  // Tets listed under their first node (for visiting only the tets near a partner).
-  scene.owned_tet_offsets.assign(static_cast<size_t>(nvertex) + 1, 0);
-  for (size_t t = 0; t < static_cast<size_t>(ntet); ++t) ++scene.owned_tet_offsets[static_cast<size_t>(scene.tet_nodes[4 * t]) + 1];
-  for (size_t v = 0; v < static_cast<size_t>(nvertex); ++v)
-    scene.owned_tet_offsets[v + 1] += scene.owned_tet_offsets[v];
-  scene.owned_tets.resize(static_cast<size_t>(ntet));
+  // Clusters (two-level culling): per object, tets grown breadth-first over shared nodes from
+  // the lowest unassigned tet until cluster_tets are collected (deterministic, topology only).
+  if (options.cluster_tets < 1)
+    throw InputError(where, "options", "cluster_tets must be positive, got " + std::to_string(options.cluster_tets));
   {
-    std::vector<int32_t> fill(scene.owned_tet_offsets.begin(), scene.owned_tet_offsets.end() - 1);
-    for (size_t t = 0; t < static_cast<size_t>(ntet); ++t)
-      scene.owned_tets[static_cast<size_t>(fill[static_cast<size_t>(scene.tet_nodes[4 * t])]++)] = static_cast<int32_t>(t);
+    std::vector<int32_t> node_tet_offsets(static_cast<size_t>(nvertex) + 1, 0), node_tets(static_cast<size_t>(4 * ntet));
+    for (size_t i = 0; i < scene.tet_nodes.size(); ++i) ++node_tet_offsets[static_cast<size_t>(scene.tet_nodes[i]) + 1];
+    for (size_t v = 0; v < static_cast<size_t>(nvertex); ++v) node_tet_offsets[v + 1] += node_tet_offsets[v];
+    {
+      std::vector<int32_t> fill(node_tet_offsets.begin(), node_tet_offsets.end() - 1);
+      for (size_t i = 0; i < scene.tet_nodes.size(); ++i)
+        node_tets[static_cast<size_t>(fill[static_cast<size_t>(scene.tet_nodes[i])]++)] = static_cast<int32_t>(i / 4);
+    }
+    std::vector<int32_t> tet_cluster(static_cast<size_t>(ntet), -1), queue;
+    std::vector<int32_t> node_mark(static_cast<size_t>(ntet) + static_cast<size_t>(nvertex) + 1, -1);  // per cluster
+    std::vector<std::vector<int32_t>> queries_of, owned_of;  // per cluster, its query vertices, owned nodes
+    std::vector<int32_t> query_cluster(static_cast<size_t>(nvertex), -1);
+    for (size_t o = 0; o < objects.size(); ++o) {
+      const CollisionScene::Object& obj = scene.objects[o];
+      const size_t first_cluster = scene.clusters.size();
+      for (int32_t seed = obj.tet_offset; seed < obj.tet_offset + obj.ntet; ++seed) {
+        if (tet_cluster[static_cast<size_t>(seed)] >= 0) continue;
+        const int32_t c = static_cast<int32_t>(scene.clusters.size());
+        CollisionScene::Cluster cl;
+        cl.object = static_cast<int32_t>(o);
+        cl.tet_begin = static_cast<int32_t>(scene.cluster_tets.size());
+        queue.assign(1, seed);
+        tet_cluster[static_cast<size_t>(seed)] = c;
+        int32_t taken = 0;
+        for (size_t head = 0; head < queue.size() && taken < options.cluster_tets; ++head) {
+          const int32_t t = queue[head];
+          scene.cluster_tets.push_back(t);
+          ++taken;
+          for (int k = 0; k < 4; ++k) {
+            const int32_t v = scene.tet_nodes[4 * static_cast<size_t>(t) + static_cast<size_t>(k)];
+            for (int32_t i = node_tet_offsets[static_cast<size_t>(v)]; i < node_tet_offsets[static_cast<size_t>(v) + 1]; ++i) {
+              const int32_t u = node_tets[static_cast<size_t>(i)];
+              if (tet_cluster[static_cast<size_t>(u)] >= 0) continue;
+              tet_cluster[static_cast<size_t>(u)] = c;
+              queue.push_back(u);
+            }
+          }
+        }
+        // Tets queued but not taken go back to the pool.
+        for (size_t head = static_cast<size_t>(taken); head < queue.size(); ++head) tet_cluster[static_cast<size_t>(queue[head])] = -1;
+        cl.tet_end = static_cast<int32_t>(scene.cluster_tets.size());
+        scene.clusters.push_back(cl);
+      }
+      // Owners: the cluster of a node's first tet; query vertices in no tet, tet-less clusters.
+      for (int32_t v = obj.vertex_offset; v < obj.vertex_offset + obj.nvertex; ++v)
+        if (node_tet_offsets[static_cast<size_t>(v)] < node_tet_offsets[static_cast<size_t>(v) + 1])
+          query_cluster[static_cast<size_t>(v)] = tet_cluster[static_cast<size_t>(node_tets[static_cast<size_t>(node_tet_offsets[static_cast<size_t>(v)])])];
+      int32_t loose_cluster = -1, loose_count = 0;
+      for (int32_t q = obj.query_begin; q < obj.query_end; ++q) {
+        const int32_t v = scene.query_vertices[static_cast<size_t>(q)];
+        if (query_cluster[static_cast<size_t>(v)] >= 0) continue;
+        if (loose_cluster < 0 || loose_count >= options.cluster_tets) {
+          loose_cluster = static_cast<int32_t>(scene.clusters.size());
+          CollisionScene::Cluster cl;
+          cl.object = static_cast<int32_t>(o);
+          cl.tet_begin = cl.tet_end = static_cast<int32_t>(scene.cluster_tets.size());
+          scene.clusters.push_back(cl);
+          loose_count = 0;
+        }
+        query_cluster[static_cast<size_t>(v)] = loose_cluster;
+        ++loose_count;
+      }
+      queries_of.resize(scene.clusters.size());
+      owned_of.resize(scene.clusters.size());
+      for (int32_t q = obj.query_begin; q < obj.query_end; ++q) {
+        const int32_t v = scene.query_vertices[static_cast<size_t>(q)];
+        queries_of[static_cast<size_t>(query_cluster[static_cast<size_t>(v)])].push_back(v);
+      }
+      for (int32_t v = obj.vertex_offset; v < obj.vertex_offset + obj.nvertex; ++v)
+        if (query_cluster[static_cast<size_t>(v)] >= 0) owned_of[static_cast<size_t>(query_cluster[static_cast<size_t>(v)])].push_back(v);
+      (void)first_cluster;
+    }
+    queries_of.resize(scene.clusters.size());
+    owned_of.resize(scene.clusters.size());
+    for (size_t c = 0; c < scene.clusters.size(); ++c) {
+      CollisionScene::Cluster& cl = scene.clusters[c];
+      cl.query_begin = static_cast<int32_t>(scene.cluster_queries.size());
+      scene.cluster_queries.insert(scene.cluster_queries.end(), queries_of[c].begin(), queries_of[c].end());
+      cl.query_end = static_cast<int32_t>(scene.cluster_queries.size());
+      cl.node_begin = static_cast<int32_t>(scene.cluster_nodes.size());
+      scene.cluster_nodes.insert(scene.cluster_nodes.end(), owned_of[c].begin(), owned_of[c].end());
+      cl.node_end = static_cast<int32_t>(scene.cluster_nodes.size());
+      cl.touch_begin = static_cast<int32_t>(scene.cluster_touch.size());
+      const int32_t mark = static_cast<int32_t>(c);
+      for (int32_t i = cl.tet_begin; i < cl.tet_end; ++i)
+        for (int k = 0; k < 4; ++k) {
+          const int32_t owner = query_cluster[static_cast<size_t>(scene.tet_nodes[4 * static_cast<size_t>(scene.cluster_tets[static_cast<size_t>(i)]) + static_cast<size_t>(k)])];
+          if (node_mark[static_cast<size_t>(owner)] == mark) continue;
+          node_mark[static_cast<size_t>(owner)] = mark;
+          scene.cluster_touch.push_back(owner);
+        }
+      cl.touch_end = static_cast<int32_t>(scene.cluster_touch.size());
+    }
+    scene.cluster_tet_nodes.resize(scene.tet_nodes.size());
+    for (size_t i = 0; i < scene.cluster_tets.size(); ++i)
+      for (size_t k = 0; k < 4; ++k)
+        scene.cluster_tet_nodes[4 * i + k] = scene.tet_nodes[4 * static_cast<size_t>(scene.cluster_tets[i]) + k];
   }
-  scene.owned_tet_nodes.resize(scene.tet_nodes.size());
-  for (size_t k = 0; k < scene.owned_tets.size(); ++k)
-    for (size_t i = 0; i < 4; ++i)
-      scene.owned_tet_nodes[4 * k + i] = scene.tet_nodes[4 * static_cast<size_t>(scene.owned_tets[k]) + i];
 
   // Self-collision neighbourhoods: breadth-first over the tet edge graph (two nodes are joined
   // when they share a tet), to self_neighbour_rings rings.
@@ -193,162 +282,158 @@ CollisionScene make_collision_scene(const std::vector<CollisionObjectDesc>& obje
 
 namespace {
 
-// Frame input: copies the positions into the state, marks finite ones, gives every valid
-// participating node coarse cell 0 (refined by build_region_of_interest) and others kNoCell.
-// Returns the bounds of the valid participating nodes (false when there is none). Also measures,
-// per object, the largest displacement of a node since the previous frame relative to the
-// object's first node (displacement[o], mm, max norm), or flags that it cannot (a node changed
-// validity, or there is no previous frame): needs_exact[o].
-bool load_positions(const CollisionScene& scene, CollisionState& state, const double* const* positions,
-                    double* lo, double* hi, double* displacement, bool* needs_exact) {
-  bool any = false;
-  for (int k = 0; k < 3; ++k) {
-    lo[k] = std::numeric_limits<double>::infinity();
-    hi[k] = -std::numeric_limits<double>::infinity();
-  }
+// Frame input: copies the positions into the state and marks the finite ones.
+void load_positions(const CollisionScene& scene, CollisionState& state, const double* const* positions) {
   for (size_t o = 0; o < scene.objects.size(); ++o) {
     const CollisionScene::Object& obj = scene.objects[o];
     const double* src = positions[o];
     double* dst = state.positions.data() + 3 * static_cast<size_t>(obj.vertex_offset);
     uint8_t* valid = state.vertex_valid.data() + obj.vertex_offset;
-    uint32_t* coarse = state.vertex_coarse.data() + obj.vertex_offset;
-    const bool participates = obj.partners != 0;
-    bool changed = !state.has_previous;
-    double ref[3] = {0, 0, 0}, worst = 0.0;
-    if (obj.nvertex > 0 && state.has_previous && valid[0]) {
-      for (int k = 0; k < 3; ++k) ref[k] = src[k] - dst[k];
-    } else {
-      changed = true;
-    }
     for (int32_t v = 0; v < obj.nvertex; ++v) {
       const double x = src[3 * v], y = src[3 * v + 1], z = src[3 * v + 2];
-      const bool ok = std::isfinite(x) && std::isfinite(y) && std::isfinite(z);
-      if (ok != static_cast<bool>(valid[v])) changed = true;
-      if (ok) {
-        const double dx = std::fabs((x - dst[3 * v]) - ref[0]);
-        const double dy = std::fabs((y - dst[3 * v + 1]) - ref[1]);
-        const double dz = std::fabs((z - dst[3 * v + 2]) - ref[2]);
-        const double d = dx > dy ? (dx > dz ? dx : dz) : (dy > dz ? dy : dz);
-        worst = d > worst ? d : worst;  // NaN (a previously invalid node) is caught by `changed`
-      }
       dst[3 * v] = x;
       dst[3 * v + 1] = y;
       dst[3 * v + 2] = z;
-      valid[v] = ok;
-      coarse[v] = ok && participates ? 0u : CollisionState::kNoCell;
-      if (ok && participates) {
-        any = true;
-        lo[0] = x < lo[0] ? x : lo[0];
-        lo[1] = y < lo[1] ? y : lo[1];
-        lo[2] = z < lo[2] ? z : lo[2];
-        hi[0] = x > hi[0] ? x : hi[0];
-        hi[1] = y > hi[1] ? y : hi[1];
-        hi[2] = z > hi[2] ? z : hi[2];
+      // x - x is 0 for finite x and NaN for Inf or NaN: one test for all three coordinates.
+      valid[v] = ((x - x) + (y - y) + (z - z)) == 0.0;
+    }
+  }
+}
+
+// The region of interest (detect_common.h): cluster boxes, the region where a partner's query
+// vertex can lie in a tet, the clusters that meet it, and the fine grid's vertex marks.
+void build_region_of_interest(const CollisionScene& scene, CollisionState& state) {
+  const size_t nc = scene.clusters.size();
+  const size_t nobject = scene.objects.size();
+  const double* x = state.positions.data();
+  const uint8_t* valid = state.vertex_valid.data();
+  double* box = state.cluster_box.data();
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  // Per object: the box of its valid nodes (union of its cluster boxes) and of its valid
+  // query vertices.
+  double node_lo[CollisionScene::kMaxObjects][3], node_hi[CollisionScene::kMaxObjects][3];
+  double query_lo[CollisionScene::kMaxObjects][3], query_hi[CollisionScene::kMaxObjects][3];
+  for (size_t o = 0; o < nobject; ++o)
+    for (int k = 0; k < 3; ++k) {
+      node_lo[o][k] = query_lo[o][k] = kInf;
+      node_hi[o][k] = query_hi[o][k] = -kInf;
+    }
+  double* own = state.cluster_own_box.data();
+  for (size_t c = 0; c < nc; ++c) {
+    const CollisionScene::Cluster& cl = scene.clusters[c];
+    const size_t o = static_cast<size_t>(cl.object);
+    double lo[3] = {kInf, kInf, kInf}, hi[3] = {-kInf, -kInf, -kInf};
+    if (scene.objects[o].partners) {
+      for (int32_t i = cl.node_begin; i < cl.node_end; ++i) {
+        const int32_t v = scene.cluster_nodes[static_cast<size_t>(i)];
+        if (!valid[v]) continue;
+        const double* p = x + 3 * static_cast<size_t>(v);
+        for (int k = 0; k < 3; ++k) {
+          lo[k] = p[k] < lo[k] ? p[k] : lo[k];
+          hi[k] = p[k] > hi[k] ? p[k] : hi[k];
+        }
+      }
+      // The query box: of the clusters owning query vertices (their own box holds them).
+      if (cl.query_begin < cl.query_end)
+        for (int k = 0; k < 3; ++k) {
+          query_lo[o][k] = std::min(query_lo[o][k], lo[k]);
+          query_hi[o][k] = std::max(query_hi[o][k], hi[k]);
+        }
+    }
+    for (int k = 0; k < 3; ++k) {
+      own[6 * c + static_cast<size_t>(k)] = lo[k];
+      own[6 * c + 3 + static_cast<size_t>(k)] = hi[k];
+      node_lo[o][k] = std::min(node_lo[o][k], lo[k]);
+      node_hi[o][k] = std::max(node_hi[o][k], hi[k]);
+    }
+  }
+  for (size_t c = 0; c < nc; ++c) {
+    const CollisionScene::Cluster& cl = scene.clusters[c];
+    double lo[3] = {kInf, kInf, kInf}, hi[3] = {-kInf, -kInf, -kInf};
+    for (int32_t i = cl.touch_begin; i < cl.touch_end; ++i) {
+      const double* b = own + 6 * static_cast<size_t>(scene.cluster_touch[static_cast<size_t>(i)]);
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = b[k] < lo[k] ? b[k] : lo[k];
+        hi[k] = b[3 + k] > hi[k] ? b[3 + k] : hi[k];
       }
     }
-    displacement[o] = worst;
-    needs_exact[o] = changed;
-  }
-  state.has_previous = true;
-  return any;
-}
-
-// Largest box extent (any axis) over the tets of object o with finite nodes, mm.
-double exact_extent(const CollisionScene& scene, const CollisionState& state, size_t o) {
-  const CollisionScene::Object& obj = scene.objects[o];
-  double worst = 0.0;
-  for (int32_t t = obj.tet_offset; t < obj.tet_offset + obj.ntet; ++t) {
-    const int32_t* n = scene.tet_nodes.data() + 4 * static_cast<size_t>(t);
-    if (!(state.vertex_valid[static_cast<size_t>(n[0])] & state.vertex_valid[static_cast<size_t>(n[1])] &
-          state.vertex_valid[static_cast<size_t>(n[2])] & state.vertex_valid[static_cast<size_t>(n[3])]))
-      continue;
-    double lo[3], hi[3];
-    detail::tet_box(scene, state, t, lo, hi);
-    for (int k = 0; k < 3; ++k) worst = std::max(worst, hi[k] - lo[k]);
-  }
-  return worst;
-}
-
-// Updates each participating object's extent bound: previous bound + twice the relative
-// displacement (the two ends of a box side move by at most that much relative to each other),
-// with a margin for rounding. It is recomputed exactly on the first frame, after a validity
-// change, and whenever the grown bound would need a larger region-of-interest cell than the
-// last exact value (a larger cell makes the region of interest coarser for every later frame,
-// which costs more than one pass over the tets).
-void update_extent_bounds(const CollisionScene& scene, CollisionState& state, const double* displacement,
-                          const bool* needs_exact, double magnitude) {
-  const double rounding = 16.0 * std::numeric_limits<double>::epsilon() * magnitude;
-  auto cell_for = [&](double extent) {
-    return std::max(state.roi_min_cell_mm, power_of_two(std::clamp(ceil_log2(std::max(extent, 1e-300)), kMinLevel, kMaxLevel)));
-  };
-  for (size_t o = 0; o < scene.objects.size(); ++o) {
-    if (!scene.objects[o].partners) continue;
-    double bound = (state.extent_bound[o] + 2.0 * displacement[o] + rounding) * (1.0 + 1e-12);
-    if (needs_exact[o] || !(cell_for(bound) <= cell_for(state.extent_exact[o]))) {
-      const double exact = exact_extent(scene, state, o);
-      state.extent_exact[o] = exact;
-      bound = (exact + rounding) * (1.0 + 1e-12);
-      ++state.exact_extent_passes;
-    }
-    state.extent_bound[o] = bound;
-  }
-}
-
-// Lays the region-of-interest grid over [lo, hi], gives every participating node its coarse
-// cell, marks the query vertices' cells and dilates them.
-void build_region_of_interest(const CollisionScene& scene, CollisionState& state, const double* lo,
-                              const double* hi) {
-  if (++state.frame_stamp == 0) {  // wrapped after 2^32 frames: clear the stamps once
-    for (auto& c : state.roi_cells) c.stamp = 0;
-    state.frame_stamp = 1;
-  }
-  state.nroi_vertex_list = 0;
-  // The cell must be at least every tet's box extent (see detect_common.h).
-  double largest = 0.0;
-  for (size_t o = 0; o < scene.objects.size(); ++o)
-    if (scene.objects[o].partners) largest = std::max(largest, state.extent_bound[o]);
-  int exponent = 0;
-  std::frexp(std::max(state.roi_min_cell_mm, largest), &exponent);  // 2^exponent > that
-  if (std::ldexp(1.0, exponent - 1) >= std::max(state.roi_min_cell_mm, largest)) --exponent;
-  for (;; ++exponent) {
-    state.roi_inv_cell = std::ldexp(1.0, -exponent);
-    int64_t cells = 1;
-    bool fits = true;
     for (int k = 0; k < 3; ++k) {
-      state.roi_base[k] = floor_to_cell(lo[k] * state.roi_inv_cell);
-      state.roi_dims[k] = floor_to_cell(hi[k] * state.roi_inv_cell) - state.roi_base[k] + 1;
-      fits = fits && state.roi_dims[k] <= detail::kRoiMaxDim[k];
-      cells *= state.roi_dims[k];
-    }
-    if (fits && cells <= state.capacity.max_roi_cells) break;
-  }
-  state.roi_cell_mm = std::ldexp(1.0, exponent);
-  state.roi_exponent = exponent;
-  state.stats.roi_cell_mm = state.roi_cell_mm;
-  const double inv = state.roi_inv_cell;
-  for (size_t o = 0; o < scene.objects.size(); ++o) {
-    const CollisionScene::Object& obj = scene.objects[o];
-    if (!obj.partners) continue;
-    const double* x = state.positions.data() + 3 * static_cast<size_t>(obj.vertex_offset);
-    uint32_t* coarse = state.vertex_coarse.data() + obj.vertex_offset;
-    for (int32_t v = 0; v < obj.nvertex; ++v) {
-      if (coarse[v] == CollisionState::kNoCell) continue;
-      coarse[v] = detail::pack_coarse(floor_to_cell(x[3 * v] * inv) - state.roi_base[0],
-                                      floor_to_cell(x[3 * v + 1] * inv) - state.roi_base[1],
-                                      floor_to_cell(x[3 * v + 2] * inv) - state.roi_base[2]);
-    }
-    const uint32_t bit = uint32_t(1) << o;
-    for (int32_t q = obj.query_begin; q < obj.query_end; ++q) {
-      const uint32_t c = state.vertex_coarse[static_cast<size_t>(scene.query_vertices[static_cast<size_t>(q)])];
-      if (c == CollisionState::kNoCell) continue;
-      const size_t i = detail::roi_index(state, c);
-      CollisionState::RoiCell& cell = detail::roi_touch(state.roi_cells, i, state.frame_stamp);
-      if (!cell.vertices) state.roi_vertex_list[static_cast<size_t>(state.nroi_vertex_list++)] = static_cast<int32_t>(i);
-      cell.vertices |= bit;
+      box[6 * c + static_cast<size_t>(k)] = lo[k];
+      box[6 * c + 3 + static_cast<size_t>(k)] = hi[k];
     }
   }
-  detail::roi_dilate(state);
+  // The region: the union, over ordered pairs (a, b), of box(a's query vertices) and
+  // box(b's nodes) intersected; a vertex of a inside a tet of b lies in both.
+  double* rlo = state.region_lo;
+  double* rhi = state.region_hi;
+  for (int k = 0; k < 3; ++k) {
+    rlo[k] = kInf;
+    rhi[k] = -kInf;
+  }
+  for (const CollisionPair& pr : scene.pairs)
+    for (int dir = 0; dir < 2; ++dir) {
+      const size_t a = static_cast<size_t>(dir ? pr.b : pr.a), b = static_cast<size_t>(dir ? pr.a : pr.b);
+      double lo[3], hi[3];
+      bool empty = false;
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::max(query_lo[a][k], node_lo[b][k]);
+        hi[k] = std::min(query_hi[a][k], node_hi[b][k]);
+        empty = empty || !(lo[k] <= hi[k]);
+      }
+      if (empty) continue;
+      for (int k = 0; k < 3; ++k) {
+        rlo[k] = std::min(rlo[k], lo[k]);
+        rhi[k] = std::max(rhi[k], hi[k]);
+      }
+    }
+  state.nactive = 0;
   state.roi_active = true;
+  state.fine_dims[0] = state.fine_dims[1] = state.fine_dims[2] = 0;
+  if (!(rlo[0] <= rhi[0] && rlo[1] <= rhi[1] && rlo[2] <= rhi[2])) return;  // no pair can touch
+
+  // The fine grid: power-of-two cells from fine_min_cell_mm, doubled until the region fits.
+  constexpr int kMaxExponent = 1000;  // power_of_two() is exact up to 2^+-1022
+  int exponent = std::clamp(ceil_log2(state.fine_min_cell_mm), -kMaxExponent, kMaxExponent);
+  int64_t ncell = 1;
+  double span[3];
+  for (;; ++exponent) {
+    state.fine_inv = power_of_two(-exponent);
+    double cells = 1.0;
+    for (int k = 0; k < 3; ++k) {
+      span[k] = (rhi[k] - rlo[k]) * state.fine_inv;
+      cells *= std::floor(std::min(span[k], 1e12)) + 1.0;
+    }
+    if (cells <= static_cast<double>(state.capacity.max_grid_cells)) break;
+    if (exponent >= kMaxExponent) {  // cannot fit (coordinates near the double range): no culling
+      state.roi_active = false;
+      return;
+    }
+  }
+  for (int k = 0; k < 3; ++k) {
+    state.fine_dims[k] = static_cast<int64_t>(std::min(span[k], 1e12)) + 1;
+    state.fine_top[k] = static_cast<double>(state.fine_dims[k] - 1);
+    ncell *= state.fine_dims[k];
+  }
+  state.stats.roi_cell_mm = 1.0 / state.fine_inv;
+  std::memset(state.fine_vertices.data(), 0, static_cast<size_t>(ncell) * sizeof(uint32_t));
+  std::memset(state.fine_tets.data(), 0, static_cast<size_t>(ncell) * sizeof(uint32_t));
+  std::memset(state.fine_levels.data(), 0, static_cast<size_t>(ncell));
+
+  // Clusters that meet the region; their query vertices inside it mark their cells.
+  uint32_t* fine_vertices = state.fine_vertices.data();
+  for (size_t c = 0; c < nc; ++c) {
+    if (!detail::boxes_overlap(rlo, rhi, box + 6 * c) && !detail::boxes_overlap(rlo, rhi, own + 6 * c)) continue;
+    state.active_clusters[static_cast<size_t>(state.nactive++)] = static_cast<int32_t>(c);
+    const CollisionScene::Cluster& cl = scene.clusters[c];
+    const uint32_t bit = uint32_t(1) << cl.object;
+    for (int32_t i = cl.query_begin; i < cl.query_end; ++i) {
+      const int32_t v = scene.cluster_queries[static_cast<size_t>(i)];
+      const double* p = x + 3 * static_cast<size_t>(v);
+      if (!valid[v] || !detail::boxes_overlap(p, p, rlo, rhi)) continue;
+      fine_vertices[detail::fine_cell(state, p)] |= bit;
+    }
+  }
+  state.stats.clusters_near = state.nactive;
 }
 
 double mean_edge_length_impl(const CollisionScene& scene, const double* const* positions) {
@@ -393,7 +478,7 @@ CollisionState make_collision_state(const CollisionScene& scene,
   for (size_t o = 0; o < rest_positions.size(); ++o)
     if (!rest_positions[o] && scene.objects[o].nvertex > 0)
       throw InputError(where, "rest positions", "no array for object '" + scene.objects[o].name + "'");
-  if (capacity.buckets_per_entry < 1 || capacity.max_roi_cells < 1 || capacity.max_contacts < 0 ||
+  if (capacity.entries_per_bucket < 1 || capacity.max_grid_cells < 1 || capacity.max_contacts < 0 ||
       capacity.max_hash_entries < 0 || !(capacity.roi_cell_edges > 0.0))
     throw InputError(where, "capacity", "every capacity must be positive");
 
@@ -405,7 +490,6 @@ CollisionState make_collision_state(const CollisionScene& scene,
   state.tet_enabled.assign(nt, 1);
   state.hashed.resize(nt);
   state.blocks.resize(nt);
-  state.vertex_coarse.assign(nv, CollisionState::kNoCell);
   state.brute_boxes.assign(6 * nt, 0.0);
 
   const double edge = mean_edge_length_impl(scene, rest_positions.data());
@@ -415,10 +499,6 @@ CollisionState make_collision_state(const CollisionScene& scene,
   if (participating_tets > 0 && !(edge > 0.0 && std::isfinite(edge)))
     throw InputError(where, "rest positions", "the tets have no finite, non-zero edge length");
   state.uniform_cell_mm = edge > 0.0 ? edge : 1.0;
-  int e = 0;
-  std::frexp(capacity.roi_cell_edges * state.uniform_cell_mm, &e);
-  state.roi_min_cell_mm = std::ldexp(1.0, e);  // a power of two >= roi_cell_edges x edge
-
   // Entry capacity: the adaptive rule's bound (8 per tet), or 4x the uniform grid's count on
   // the rest positions, whichever is larger.
   int64_t entries = capacity.max_hash_entries;
@@ -450,15 +530,24 @@ CollisionState make_collision_state(const CollisionScene& scene,
   }
   entries = std::min<int64_t>(entries, std::numeric_limits<int32_t>::max() / 2);
   int bits = 1;
-  while (bits < 28 && (int64_t(1) << bits) < entries * capacity.buckets_per_entry) ++bits;
-  if (capacity.max_roi_cells > (1 << 22))
-    throw InputError(where, "capacity", "max_roi_cells is at most 2^22");
-  state.table = CellHashTable(bits, static_cast<int32_t>(entries));
-  state.entry_bucket.assign(static_cast<size_t>(entries), 0u);
-  state.entry_key.assign(static_cast<size_t>(entries), 0u);
+  while (bits < 28 && (int64_t(1) << bits) * capacity.entries_per_bucket < entries) ++bits;
+  if (capacity.max_grid_cells > (1 << 24))
+    throw InputError(where, "capacity", "max_grid_cells is at most 2^24");
+  state.table = QuantizedCellTable(bits, static_cast<int32_t>(entries));
+  state.pending.assign(static_cast<size_t>(entries), CollisionState::PendingEntry{});
 
-  state.roi_cells.assign(static_cast<size_t>(capacity.max_roi_cells), CollisionState::RoiCell{});
-  state.roi_vertex_list.assign(static_cast<size_t>(capacity.max_roi_cells), 0);
+  const size_t nc = scene.clusters.size();
+  state.cluster_box.assign(6 * nc, 0.0);
+  state.cluster_own_box.assign(6 * nc, 0.0);
+  state.active_clusters.assign(nc, 0);
+  state.fine_vertices.assign(static_cast<size_t>(capacity.max_grid_cells), 0u);
+  state.fine_tets.assign(static_cast<size_t>(capacity.max_grid_cells), 0u);
+  state.fine_levels.assign(static_cast<size_t>(capacity.max_grid_cells), 0);
+  {
+    int e = 0;
+    std::frexp(capacity.roi_cell_edges * state.uniform_cell_mm, &e);
+    state.fine_min_cell_mm = std::ldexp(1.0, e);  // a power of two >= roi_cell_edges x edge
+  }
 
   int64_t contacts = capacity.max_contacts;
   if (contacts == 0) contacts = 4 * static_cast<int64_t>(scene.query_vertices.size()) + 1024;
@@ -489,35 +578,25 @@ void detect(const CollisionScene& scene, CollisionState& state, const double* co
   state.nhashed = 0;
   state.roi_active = false;
   state.levels_in_use = {};
-  double lo[3], hi[3];
-  double displacement[CollisionScene::kMaxObjects];
-  bool needs_exact[CollisionScene::kMaxObjects];
-  const bool any = load_positions(scene, state, positions, lo, hi, displacement, needs_exact);
+  load_positions(scene, state, positions);
   VESSEL_PROFILE_MARK(1);
-  if (any) {
-    // Every method keeps the extent bounds current, so that the chain of per-frame
-    // displacements is never broken by a frame of another method.
-    double magnitude = 0.0;
-    for (int k = 0; k < 3; ++k) magnitude = std::max({magnitude, std::fabs(lo[k]), std::fabs(hi[k])});
-    update_extent_bounds(scene, state, displacement, needs_exact, magnitude);
-    VESSEL_PROFILE_MARK(2);
-    if (method == Method::brute_force) {
-      detect_brute_force(scene, state);
+  VESSEL_PROFILE_MARK(2);
+  if (method == Method::brute_force) {
+    detect_brute_force(scene, state);
+  } else {
+    if (state.capacity.region_of_interest) build_region_of_interest(scene, state);
+    VESSEL_PROFILE_MARK(3);
+    if (method == Method::adaptive_hash) {
+      hash_tets_adaptive(scene, state);
+      VESSEL_PROFILE_MARK(4);
+      query_grid(scene, state, true);
     } else {
-      if (state.capacity.region_of_interest) build_region_of_interest(scene, state, lo, hi);
-      VESSEL_PROFILE_MARK(3);
-      if (method == Method::adaptive_hash) {
-        hash_tets_adaptive(scene, state);
-        VESSEL_PROFILE_MARK(4);
-        query_grid(scene, state, true);
-      } else {
-        hash_tets_uniform(scene, state);
-        VESSEL_PROFILE_MARK(4);
-        query_grid(scene, state, false);
-      }
+      hash_tets_uniform(scene, state);
+      VESSEL_PROFILE_MARK(4);
+      query_grid(scene, state, false);
     }
-    VESSEL_PROFILE_MARK(5);
   }
+  VESSEL_PROFILE_MARK(5);
   state.stats.contacts = state.ncontact;
 }
 

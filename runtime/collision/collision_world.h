@@ -69,6 +69,9 @@ struct SceneOptions {
   // (0: only the vertex's own tets; 1: also tets touching a node that shares a tet with it).
   // Without it, a compressed fold of neighbouring tets would report spurious self-contacts.
   int self_neighbour_rings = 1;
+  // Tets per cluster of the two-level culling (CollisionScene::clusters): clusters are grown on
+  // the mesh topology, so they stay compact however the mesh deforms.
+  int cluster_tets = 32;
 };
 
 // Immutable after make_collision_scene (MuJoCo-style model): topology and pairs.
@@ -103,12 +106,26 @@ struct CollisionScene {
   std::vector<int32_t> neighbour_offsets;
   std::vector<int32_t> neighbours;
   int self_neighbour_rings = 1;
-  // Tets listed under their first node, CSR: owned_tets[owned_tet_offsets[v] .. [v+1]) are the
-  // global tets whose node 0 is global vertex v (nvertex + 1; ntet, each tet once).
-  std::vector<int32_t> owned_tet_offsets;
-  std::vector<int32_t> owned_tets;
-  std::vector<int32_t> owned_tet_nodes;  // tet_nodes of owned_tets, in that order (ntet x 4): the
-                                         // enumeration reads them contiguously
+  // Two-level culling (detect_common.h "region of interest"). Each object's tets are split
+  // into clusters of about SceneOptions::cluster_tets tets, grown breadth-first over tets
+  // sharing a node (a compact piece of the mesh whatever its shape). A node is OWNED by the
+  // cluster of its first tet (nodes in no tet that look themselves up by extra tet-less
+  // clusters), so every node is owned once. Per frame a cluster's own box is the box of its
+  // owned nodes, and its tet box the union of the own boxes of the clusters owning its tets'
+  // nodes (its "touch" list): it contains its tets' boxes.
+  struct Cluster {
+    int32_t object = 0;
+    int32_t tet_begin = 0, tet_end = 0;      // range in cluster_tets
+    int32_t node_begin = 0, node_end = 0;    // range in cluster_nodes (owned nodes)
+    int32_t query_begin = 0, query_end = 0;  // range in cluster_queries (owned query vertices)
+    int32_t touch_begin = 0, touch_end = 0;  // range in cluster_touch
+  };
+  std::vector<Cluster> clusters;           // (ncluster), by object
+  std::vector<int32_t> cluster_tets;       // global tets, cluster by cluster (ntet)
+  std::vector<int32_t> cluster_tet_nodes;  // tet_nodes of cluster_tets, in that order (ntet x 4)
+  std::vector<int32_t> cluster_nodes;      // owned nodes, cluster by cluster (each node at most once)
+  std::vector<int32_t> cluster_queries;    // query vertices, cluster by cluster (nquery)
+  std::vector<int32_t> cluster_touch;      // clusters owning the nodes of each cluster's tets
 };
 
 // Builds the scene; throws vessel::InputError on an index out of range, a bad pair, or more
@@ -122,21 +139,31 @@ CollisionScene make_collision_scene(const std::vector<CollisionObjectDesc>& obje
 // oriented tets (nface x 3). Setup-time helper (allocates).
 MatrixX3i extract_boundary_triangles(const MatrixX4i& tets);
 
+// How the adaptive hash picks a tet's grid level (spatial_hash.h).
+enum class LevelRule : uint8_t {
+  paper,   // the paper's: the finest power-of-two level mapping the box into fewer than 8 cells
+  extent,  // ours: the cell is the smallest power of two >= the box's largest extent (1..8 cells)
+};
+
 struct CollisionCapacity {
   int32_t max_contacts = 0;      // 0: 4 x queried vertices + 1024
   int32_t max_hash_entries = 0;  // 0: 8 x tets (the adaptive rule's bound) or, for the uniform
                                  //    grid, 4 x its count on the rest positions, whichever is larger
-  int buckets_per_entry = 1;     // hash table size relative to the entries of a frame
-  int32_t max_roi_cells = 1 << 18;  // coarse region-of-interest grid (see region_of_interest)
-  bool region_of_interest = true;   // visit only tets and vertices near a partner (exact)
-  double roi_cell_edges = 1.0;      // smallest region-of-interest cell: this many mean rest edge
-                                    // lengths, rounded up to a power of two; it also grows to the
-                                    // largest tet box and until the grid fits max_roi_cells
+  int entries_per_bucket = 2;    // hash table size: about this many (cell, tet) entries per
+                                 // bucket (a cell holds several tets, and all share its bucket)
+  LevelRule level_rule = LevelRule::paper;  // adaptive hash only
+  bool region_of_interest = true;   // visit only tets and vertices near a partner (exact;
+                                    // the two-level cluster culling of detect_common.h)
+  int32_t max_grid_cells = 1 << 18;  // cells of the region's fine grid (the cell grows to fit)
+  double roi_cell_edges = 1.0;       // smallest fine cell: this many mean rest edge lengths,
+                                     // rounded up to a power of two
 };
 
 // What one detect() call did. Counters are per frame.
 struct DetectStats {
-  int64_t tets_visited = 0;        // tets looked at (near a partner, or all without the region of interest)
+  int64_t tets_visited = 0;        // tets looked at (in clusters near a partner's cluster, or all
+                                   // without the region of interest)
+  int64_t clusters_near = 0;       // clusters whose box meets the region of interest
   int64_t tets_hashed = 0;         // tets mapped into the grid (after region-of-interest culling)
   int64_t hash_entries = 0;        // (cell, tet) entries inserted
   int64_t vertices_queried = 0;    // vertices that looked themselves up
@@ -149,7 +176,7 @@ struct DetectStats {
                                    // box: the exact orientation tests ran
   int32_t contacts = 0;
   int32_t levels_used = 0;         // grid levels holding at least one tet
-  double roi_cell_mm = 0.0;        // region-of-interest cell this frame (0: not used)
+  double roi_cell_mm = 0.0;        // fine cell of the region of interest this frame (0: not used)
   // cells_per_tet[k]: tets mapped into k cells, k = 1..8; [9]: 9..64 cells; [10]: more than 64.
   std::array<int64_t, 11> cells_per_tet{};
   bool overflowed = false;         // a capacity was exceeded: the contact set is incomplete
@@ -168,65 +195,54 @@ struct CollisionState {
   // The tets mapped into the grid this frame, in the order they were found. A table entry's
   // item is an index into these arrays.
   struct HashedTet {
-    CellHashTable::Box box;  // bounding box rounded outward to float: a conservative quick reject
-    int32_t tet;             // global tet
-    int32_t object;          // its object
-    int32_t nodes[4];        // its global nodes (a copy, so the narrow phase makes one random
-                             // access instead of two dependent ones)
+    int32_t nodes[4];  // its global nodes (a copy: the narrow phase makes one random access)
+    int32_t tet;       // global tet
+    int32_t object;    // its object
   };
   struct TetBlock {      // the tet's block of grid cells
     int32_t cell[3];     // lowest cell per axis (wrapped to 32 bits)
     int32_t count[3];    // cells per axis
     uint32_t code;       // grid_code(level + 64 (adaptive) or 0 (uniform), object)
+    uint8_t q_lo[3];     // quantized box (cell_hash.h): low step in the lowest cell, per axis
+    uint8_t q_hi[3];     //   and high step in the highest cell
+  };
+  // One (cell, tet) entry between counting its bucket and placing it.
+  struct PendingEntry {
+    uint64_t key;     // cell_key()
+    uint64_t box;     // quantized_box word in that cell
+    uint32_t bucket;  // its bucket this frame
+    uint32_t pad;
   };
   std::vector<HashedTet> hashed;     // (ntet) capacity, first nhashed used
   std::vector<TetBlock> blocks;      // (ntet) capacity, first nhashed used
   int32_t nhashed = 0;
-  CellHashTable table;
-  // Bucket and cell key of each entry of the frame, in the order the tets' cells are
-  // enumerated (table capacity each): hashed once, then placed from here.
-  std::vector<uint32_t> entry_bucket;
-  std::vector<uint64_t> entry_key;
+  QuantizedCellTable table;
+  std::vector<PendingEntry> pending; // (table capacity) the frame's entries in enumeration order
   double uniform_cell_mm = 0.0;      // uniform grid: mean edge length of the rest positions
   // Per object, bit (level + 64) of the levels holding its tets this frame (nobject x 2 words).
   std::array<std::array<uint64_t, 2>, CollisionScene::kMaxObjects> levels_in_use{};
 
   std::vector<double> brute_boxes;   // brute force: tet boxes, rows lo x, y, z, hi x, y, z (6 x ntet)
 
-  // Region of interest (see detect_common.h): a dense coarse grid of power-of-two cells, at
-  // least as large as any tet's box, over the participating nodes. A cell records which objects
-  // have query vertices in it, in it or a neighbouring cell ("near"), and whose hashed tets'
-  // blocks cover it, at which grid levels. A cell whose stamp is not the frame's is empty
-  // (Teschner's timestamps), so nothing is cleared.
-  struct RoiCell {
-    uint32_t stamp = 0;
-    uint32_t vertices = 0;  // objects with query vertices here
-    uint32_t near = 0;      // objects with query vertices here or in a neighbouring cell
-    uint32_t tets = 0;      // objects whose hashed tets' blocks cover this cell
-    uint32_t levels = 0;    // level_bit() of those tets' grid levels
-  };
-  std::vector<RoiCell> roi_cells;            // (max_roi_cells)
-  std::vector<int32_t> roi_vertex_list;      // cells with query vertices this frame (max_roi_cells)
-  int32_t nroi_vertex_list = 0;
-  int roi_exponent = 0;                      // cell = 2^roi_exponent mm
-  uint32_t frame_stamp = 0;                  // this frame's stamp (never 0)
-  // Packed coarse cell of each node (x << 21 | y << 10 | z), or kNoCell when the node is not
-  // valid or not in a pair this frame (nvertex).
-  std::vector<uint32_t> vertex_coarse;
-  static constexpr uint32_t kNoCell = 0xFFFFFFFFu;
+  // Two-level culling (see detect_common.h "region of interest").
+  std::vector<double> cluster_own_box;       // box of each cluster's valid owned nodes, lo xyz, hi xyz,
+                                             // mm (ncluster x 6); lo > hi when it has none
+  std::vector<double> cluster_box;           // its tet box: union of its touch list's own boxes (ncluster x 6)
+  std::vector<int32_t> active_clusters;      // clusters whose box meets the region this frame (ncluster)
+  int32_t nactive = 0;
+  // The fine grid over the region: power-of-two cells, per cell the objects with query vertices
+  // there, the objects whose hashed tets' boxes cover it, and those tets' grid levels (bit
+  // level code & 7). Cleared per frame over the region's cells only.
+  std::vector<uint32_t> fine_vertices;       // (max_grid_cells)
+  std::vector<uint32_t> fine_tets;           // (max_grid_cells)
+  std::vector<uint8_t> fine_levels;          // (max_grid_cells)
+  double region_lo[3] = {0, 0, 0};           // the region: where a partner's query vertex can be
+  double region_hi[3] = {0, 0, 0};           //   inside a tet, mm
+  double fine_inv = 1.0;                     // 1 / fine cell, a power of two
+  int64_t fine_dims[3] = {0, 0, 0};          // cells per axis (cell 0 starts at region_lo)
+  double fine_top[3] = {0, 0, 0};            // fine_dims - 1, as doubles
+  double fine_min_cell_mm = 1.0;             // smallest fine cell (power of two >= roi_cell_edges x mean edge)
   bool roi_active = false;
-  double roi_min_cell_mm = 0.0;              // smallest region-of-interest cell (power of two)
-  double roi_cell_mm = 0.0;                  // this frame's cell (power of two)
-  double roi_inv_cell = 0.0;
-  int64_t roi_base[3] = {0, 0, 0};
-  int64_t roi_dims[3] = {0, 0, 0};
-  // Bound on the largest box extent (any axis) of any tet of each object, mm, carried from frame
-  // to frame: grown by twice the object's largest node displacement relative to its first node
-  // (a rigid translation changes no extent), recomputed exactly when it has grown 3-fold.
-  std::array<double, CollisionScene::kMaxObjects> extent_bound{};
-  std::array<double, CollisionScene::kMaxObjects> extent_exact{};
-  bool has_previous = false;                 // positions hold the previous frame
-  int64_t exact_extent_passes = 0;           // how often the bound was recomputed (for tests)
 
   // --- output: the contact set of the last detect() ---
   int32_t ncontact = 0;
@@ -238,7 +254,7 @@ struct CollisionState {
 };
 
 // Sizes every buffer. rest_positions[k] points at object k's (nvertex x 3) rest positions, mm:
-// they fix the uniform grid's cell (their mean edge length) and the region-of-interest cell.
+// they fix the uniform grid's cell (their mean edge length).
 CollisionState make_collision_state(const CollisionScene& scene,
                                     const std::vector<const double*>& rest_positions,
                                     const CollisionCapacity& capacity = {});

@@ -98,68 +98,69 @@ inline void test_candidate_nodes(const int32_t* n, const double* x, int32_t v, i
 // Cell coordinates enter the table wrapped to 32 bits, identically for tets and vertices.
 inline int64_t wrap32(int64_t c) { return static_cast<int32_t>(static_cast<uint32_t>(c)); }
 
-// --- region of interest --------------------------------------------------------------------
-// A dense coarse grid over the nodes of the objects in pairs, with power-of-two cells (so a
-// cell index is an exact floor) at least as large as every tet's box extent E (a bound carried
-// across frames, see CollisionState::extent_bound). A tet's box then spans at most two cells per
-// axis, and all its nodes lie within one cell of any point of the box. Hence, exactly:
-//  - a tet of B can contain a query vertex p of a partner A only if each of its nodes lies in a
-//    cell next to or at p's cell, i.e. one whose "near" (the query-vertex occupancy dilated by
-//    one cell) names A. In particular its first node does: tets are enumerated from the first
-//    nodes in near cells (each tet is listed once, under its first node), so tets far from
-//    every partner are never touched;
-//  - of those, a tet is hashed only if its block of cells (the min / max of its nodes' cells)
-//    holds a query vertex of a partner, and it records its object and grid level in that block;
-//  - a query vertex of A looks itself up only if its cell records a tet of a partner, and only
-//    at the grid levels recorded there (Eitz and Lixu's "levels in use", kept per cell, so the
-//    fine region of a mixed mesh does not pay for its coarse levels and vice versa).
-// Floor is monotone, so a point inside a tet's box lies in the tet's block of cells.
+// --- region of interest: two-level culling ---------------------------------------------------
+// The paper hashes every tet every step; at 2 x 50k tets that alone costs more than the frame
+// budget, so tets and vertices far from any partner are never touched. Exactly:
+//  1. Clusters. The mesh is split once into clusters of about 32 tets grown on the topology
+//     (CollisionScene::clusters). Per frame each cluster's box is the box of its valid nodes, so
+//     it contains its tets' boxes and its query vertices.
+//  2. The region R: the union over ordered pairs (a, b) of box(a's query vertices) intersected
+//     with box(b's nodes). A vertex of a inside a tet of b lies in both. Clusters whose box
+//     misses R are skipped whole (their tets cannot hold, and their vertices cannot be in, a
+//     partner's element that matters).
+//  3. A fine grid over R (power-of-two cells of about a mean edge; a cell of a point is the
+//     monotone floor(x * inv) - base). Query vertices in R mark their cell with their object.
+//     A tet is hashed only if its box, clamped to R, covers a cell marked by a partner: a
+//     partner vertex inside the tet is in R and in the tet's box, so its cell is in that range
+//     (clamping to R's cells is monotone and keeps every cell of a point of R). The hashed tet
+//     marks the same cells with its object and grid level.
+//  4. A query vertex in R looks itself up only if its cell is marked by a partner's hashed tet,
+//     and only at the grid levels recorded there (Eitz and Lixu's "levels in use", per cell).
 
-// Coarse cells are packed as x (11 bits) << 21 | y (11 bits) << 10 | z (10 bits).
-constexpr int64_t kRoiMaxDim[3] = {2048, 2048, 1024};
-inline uint32_t pack_coarse(int64_t x, int64_t y, int64_t z) {
-  return static_cast<uint32_t>(x) << 21 | static_cast<uint32_t>(y) << 10 | static_cast<uint32_t>(z);
+// Bit of a grid's level code (level + 64, or 0 for the uniform grid) in fine_levels: codes 8
+// apart share a bit, which only adds lookups.
+inline uint8_t level_code_bit(uint32_t level_code) { return static_cast<uint8_t>(1u << (level_code & 7u)); }
+
+// Whether box [lo, hi] overlaps box b (lo xyz, hi xyz), closed.
+inline bool boxes_overlap(const double* lo, const double* hi, const double* b) {
+  return (lo[0] <= b[3]) & (b[0] <= hi[0]) & (lo[1] <= b[4]) & (b[1] <= hi[1]) & (lo[2] <= b[5]) &
+         (b[2] <= hi[2]);
 }
-inline size_t roi_index(const CollisionState& s, uint32_t packed) {
-  return static_cast<size_t>(((static_cast<int64_t>(packed >> 21) * s.roi_dims[1]) + ((packed >> 10) & 2047u)) *
-                                 s.roi_dims[2] +
-                             (packed & 1023u));
+inline bool boxes_overlap(const double* lo, const double* hi, const double* lo2, const double* hi2) {
+  return (lo[0] <= hi2[0]) & (lo2[0] <= hi[0]) & (lo[1] <= hi2[1]) & (lo2[1] <= hi[1]) &
+         (lo[2] <= hi2[2]) & (lo2[2] <= hi[2]);
 }
-// A cell for writing: reset lazily when its stamp is stale.
-inline CollisionState::RoiCell& roi_touch(std::vector<CollisionState::RoiCell>& cells, size_t i, uint32_t stamp) {
-  CollisionState::RoiCell& c = cells[i];
-  if (c.stamp != stamp) c = CollisionState::RoiCell{stamp, 0, 0, 0, 0};
-  return c;
+// Fine cell coordinate of x on axis k, clamped to the region's cells.
+// Any monotone map works here (it is the same for boxes and points): truncation of the
+// clamped offset from the region's corner, which needs no floor.
+inline int64_t fine_coordinate(const CollisionState& s, double x, int k) {
+  double v = (x - s.region_lo[k]) * s.fine_inv;
+  v = v > 0.0 ? v : 0.0;
+  v = v < s.fine_top[k] ? v : s.fine_top[k];
+  return static_cast<int64_t>(v);
 }
-inline uint32_t roi_near(const CollisionState& s, uint32_t packed) {
-  const CollisionState::RoiCell& c = s.roi_cells[roi_index(s, packed)];
-  return c.stamp == s.frame_stamp ? c.near : 0u;
-}
-// The fine cell of a packed coordinate, or an empty one when its stamp is stale.
-inline const CollisionState::RoiCell* roi_fine(const CollisionState& s, uint32_t packed) {
-  const CollisionState::RoiCell& c = s.roi_cells[roi_index(s, packed)];
-  return c.stamp == s.frame_stamp ? &c : nullptr;
-}
-// Bit of a grid level in RoiCell::levels: bit 0 is the coarsest level a tet can get (two above
-// the fine cell, see adaptive_tet_block), each bit one level finer; levels more than 31 below
-// share bit 31 (a vertex then visits all of them: still exact).
-inline uint32_t level_bit(const CollisionState& s, int level) {
-  const int b = s.roi_exponent + 2 - level;
-  return b <= 0 ? 0u : (b >= 31 ? 31u : static_cast<uint32_t>(b));
-}
-// ORs each listed cell's `vertices` into the `near` of its 27 neighbours (itself included).
-inline void roi_dilate(CollisionState& s) {
-  const int64_t* d = s.roi_dims;
-  const int64_t dy = d[2], dx = d[1] * d[2];
-  for (int32_t i = 0; i < s.nroi_vertex_list; ++i) {
-    const int64_t c = s.roi_vertex_list[static_cast<size_t>(i)];
-    const uint32_t mask = s.roi_cells[static_cast<size_t>(c)].vertices;
-    const int64_t x = c / dx, y = (c / dy) % d[1], z = c % dy;
-    for (int64_t ix = x > 0 ? x - 1 : 0; ix <= x + 1 && ix < d[0]; ++ix)
-      for (int64_t iy = y > 0 ? y - 1 : 0; iy <= y + 1 && iy < d[1]; ++iy)
-        for (int64_t iz = z > 0 ? z - 1 : 0; iz <= z + 1 && iz < d[2]; ++iz)
-          roi_touch(s.roi_cells, static_cast<size_t>(ix * dx + iy * dy + iz), s.frame_stamp).near |= mask;
+// Whether any fine cell of the box [lo, hi] (clamped to the region) has a bit of `mask` in
+// `marks` (one word per cell).
+inline bool fine_box_marked(const CollisionState& s, const uint32_t* marks, const double* lo, const double* hi,
+                            uint32_t mask) {
+  int64_t f0[3], f1[3];
+  for (int k = 0; k < 3; ++k) {
+    f0[k] = fine_coordinate(s, lo[k], k);
+    f1[k] = fine_coordinate(s, hi[k], k);
   }
+  uint32_t any = 0;
+  for (int64_t ix = f0[0]; ix <= f1[0]; ++ix)
+    for (int64_t iy = f0[1]; iy <= f1[1]; ++iy) {
+      const uint32_t* row = marks + (ix * s.fine_dims[1] + iy) * s.fine_dims[2];
+      for (int64_t iz = f0[2]; iz <= f1[2]; ++iz) any |= row[iz];
+    }
+  return (any & mask) != 0;
+}
+// Index of the fine cell of a point (3 coordinates).
+inline size_t fine_cell(const CollisionState& s, const double* p) {
+  return static_cast<size_t>((fine_coordinate(s, p[0], 0) * s.fine_dims[1] + fine_coordinate(s, p[1], 1)) *
+                                 s.fine_dims[2] +
+                             fine_coordinate(s, p[2], 2));
 }
 
 // Bounding box of tet t: lo, hi (3 each).
@@ -213,18 +214,18 @@ inline float float_up(double x) {
 // within one tet (cell_hash.h).
 constexpr int64_t kMaxCellsPerAxis = int64_t(1) << 16;
 
-// Shared tet-hashing stage: `rule(lo, hi)` gives a tet's TetGridBlock and `level_code(block)`
-// its grid's level code (level + 64, or 0 for the uniform grid). Visits the tets near a partner (every tet without the region of
-// interest), fills state.hashed / blocks and the table, and updates the stats.
-template <class Rule, class LevelCode>
+// Shared tet-hashing stage: `rule(lo, hi)` gives a tet's TetGridBlock, `level_code(block)`
+// its grid's level code (level + 64, or 0 for the uniform grid) and `inv_cell(block)` the
+// grid's factor (1 / cell, the same double query_grid multiplies vertices by). Visits the tets
+// near a partner (every tet without the region of interest), fills state.hashed / blocks and
+// the table, and updates the stats.
+template <class Rule, class LevelCode, class InvCell>
 void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rule&& rule,
-                         LevelCode&& level_code) {
-  constexpr uint32_t kNoCell = CollisionState::kNoCell;
-  const uint32_t* coarse = state.vertex_coarse.data();
+                         LevelCode&& level_code, InvCell&& inv_cell) {
   const uint8_t* enabled = state.tet_enabled.data();
+  const uint8_t* valid = state.vertex_valid.data();
   const int32_t* tet_nodes = scene.tet_nodes.data();
   const bool roi = state.roi_active;
-  const uint32_t frame = state.frame_stamp;
   CollisionState::HashedTet* hashed = state.hashed.data();
   CollisionState::TetBlock* blocks = state.blocks.data();
   int32_t nhashed = 0;
@@ -232,39 +233,42 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   std::array<int64_t, 11> histogram{};
   std::array<std::array<uint64_t, 2>, CollisionScene::kMaxObjects> levels{};
   bool overflowed = false;
+  const uint32_t* fine_vertices = state.fine_vertices.data();
+  uint32_t* fine_tets = state.fine_tets.data();
+  uint8_t* fine_levels = state.fine_levels.data();
+  const int64_t dim_y = state.fine_dims[1], dim_z = state.fine_dims[2];
 
-  const int64_t stride_x = state.roi_dims[1] * state.roi_dims[2], stride_y = state.roi_dims[2];
   int64_t visited = 0;
+  // Tet t (global nodes n) of object o with partner objects `partners`.
   auto process = [&](int32_t t, const int32_t* n, uint32_t o, uint32_t partners) {
     ++visited;
-    if (!enabled[t]) return;
-    const uint32_t c0 = coarse[n[0]], c1 = coarse[n[1]], c2 = coarse[n[2]], c3 = coarse[n[3]];
-    if (c0 == kNoCell || c1 == kNoCell || c2 == kNoCell || c3 == kNoCell) return;  // not finite
-    // The tet's block of coarse cells (the min / max of its nodes' cells, at most 2 per axis
-    // because the cell is at least the tet's extent). Hash the tet only if a partner's query
-    // vertex lies in one of them; then record the tet in them for the vertices' lookups.
-    int64_t r0[3] = {0, 0, 0}, r1[3] = {0, 0, 0};
-    if (roi) {
-      const uint32_t shift[3] = {21, 10, 0}, mask[3] = {2047u, 2047u, 1023u};
-      for (int k = 0; k < 3; ++k) {
-        const uint32_t a = (c0 >> shift[k]) & mask[k], b = (c1 >> shift[k]) & mask[k];
-        const uint32_t c = (c2 >> shift[k]) & mask[k], d = (c3 >> shift[k]) & mask[k];
-        const uint32_t ab_lo = a < b ? a : b, ab_hi = a < b ? b : a;
-        const uint32_t cd_lo = c < d ? c : d, cd_hi = c < d ? d : c;
-        r0[k] = ab_lo < cd_lo ? ab_lo : cd_lo;
-        r1[k] = ab_hi < cd_hi ? cd_hi : ab_hi;
-      }
-      uint32_t near = 0;
-      for (int64_t x = r0[0]; x <= r1[0]; ++x)
-        for (int64_t y = r0[1]; y <= r1[1]; ++y)
-          for (int64_t z = r0[2]; z <= r1[2]; ++z) {
-            const CollisionState::RoiCell& cell = state.roi_cells[static_cast<size_t>(x * stride_x + y * stride_y + z)];
-            if (cell.stamp == frame) near |= cell.vertices;
-          }
-      if (!(near & partners)) return;
-    }
+    if (!(enabled[t] & valid[n[0]] & valid[n[1]] & valid[n[2]] & valid[n[3]])) return;
     double lo[3], hi[3];
     tet_box_of_nodes(state, n, lo, hi);
+    int64_t f0[3] = {0, 0, 0}, f1[3] = {0, 0, 0};
+    if (roi) {
+      if (!boxes_overlap(lo, hi, state.region_lo, state.region_hi)) return;
+      for (int k = 0; k < 3; ++k) {
+        f0[k] = fine_coordinate(state, lo[k], k);
+        f1[k] = fine_coordinate(state, hi[k], k);
+      }
+      uint32_t marks = 0;
+      if (f1[0] - f0[0] <= 1 && f1[1] - f0[1] <= 1 && f1[2] - f0[2] <= 1) {
+        // At most 2 cells per axis (the usual case): the 8 corners, some read twice, no loops.
+        const int64_t r00 = (f0[0] * dim_y + f0[1]) * dim_z, r01 = (f0[0] * dim_y + f1[1]) * dim_z;
+        const int64_t r10 = (f1[0] * dim_y + f0[1]) * dim_z, r11 = (f1[0] * dim_y + f1[1]) * dim_z;
+        marks = fine_vertices[r00 + f0[2]] | fine_vertices[r00 + f1[2]] | fine_vertices[r01 + f0[2]] |
+                fine_vertices[r01 + f1[2]] | fine_vertices[r10 + f0[2]] | fine_vertices[r10 + f1[2]] |
+                fine_vertices[r11 + f0[2]] | fine_vertices[r11 + f1[2]];
+      } else {
+        for (int64_t ix = f0[0]; ix <= f1[0]; ++ix)
+          for (int64_t iy = f0[1]; iy <= f1[1]; ++iy) {
+            const uint32_t* row = fine_vertices + (ix * dim_y + iy) * dim_z;
+            for (int64_t iz = f0[2]; iz <= f1[2]; ++iz) marks |= row[iz];
+          }
+      }
+      if (!(marks & partners)) return;
+    }
     const TetGridBlock block = rule(lo, hi);
     if (block.cells == 0) return;
     if (block.count[0] > kMaxCellsPerAxis || block.count[1] > kMaxCellsPerAxis ||
@@ -275,11 +279,16 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     CollisionState::HashedTet& h = hashed[nhashed];
     CollisionState::TetBlock& b = blocks[nhashed];
     ++nhashed;
+    // The box quantized in its lowest and highest cell per axis (cell_hash.h): every other
+    // cell of the block gets the full range [0, 127] on that axis, which is what the
+    // quantization gives there (the box passes through it).
+    const double inv = inv_cell(block);
     for (int k = 0; k < 3; ++k) {
-      h.box.lo[k] = float_down(lo[k]);
-      h.box.hi[k] = float_up(hi[k]);
       b.cell[k] = static_cast<int32_t>(wrap32(block.lowest[k]));
       b.count[k] = static_cast<int32_t>(block.count[k]);
+      b.q_lo[k] = static_cast<uint8_t>(quantize_in_cell(lo[k] * inv, static_cast<double>(block.lowest[k])));
+      b.q_hi[k] = static_cast<uint8_t>(
+          quantize_in_cell(hi[k] * inv, static_cast<double>(block.lowest[k] + block.count[k] - 1)));
     }
     h.tet = t;
     h.object = static_cast<int32_t>(o);
@@ -290,35 +299,51 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     total += block.cells;
     ++histogram[block.cells <= 8 ? static_cast<size_t>(block.cells) : (block.cells <= 64 ? 9u : 10u)];
     if (roi) {
-      const uint32_t bit = uint32_t(1) << o, level = uint32_t(1) << level_bit(state, block.level);
-      for (int64_t x = r0[0]; x <= r1[0]; ++x)
-        for (int64_t y = r0[1]; y <= r1[1]; ++y)
-          for (int64_t z = r0[2]; z <= r1[2]; ++z) {
-            CollisionState::RoiCell& cell =
-                roi_touch(state.roi_cells, static_cast<size_t>(x * stride_x + y * stride_y + z), frame);
-            cell.tets |= bit;
-            cell.levels |= level;
+      const uint32_t bit = uint32_t(1) << o;
+      const uint8_t level = level_code_bit(lc);
+      if (f1[0] - f0[0] <= 1 && f1[1] - f0[1] <= 1 && f1[2] - f0[2] <= 1) {
+        // At most 2 cells per axis: the 8 corners (some twice; OR is idempotent), no loops.
+        const int64_t rows[4] = {(f0[0] * dim_y + f0[1]) * dim_z, (f0[0] * dim_y + f1[1]) * dim_z,
+                                 (f1[0] * dim_y + f0[1]) * dim_z, (f1[0] * dim_y + f1[1]) * dim_z};
+        for (int64_t r : rows) {
+          fine_tets[r + f0[2]] |= bit;
+          fine_tets[r + f1[2]] |= bit;
+          fine_levels[r + f0[2]] |= level;
+          fine_levels[r + f1[2]] |= level;
+        }
+      } else {
+        for (int64_t ix = f0[0]; ix <= f1[0]; ++ix)
+          for (int64_t iy = f0[1]; iy <= f1[1]; ++iy) {
+            const size_t row = static_cast<size_t>((ix * dim_y + iy) * dim_z);
+            for (int64_t iz = f0[2]; iz <= f1[2]; ++iz) {
+              fine_tets[row + static_cast<size_t>(iz)] |= bit;
+              fine_levels[row + static_cast<size_t>(iz)] |= level;
+            }
           }
+      }
     }
   };
 
   for (size_t o = 0; o < scene.objects.size(); ++o) {
     const CollisionScene::Object& obj = scene.objects[o];
-    if (!obj.partners) continue;
-    if (!roi) {
-      for (int32_t t = obj.tet_offset; t < obj.tet_offset + obj.ntet; ++t)
-        process(t, tet_nodes + 4 * static_cast<size_t>(t), static_cast<uint32_t>(o), obj.partners);
-      continue;
-    }
-    const int32_t* offsets = scene.owned_tet_offsets.data();
-    const int32_t* owned = scene.owned_tets.data();
-    const int32_t* owned_nodes = scene.owned_tet_nodes.data();
-    for (int32_t v = obj.vertex_offset; v < obj.vertex_offset + obj.nvertex; ++v) {
-      if (offsets[v] == offsets[v + 1]) continue;
-      const uint32_t c = coarse[v];
-      if (c == kNoCell || !(roi_near(state, c) & obj.partners)) continue;
-      for (int32_t k = offsets[v]; k < offsets[v + 1]; ++k)
-        process(owned[k], owned_nodes + 4 * static_cast<size_t>(k), static_cast<uint32_t>(o), obj.partners);
+    if (!obj.partners || roi) continue;
+    for (int32_t t = obj.tet_offset; t < obj.tet_offset + obj.ntet; ++t)
+      process(t, tet_nodes + 4 * static_cast<size_t>(t), static_cast<uint32_t>(o), obj.partners);
+  }
+  if (roi) {
+    const int32_t* cluster_tets = scene.cluster_tets.data();
+    const int32_t* cluster_tet_nodes = scene.cluster_tet_nodes.data();
+    for (int32_t i = 0; i < state.nactive; ++i) {
+      const size_t c = static_cast<size_t>(state.active_clusters[static_cast<size_t>(i)]);
+      const CollisionScene::Cluster& cl = scene.clusters[c];
+      const uint32_t partners = scene.objects[static_cast<size_t>(cl.object)].partners;
+      // The cluster's box holds its tets' boxes: if it covers no partner's vertex mark, none does.
+      const double* box = state.cluster_box.data() + 6 * c;
+      if (cl.tet_begin == cl.tet_end || !boxes_overlap(state.region_lo, state.region_hi, box) ||
+          !fine_box_marked(state, fine_vertices, box, box + 3, partners))
+        continue;
+      for (int32_t k = cl.tet_begin; k < cl.tet_end; ++k)
+        process(cluster_tets[k], cluster_tet_nodes + 4 * static_cast<size_t>(k), static_cast<uint32_t>(cl.object), partners);
     }
   }
   state.nhashed = nhashed;
@@ -327,46 +352,52 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   for (size_t k = 0; k < histogram.size(); ++k) st.cells_per_tet[k] += histogram[k];
   st.overflowed = st.overflowed || overflowed;
 
-  // Counting sort into the table: count every (cell, tet) entry's bucket, then place them.
-  CellHashTable& table = state.table;
-  table.begin_frame(table.bits_for(total, state.capacity.buckets_per_entry));
+  // Counting sort into the table: count every (cell, tet) entry's bucket, keeping the entry
+  // (key, quantized box, bucket) in the pending array, then place them from there.
+  QuantizedCellTable& table = state.table;
+  table.begin_frame(table.bits_for(total, state.capacity.entries_per_bucket));
   const int bits = table.bits();
-  auto for_each_cell = [&](const CollisionState::TetBlock& b, auto&& f) {
-    for (int32_t dx = 0; dx < b.count[0]; ++dx) {
-      const int64_t x = wrap32(int64_t(b.cell[0]) + dx);
-      for (int32_t dy = 0; dy < b.count[1]; ++dy) {
-        const int64_t y = wrap32(int64_t(b.cell[1]) + dy);
-        for (int32_t dz = 0; dz < b.count[2]; ++dz) f(x, y, wrap32(int64_t(b.cell[2]) + dz));
-      }
-    }
-  };
-  // One pass hashes every cell, counts its bucket and keeps (bucket, key) in the scratch
-  // arrays, so placing reads them back in order instead of enumerating and hashing again.
-  uint32_t* entry_bucket = state.entry_bucket.data();
-  uint64_t* entry_key = state.entry_key.data();
-  const int64_t scratch = static_cast<int64_t>(state.entry_bucket.size());
+  CollisionState::PendingEntry* pending = state.pending.data();
+  const int64_t scratch = static_cast<int64_t>(state.pending.size());
   int64_t e = 0;
   for (int32_t i = 0; i < nhashed; ++i) {
     const CollisionState::TetBlock& b = blocks[i];
-    for_each_cell(b, [&](int64_t x, int64_t y, int64_t z) {
-      const uint32_t bucket = cell_bucket(b.code, x, y, z, bits);
-      table.count(bucket);
-      if (e < scratch) {
-        entry_bucket[e] = bucket;
-        entry_key[e] = cell_key(b.code, x, y, z);
+    // Per axis and cell of the block, the box word's bytes: the low step in the first cell
+    // (0 elsewhere) and the complemented high step in the last (0 = step 127 elsewhere).
+    auto axis_word = [&b](int k, int32_t j) {
+      const uint64_t lo_step = j == 0 ? b.q_lo[k] : 0u;
+      const uint64_t hi_complement = j == b.count[k] - 1 ? 127u - b.q_hi[k] : 0u;
+      return (lo_step | hi_complement << 32) << (8 * k);
+    };
+    // cell_bucket and cell_key term by term (the same values): each axis's terms once per
+    // block row instead of once per cell.
+    constexpr uint64_t kMask = (uint64_t(1) << 17) - 1;
+    const uint64_t hc = uint64_t(b.code) * kLevelPrime, kc = uint64_t(b.code & 4095u) << 51;
+    for (int32_t dx = 0; dx < b.count[0]; ++dx) {
+      const uint64_t x = static_cast<uint64_t>(wrap32(int64_t(b.cell[0]) + dx));
+      const uint64_t wx = axis_word(0, dx), hx = hc ^ (x * kTeschnerPrime1), kx = kc | (x & kMask) << 34;
+      for (int32_t dy = 0; dy < b.count[1]; ++dy) {
+        const uint64_t y = static_cast<uint64_t>(wrap32(int64_t(b.cell[1]) + dy));
+        const uint64_t wxy = wx | axis_word(1, dy), hxy = hx ^ (y * kTeschnerPrime2), kxy = kx | (y & kMask) << 17;
+        for (int32_t dz = 0; dz < b.count[2]; ++dz) {
+          const uint64_t z = static_cast<uint64_t>(wrap32(int64_t(b.cell[2]) + dz));
+          const uint32_t bucket =
+              static_cast<uint32_t>(((hxy ^ (z * kTeschnerPrime3)) * 0x9E3779B97F4A7C15ull) >> (64 - bits));
+          table.count(bucket);
+          if (e < scratch) pending[e] = {kxy | (z & kMask), wxy | axis_word(2, dz), bucket, 0u};
+          ++e;
+        }
       }
-      ++e;
-    });
+    }
   }
-  // end_counting fails (overflow) whenever e exceeds the table's capacity, which the scratch
-  // arrays match, so every placed entry was kept.
+  // end_counting fails (overflow) whenever e exceeds the table's capacity, which the pending
+  // array matches, so every placed entry was kept.
   if (table.end_counting()) {
     e = 0;
     for (int32_t i = 0; i < nhashed; ++i) {
       const CollisionState::TetBlock& b = blocks[i];
-      const CellHashTable::Box& box = hashed[i].box;
       const int64_t cells = int64_t(b.count[0]) * b.count[1] * b.count[2];
-      for (int64_t c = 0; c < cells; ++c, ++e) table.place(entry_bucket[e], entry_key[e], i, box);
+      for (int64_t c = 0; c < cells; ++c, ++e) table.place(pending[e].bucket, pending[e].key, pending[e].box, i);
     }
   } else {
     st.overflowed = true;

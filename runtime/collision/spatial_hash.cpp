@@ -8,29 +8,39 @@
 namespace vessel::collision {
 
 void hash_tets_adaptive(const CollisionScene& scene, CollisionState& state) {
-  detail::hash_tets_with_rule(
-      scene, state, [](const double* lo, const double* hi) { return adaptive_tet_block(lo, hi); },
-      [](const TetGridBlock& b) { return static_cast<uint32_t>(b.level + 64); });
+  auto level_code = [](const TetGridBlock& b) { return static_cast<uint32_t>(b.level + 64); };
+  auto inv_cell = [](const TetGridBlock& b) { return power_of_two(-b.level); };
+  if (state.capacity.level_rule == LevelRule::extent) {
+    detail::hash_tets_with_rule(
+        scene, state, [](const double* lo, const double* hi) { return extent_tet_block(lo, hi); }, level_code,
+        inv_cell);
+  } else {
+    detail::hash_tets_with_rule(
+        scene, state, [](const double* lo, const double* hi) { return adaptive_tet_block(lo, hi); }, level_code,
+        inv_cell);
+  }
 }
 
 void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptive) {
-  const CellHashTable& table = state.table;
+  const QuantizedCellTable& table = state.table;
   if (table.size() == 0) return;
   const int bits = table.bits();
   const uint32_t* offsets = table.offsets();
-  const CellHashTable::Entry* entries = table.entries();
+  const QuantizedCellTable::Entry* entries = table.entries();
   const CollisionState::HashedTet* hashed = state.hashed.data();
-  const uint32_t* coarse = state.vertex_coarse.data();
+  const uint8_t* valid = state.vertex_valid.data();
   const int32_t* query = scene.query_vertices.data();
   const double* x = state.positions.data();
   const bool roi = state.roi_active;
+  const uint32_t* fine_tets = state.fine_tets.data();
+  const uint8_t* fine_levels = state.fine_levels.data();
   int64_t queried = 0, lookups = 0, candidates = 0;
   detail::ContactSink sink(state);
   // The grids a vertex of one object visits: each level in use of each partner object.
   constexpr int kMaxGrids = 256;
   double inv_cell[kMaxGrids];
   uint32_t code[kMaxGrids];
-  uint32_t level_mask[kMaxGrids];  // the grid's bit in RoiCell::levels
+  uint64_t level_mask[kMaxGrids];  // the grid's bit in fine_levels
   for (size_t o = 0; o < scene.objects.size(); ++o) {
     const CollisionScene::Object& obj = scene.objects[o];
     if (!obj.partners) continue;
@@ -43,52 +53,70 @@ void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptiv
         if (!(state.levels_in_use[b][c >> 6] >> (c & 63) & 1u)) continue;
         const int level = adaptive ? static_cast<int>(c) - 64 : 0;
         inv_cell[ngrid] = adaptive ? power_of_two(-level) : 1.0 / state.uniform_cell_mm;
-        level_mask[ngrid] = uint32_t(1) << detail::level_bit(state, level);
+        level_mask[ngrid] = detail::level_code_bit(c);
         code[ngrid++] = grid_code(c, b);
       }
     }
     if (ngrid == 0) continue;
-    for (int32_t q = obj.query_begin; q < obj.query_end; ++q) {
-      const int32_t v = query[q];
-      const uint32_t c = coarse[v];
-      if (c == CollisionState::kNoCell) continue;
-      uint32_t levels_here = ~0u;
-      if (roi) {
-        const CollisionState::RoiCell* cell = detail::roi_fine(state, c);
-        if (!cell || !(cell->tets & partners)) continue;
-        levels_here = cell->levels;
-      }
+    // One query vertex v: levels_here are the level bits it must visit.
+    auto lookup = [&](int32_t v, uint64_t levels_here) {
       const double* p = x + 3 * static_cast<size_t>(v);
       const double px = p[0], py = p[1], pz = p[2];
-      // The point as a float interval [lo, hi] containing it: comparing it with the entries'
-      // outward-rounded float boxes rejects only points outside the tet's true box (if
-      // box_lo <= p <= box_hi then float box lo <= p <= p_hi and p_lo <= p <= float box hi).
-      const float px_lo = detail::float_down(px), px_hi = detail::float_up(px);
-      const float py_lo = detail::float_down(py), py_hi = detail::float_up(py);
-      const float pz_lo = detail::float_down(pz), pz_hi = detail::float_up(pz);
       ++queried;
       for (int l = 0; l < ngrid; ++l) {
         if (!(levels_here & level_mask[l])) continue;
-        const int64_t cx = detail::wrap32(floor_to_cell(px * inv_cell[l]));
-        const int64_t cy = detail::wrap32(floor_to_cell(py * inv_cell[l]));
-        const int64_t cz = detail::wrap32(floor_to_cell(pz * inv_cell[l]));
+        // The same t = x * inv as the tets' cells and quantized boxes (detect_common.h).
+        const double tx = px * inv_cell[l], ty = py * inv_cell[l], tz = pz * inv_cell[l];
+        const int64_t fx = floor_to_cell(tx), fy = floor_to_cell(ty), fz = floor_to_cell(tz);
+        const int64_t cx = detail::wrap32(fx), cy = detail::wrap32(fy), cz = detail::wrap32(fz);
         const uint64_t key = cell_key(code[l], cx, cy, cz);
         const uint32_t bucket = cell_bucket(code[l], cx, cy, cz, bits);
+        // The point's word in its own cell: an entry of this key was quantized in the same
+        // cell, so the word test is the quantized box test (cell_hash.h).
+        const uint64_t word = point_word(quantize_in_cell(tx, static_cast<double>(fx)),
+                                         quantize_in_cell(ty, static_cast<double>(fy)),
+                                         quantize_in_cell(tz, static_cast<double>(fz)));
         ++lookups;
-        for (uint32_t i = offsets[bucket], end = offsets[bucket + 1]; i < end; ++i) {
-          const CellHashTable::Entry& entry = entries[i];
-          if (entry.key != key) continue;
-          ++candidates;
-          // The entry's conservative float box first: contiguous memory, no gathers.
-          // Evaluated without short-circuits: most candidates fail it, unpredictably.
-          const CellHashTable::Box& b = entry.box;
-          const bool inside = (px_hi >= b.lo[0]) & (px_lo <= b.hi[0]) & (py_hi >= b.lo[1]) &
-                              (py_lo <= b.hi[1]) & (pz_hi >= b.lo[2]) & (pz_lo <= b.hi[2]);
-          if (!inside) continue;
+        const uint32_t begin = offsets[bucket], end = offsets[bucket + 1];
+        int64_t other_cells = 0;  // entries of other cells sharing the bucket (rare)
+        for (uint32_t i = begin; i < end; ++i) {
+          const QuantizedCellTable::Entry& entry = entries[i];
+          if (entry.key != key) {
+            ++other_cells;
+            continue;
+          }
+          // The quantized box test: three integer operations; most candidates fail it.
+          if (!box_word_contains(entry.box, word)) continue;
           const CollisionState::HashedTet& h = hashed[entry.item];
           if (h.object == object && detail::skip_same_object(scene, v, h.tet)) continue;
           detail::test_candidate_nodes(h.nodes, x, v, h.tet, sink);
         }
+        candidates += int64_t(end - begin) - other_cells;
+      }
+    };
+    if (!roi) {
+      for (int32_t q = obj.query_begin; q < obj.query_end; ++q) {
+        const int32_t v = query[q];
+        if (valid[v]) lookup(v, ~uint64_t(0));
+      }
+      continue;
+    }
+    const int32_t* cluster_queries = scene.cluster_queries.data();
+    for (int32_t i = 0; i < state.nactive; ++i) {
+      const size_t c = static_cast<size_t>(state.active_clusters[static_cast<size_t>(i)]);
+      const CollisionScene::Cluster& cl = scene.clusters[c];
+      if (cl.object != object || cl.query_begin == cl.query_end) continue;
+      // The cluster's box holds its vertices: if it covers no partner's tet mark, none does.
+      const double* box = state.cluster_own_box.data() + 6 * c;
+      if (!detail::boxes_overlap(state.region_lo, state.region_hi, box) ||
+          !detail::fine_box_marked(state, fine_tets, box, box + 3, partners))
+        continue;
+      for (int32_t k = cl.query_begin; k < cl.query_end; ++k) {
+        const int32_t v = cluster_queries[k];
+        const double* p = x + 3 * static_cast<size_t>(v);
+        if (!valid[v] || !detail::boxes_overlap(p, p, state.region_lo, state.region_hi)) continue;
+        const size_t cell = detail::fine_cell(state, p);
+        if (fine_tets[cell] & partners) lookup(v, fine_levels[cell]);
       }
     }
   }

@@ -101,14 +101,58 @@ inline TetGridBlock adaptive_tet_block(const double* lo, const double* hi) {
     return b;
   };
   const int coarsest = clamp_level(l0 + 1);
-  for (int level = finest; level <= coarsest; ++level) {
-    const TetGridBlock b = block_at(level);
-    if (b.cells < 8) return b;
+  if (!clamped) {
+    // The common case, in registers: the first shift s giving fewer than eight cells.
+    for (int s = 0; s <= coarsest - finest; ++s) {
+      const int64_t nx = (c_hi[0] >> s) - (c_lo[0] >> s) + 1;
+      const int64_t ny = (c_hi[1] >> s) - (c_lo[1] >> s) + 1;
+      const int64_t nz = (c_hi[2] >> s) - (c_lo[2] >> s) + 1;
+      if (nx * ny * nz < 8) {
+        TetGridBlock b;
+        b.level = finest + s;
+        b.lowest[0] = c_lo[0] >> s;
+        b.lowest[1] = c_lo[1] >> s;
+        b.lowest[2] = c_lo[2] >> s;
+        b.count[0] = nx;
+        b.count[1] = ny;
+        b.count[2] = nz;
+        b.cells = nx * ny * nz;
+        return b;
+      }
+    }
+  } else {
+    for (int level = finest; level <= coarsest; ++level) {
+      const TetGridBlock b = block_at(level);
+      if (b.cells < 8) return b;
+    }
   }
   // None below eight: l0 (at most 2 cells per axis), or, if rounding of the extent pushed it
   // just past 2^l0, one level coarser, which certainly is.
   TetGridBlock b = block_at(l0);
   if (b.cells > 8 && l0 < kMaxLevel) b = block_at(l0 + 1);
+  return b;
+}
+
+// The alternative rule LevelRule::extent (not the paper's): the level whose cell is the smallest
+// power of two >= the box's largest extent, 2^l0 above, with no search. The box then covers at
+// most 2 cells per axis (1 to 8 cells). Tets of one size share one level wherever they sit
+// against the grid, so a region of similar tets uses one level (one lookup per vertex) instead
+// of the two the paper's rule spreads them over (a box straddling a grid plane goes one level
+// coarser). Pure; a box of zero extent gets cells == 0.
+inline TetGridBlock extent_tet_block(const double* lo, const double* hi) {
+  double extent = 0.0;
+  for (int k = 0; k < 3; ++k) extent = hi[k] - lo[k] > extent ? hi[k] - lo[k] : extent;
+  if (!(extent > 0.0)) return TetGridBlock{};
+  const int l = ceil_log2(extent);
+  TetGridBlock b;
+  b.level = l < kMinLevel ? kMinLevel : (l > kMaxLevel ? kMaxLevel : l);
+  const double inv = power_of_two(-b.level);
+  b.cells = 1;
+  for (int k = 0; k < 3; ++k) {
+    b.lowest[k] = floor_to_cell(lo[k] * inv);
+    b.count[k] = floor_to_cell(hi[k] * inv) - b.lowest[k] + 1;
+    b.cells *= b.count[k];
+  }
   return b;
 }
 

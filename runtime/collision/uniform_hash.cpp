@@ -23,7 +23,7 @@ void hash_tets_uniform(const CollisionScene& scene, CollisionState& state) {
   detail::hash_tets_with_rule(
       scene, state,
       [inv_cell](const double* lo, const double* hi) { return uniform_tet_block(lo, hi, inv_cell); },
-      [](const TetGridBlock&) { return 0u; });
+      [](const TetGridBlock&) { return 0u; }, [inv_cell](const TetGridBlock&) { return inv_cell; });
 }
 
 }  // namespace vessel::collision

@@ -41,8 +41,9 @@ std::vector<const double*> pointers(const std::vector<MatrixX3d>& x) {
   return p;
 }
 
-// Every frame of every scene: adaptive hash, uniform hash (each with and without the region of
-// interest) find exactly brute force's (vertex, tet) set, with no duplicates.
+// Every frame of every scene: adaptive hash (with the paper's and with the extent level rule)
+// and uniform hash, each with and without the region of interest, find exactly brute force's
+// (vertex, tet) set, with no duplicates.
 TEST(CollisionSpatialHash, EqualsBruteForceOnEveryFrameOfEveryScene) {
   for (const std::string& name : collision_scenes::scene_names()) {
     SCOPED_TRACE(name);
@@ -53,6 +54,11 @@ TEST(CollisionSpatialHash, EqualsBruteForceOnEveryFrameOfEveryScene) {
     no_roi_capacity.region_of_interest = false;
     CollisionState without_roi =
         make_collision_state(cs, collision_scenes::rest_pointers(scene), no_roi_capacity);
+    CollisionCapacity extent_capacity;
+    extent_capacity.level_rule = LevelRule::extent;
+    CollisionState extent_roi = make_collision_state(cs, collision_scenes::rest_pointers(scene), extent_capacity);
+    extent_capacity.region_of_interest = false;
+    CollisionState extent_no_roi = make_collision_state(cs, collision_scenes::rest_pointers(scene), extent_capacity);
     std::vector<MatrixX3d> x;
     int frames_with_contact = 0;
     for (int f = 0; f < scene.frames; ++f) {
@@ -65,8 +71,10 @@ TEST(CollisionSpatialHash, EqualsBruteForceOnEveryFrameOfEveryScene) {
       EXPECT_EQ(static_cast<size_t>(with_roi.ncontact), truth.size()) << "brute force duplicates";
       frames_with_contact += !truth.empty();
       for (Method m : {Method::adaptive_hash, Method::uniform_hash}) {
-        for (CollisionState* st : {&with_roi, &without_roi}) {
-          SCOPED_TRACE(std::string(method_name(m)) + (st == &with_roi ? " roi" : " no-roi"));
+        for (CollisionState* st : {&with_roi, &without_roi, &extent_roi, &extent_no_roi}) {
+          if (m == Method::uniform_hash && (st == &extent_roi || st == &extent_no_roi)) continue;  // same as paper
+          SCOPED_TRACE(std::string(method_name(m)) + (st == &with_roi || st == &extent_roi ? " roi" : " no-roi") +
+                       (st == &extent_roi || st == &extent_no_roi ? " extent rule" : ""));
           detect(cs, *st, p.data(), m);
           ASSERT_FALSE(st->stats.overflowed);
           const ContactSet found = contact_set(*st);
@@ -259,8 +267,8 @@ TEST(CollisionSpatialHash, ExtremeScales) {
   }
 }
 
-// The extent bound that sizes the region of interest is carried from frame to frame; frames
-// given in a scrambled order (large jumps, a copy teleported far away and back) must still give
+// Nothing is carried from frame to frame: frames given in a scrambled order (large jumps, a copy
+// teleported far away and back, so the region of interest and its grid change) must still give
 // brute force's set.
 TEST(CollisionSpatialHash, ExactWhenFramesJump) {
   for (const std::string& name : {std::string("stretched"), std::string("tubes-crossing")}) {
@@ -282,7 +290,6 @@ TEST(CollisionSpatialHash, ExactWhenFramesJump) {
       detect(cs, hash, p.data(), Method::uniform_hash);
       EXPECT_EQ(contact_set(hash), contact_set(brute)) << "step " << i;
     }
-    EXPECT_GT(hash.exact_extent_passes, 1);
   }
 }
 
@@ -404,6 +411,167 @@ TEST(CollisionSpatialHash, SelfCollisionSkipsTopologicalNeighbours) {
         }
     }
   }
+}
+
+// The extent rule (LevelRule::extent): the cell is the smallest power of two >= the box's
+// largest extent, so the box covers 1 or 2 cells per axis, counted exactly.
+TEST(CollisionSpatialHash, ExtentLevelRule) {
+  std::srand(11);
+  auto uniform = [](double a, double b) { return a + (b - a) * (std::rand() / (RAND_MAX + 1.0)); };
+  for (int trial = 0; trial < 20000; ++trial) {
+    double lo[3], hi[3], extent = 0.0;
+    const double size = std::pow(10.0, uniform(-3, 3));
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = uniform(-100, 100) * size;
+      hi[k] = lo[k] + size * uniform(0.05, 1.0);
+      extent = std::max(extent, hi[k] - lo[k]);
+    }
+    const TetGridBlock b = extent_tet_block(lo, hi);
+    const double cell = std::ldexp(1.0, b.level);
+    ASSERT_GE(cell, extent);
+    ASSERT_LT(cell, 2.0 * extent);
+    int64_t cells = 1;
+    for (int k = 0; k < 3; ++k) {
+      ASSERT_GE(b.count[k], 1);
+      ASSERT_LE(b.count[k], 2);
+      ASSERT_EQ(b.lowest[k], static_cast<int64_t>(std::floor(std::ldexp(lo[k], -b.level))));
+      cells *= b.count[k];
+    }
+    ASSERT_EQ(cells, b.cells);
+  }
+  const double point[3] = {1, 2, 3};
+  EXPECT_EQ(extent_tet_block(point, point).cells, 0);  // no extent: contains nothing
+}
+
+// The quantized box test of the table (cell_hash.h) never rejects a point of the box, for
+// power-of-two and arbitrary cells, negative coordinates and points on the box's faces; and it
+// rejects points well outside.
+TEST(CollisionSpatialHash, QuantizedBoxTestIsConservative) {
+  std::srand(5);
+  auto uniform = [](double a, double b) { return a + (b - a) * (std::rand() / (RAND_MAX + 1.0)); };
+  int64_t rejected_outside = 0, outside = 0;
+  for (int trial = 0; trial < 200000; ++trial) {
+    const double inv = trial % 2 ? std::ldexp(1.0, static_cast<int>(uniform(-6, 6))) : 1.0 / uniform(0.1, 10.0);
+    double lo[3], hi[3], p[3];
+    bool inside = true;
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = uniform(-50, 50);
+      hi[k] = lo[k] + uniform(0.0, 3.0) / inv;
+      const int where = std::rand() % 8;
+      p[k] = where == 0 ? lo[k] : (where == 1 ? hi[k] : uniform(lo[k] - 0.2 / inv, hi[k] + 0.2 / inv));
+      inside = inside && lo[k] <= p[k] && p[k] <= hi[k];
+    }
+    // The point's cell, and the box's word in that cell (as detect_common.h builds it).
+    uint64_t box_word = 0, q[3];
+    bool in_block = true;
+    for (int k = 0; k < 3; ++k) {
+      const double t = p[k] * inv;
+      const int64_t c = floor_to_cell(t), first = floor_to_cell(lo[k] * inv), last = floor_to_cell(hi[k] * inv);
+      in_block = in_block && first <= c && c <= last;
+      q[k] = quantize_in_cell(t, static_cast<double>(c));
+      const uint64_t lo_step = c == first ? quantize_in_cell(lo[k] * inv, static_cast<double>(c)) : 0u;
+      const uint64_t hi_step = c == last ? quantize_in_cell(hi[k] * inv, static_cast<double>(c)) : 127u;
+      box_word |= (lo_step | (127u - hi_step) << 32) << (8 * k);
+    }
+    if (inside) {
+      ASSERT_TRUE(in_block);
+    }
+    if (!in_block) continue;
+    const bool pass = box_word_contains(box_word, point_word(q[0], q[1], q[2]));
+    if (inside) {
+      ASSERT_TRUE(pass) << "trial " << trial;
+    }
+    if (!inside) {
+      ++outside;
+      rejected_outside += !pass;
+    }
+  }
+  EXPECT_GT(rejected_outside, outside * 8 / 10);  // 7-bit steps reject most points outside
+}
+
+// The clusters of the two-level culling partition the tets and the query vertices, own each
+// node of a tet once, and their per-frame boxes contain their tets' boxes.
+TEST(CollisionSpatialHash, ClustersPartitionTheMeshAndBoundTheirTets) {
+  for (int cluster_tets : {1, 7, 32, 100000}) {
+    SCOPED_TRACE(cluster_tets);
+    const Scene scene = collision_scenes::make_named_scene("tube-self-fold");
+    SceneOptions options;
+    options.cluster_tets = cluster_tets;
+    const CollisionScene cs = collision_scenes::make_scene(scene, options);
+    std::vector<int> tet_seen(static_cast<size_t>(cs.ntet), 0), query_seen(static_cast<size_t>(cs.nvertex), 0);
+    std::vector<int> owner(static_cast<size_t>(cs.nvertex), -1);
+    for (size_t c = 0; c < cs.clusters.size(); ++c) {
+      const auto& cl = cs.clusters[c];
+      EXPECT_LE(cl.tet_end - cl.tet_begin, cluster_tets);
+      for (int32_t i = cl.tet_begin; i < cl.tet_end; ++i) {
+        const int32_t t = cs.cluster_tets[static_cast<size_t>(i)];
+        ++tet_seen[static_cast<size_t>(t)];
+        EXPECT_EQ(cs.tet_object[static_cast<size_t>(t)], cl.object);
+        for (int k = 0; k < 4; ++k) EXPECT_EQ(cs.cluster_tet_nodes[4 * static_cast<size_t>(i) + k], cs.tet_nodes[4 * static_cast<size_t>(t) + k]);
+      }
+      for (int32_t i = cl.query_begin; i < cl.query_end; ++i) ++query_seen[static_cast<size_t>(cs.cluster_queries[static_cast<size_t>(i)])];
+      for (int32_t i = cl.node_begin; i < cl.node_end; ++i) {
+        const int32_t v = cs.cluster_nodes[static_cast<size_t>(i)];
+        EXPECT_EQ(owner[static_cast<size_t>(v)], -1) << "node owned twice";
+        owner[static_cast<size_t>(v)] = static_cast<int>(c);
+      }
+    }
+    for (int n : tet_seen) EXPECT_EQ(n, 1);
+    for (int32_t v : cs.query_vertices) EXPECT_EQ(query_seen[static_cast<size_t>(v)], 1);
+    for (size_t c = 0; c < cs.clusters.size(); ++c) {
+      const auto& cl = cs.clusters[c];
+      std::set<int32_t> touch(cs.cluster_touch.begin() + cl.touch_begin, cs.cluster_touch.begin() + cl.touch_end);
+      for (int32_t i = cl.tet_begin; i < cl.tet_end; ++i)
+        for (int k = 0; k < 4; ++k) EXPECT_EQ(touch.count(owner[static_cast<size_t>(cs.cluster_tet_nodes[4 * static_cast<size_t>(i) + k])]), 1u);
+      for (int32_t i = cl.query_begin; i < cl.query_end; ++i) EXPECT_EQ(owner[static_cast<size_t>(cs.cluster_queries[static_cast<size_t>(i)])], static_cast<int>(c));
+    }
+    // Per frame: the cluster boxes contain their tets' boxes; detection stays exact.
+    CollisionState st = make_collision_state(cs, collision_scenes::rest_pointers(scene));
+    CollisionState brute = make_collision_state(cs, collision_scenes::rest_pointers(scene));
+    std::vector<MatrixX3d> x;
+    for (int f = 0; f < scene.frames; f += 3) {
+      scene.pose(f, x);
+      const auto p = pointers(x);
+      detect(cs, st, p.data(), Method::adaptive_hash);
+      detect(cs, brute, p.data(), Method::brute_force);
+      EXPECT_EQ(contact_set(st), contact_set(brute)) << "frame " << f;
+      for (size_t c = 0; c < cs.clusters.size(); ++c) {
+        const auto& cl = cs.clusters[c];
+        const double* b = st.cluster_box.data() + 6 * c;
+        for (int32_t i = cl.tet_begin; i < cl.tet_end; ++i)
+          for (int k = 0; k < 4; ++k) {
+            const double* q = st.positions.data() + 3 * static_cast<size_t>(cs.cluster_tet_nodes[4 * static_cast<size_t>(i) + k]);
+            for (int a = 0; a < 3; ++a) ASSERT_TRUE(b[a] <= q[a] && q[a] <= b[3 + a]);
+          }
+      }
+    }
+  }
+}
+
+// A tiny fine grid (the region's cell grows until it fits) and one bucket per many entries
+// (long buckets with entries of other cells) stay exact.
+TEST(CollisionSpatialHash, ExactWithTinyGridAndCrowdedBuckets) {
+  const Scene scene = collision_scenes::make_named_scene("tubes-crossing");
+  const CollisionScene cs = collision_scenes::make_scene(scene);
+  CollisionCapacity tiny;
+  tiny.max_grid_cells = 8;
+  tiny.entries_per_bucket = 64;
+  CollisionState st = make_collision_state(cs, collision_scenes::rest_pointers(scene), tiny);
+  CollisionState brute = make_collision_state(cs, collision_scenes::rest_pointers(scene));
+  std::vector<MatrixX3d> x;
+  int with_contact = 0;
+  for (int f = 0; f < scene.frames; ++f) {
+    scene.pose(f, x);
+    const auto p = pointers(x);
+    detect(cs, brute, p.data(), Method::brute_force);
+    with_contact += brute.ncontact > 0;
+    for (Method m : {Method::adaptive_hash, Method::uniform_hash}) {
+      detect(cs, st, p.data(), m);
+      EXPECT_LE(st.stats.roi_cell_mm > 0 ? st.fine_dims[0] * st.fine_dims[1] * st.fine_dims[2] : 0, 8);
+      EXPECT_EQ(contact_set(st), contact_set(brute)) << method_name(m) << " frame " << f;
+    }
+  }
+  EXPECT_GT(with_contact, 0);
 }
 
 TEST(CollisionSpatialHash, BadSceneInputIsRejected) {
