@@ -228,6 +228,14 @@ void check_claimed_counts(const std::string& path, const std::string& extension,
                            "a list claims " + std::to_string(count) + " entries, but only " + std::to_string(left) +
                                " bytes follow (corrupt file)");
         };
+        // The body ends before every declared element is there: truncated. assimp 5.2 does not
+        // stop at the end of such an ASCII body (a 6 KB tube PLY cut after half its vertices,
+        // found by fuzzing, took it past 2 GB), so it is refused here.
+        auto refuse_short = [&](const Element& e, uint64_t index) {
+          throw InputError(path, "element '" + e.name + "' " + std::to_string(index),
+                           "the file ends before this element, of the " + std::to_string(e.count) +
+                               " the header declares (truncated file)");
+        };
         if (binary) {
           auto read_uint = [&](uint64_t n) -> uint64_t {
             uint64_t v = 0;
@@ -242,11 +250,11 @@ void check_claimed_counts(const std::string& path, const std::string& extension,
             for (uint64_t i = 0; i < e.count; ++i)
               for (const Property& p : e.properties) {
                 if (!p.list) {
-                  if (at + p.item_bytes > bytes.size()) return;
+                  if (at + p.item_bytes > bytes.size()) refuse_short(e, i);
                   at += p.item_bytes;
                   continue;
                 }
-                if (at + p.count_bytes > bytes.size()) return;
+                if (at + p.count_bytes > bytes.size()) refuse_short(e, i);
                 const uint64_t count = read_uint(p.count_bytes);
                 const uint64_t left = bytes.size() - at;
                 if (count > left / std::max<uint64_t>(p.item_bytes, 1)) refuse_list(e, i, count, left);
@@ -266,7 +274,7 @@ void check_claimed_counts(const std::string& path, const std::string& extension,
           for (const Element& e : elements)
             for (uint64_t i = 0; i < e.count; ++i)
               for (const Property& p : e.properties) {
-                if (!next_token(begin, end)) return;
+                if (!next_token(begin, end)) refuse_short(e, i);
                 if (!p.list) continue;
                 const std::string token = bytes.substr(begin, end - begin);
                 if (!std::all_of(token.begin(), token.end(), [](unsigned char c) { return std::isdigit(c); }))
@@ -276,7 +284,7 @@ void check_claimed_counts(const std::string& path, const std::string& extension,
                 const uint64_t count = token.size() > 18 ? UINT64_MAX : std::stoull(token);
                 if (count > left / 2 + 1) refuse_list(e, i, count, left);
                 for (uint64_t k = 0; k < count; ++k)
-                  if (!next_token(begin, end)) return;
+                  if (!next_token(begin, end)) refuse_short(e, i);
               }
         }
         return;

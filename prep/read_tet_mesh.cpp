@@ -458,16 +458,28 @@ RawTets read_vtu(const std::string& path, const std::string& text) {
                      "'offsets' has " + std::to_string(offs.size()) + " and 'types' " +
                          std::to_string(typ.size()) + " values, expected NumberOfCells = " +
                          std::to_string(ncells) + " (truncated?)");
+  // A value read from the file, for a message: never converted to an integer out of range
+  // (undefined behaviour; a huge index found by fuzzing).
+  auto number_text = [](double v) {
+    if (std::isfinite(v) && std::fabs(v) < 9e15 && v == std::floor(v)) return std::to_string(int64_t(v));
+    char text[32];
+    std::snprintf(text, sizeof text, "%g", v);
+    return std::string(text);
+  };
   int64_t start = 0;
   for (int64_t c = 0; c < ncells; ++c) {
     const double end_value = offs[size_t(c)];
     if (!(end_value >= double(start)) || end_value > double(conn.size()))
       throw InputError(path, "cell " + std::to_string(c),
-                       "has offset " + std::to_string(int64_t(end_value)) +
+                       "has offset " + number_text(end_value) +
                            " outside the connectivity array (" + std::to_string(conn.size()) +
                            " values)");
     const int64_t end = int64_t(end_value);
-    const int64_t cell_type = int64_t(typ[size_t(c)]);
+    const double type_value = typ[size_t(c)];
+    if (!(type_value >= 0.0 && type_value < 256.0 && type_value == std::floor(type_value)))
+      throw InputError(path, "cell " + std::to_string(c),
+                       "has type " + number_text(type_value) + ", not a VTK cell type");
+    const int64_t cell_type = int64_t(type_value);
     if (cell_type == 10) {  // VTK_TETRA
       if (end - start != 4)
         throw InputError(path, "cell " + std::to_string(c),
@@ -477,7 +489,7 @@ RawTets read_vtu(const std::string& path, const std::string& text) {
         const double idx = conn[size_t(k)];
         if (!(idx >= 0.0 && idx < double(npoints)))
           throw InputError(path, "cell " + std::to_string(c),
-                           "names point " + std::to_string(int64_t(idx)) + " but the file has " +
+                           "names point " + number_text(idx) + " but the file has " +
                                std::to_string(npoints) + " points");
         raw.tets.push_back(int64_t(idx));
       }

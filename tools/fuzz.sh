@@ -42,10 +42,12 @@ fuzz_one() {
   local t="$1"
   mkdir -p "$BUILD/corpus/$t" "$BUILD/findings/$t"
   # -timeout: an input taking over 10 s is a hang (a finding); -rss_limit_mb: so is one
-  # needing over 2 GB. Seeds and regressions are replayed first.
+  # needing over 2 GB. Seeds and regressions are replayed first. -seed (FUZZ_SEED, default 1):
+  # the same mutations in every run, so a CI finding can be reproduced here; set another seed
+  # to explore further.
   local ok=1
   if ! "$BUILD/tests/fuzz_$t" "$BUILD/corpus/$t" "tests/fuzz/corpus/$t" "tests/fuzz/regressions/$t" \
-      -max_total_time="$SECONDS_PER_TARGET" -timeout=10 -rss_limit_mb=2048 -max_len=65536 \
+      -max_total_time="$SECONDS_PER_TARGET" -seed="${FUZZ_SEED:-1}" -timeout=10 -rss_limit_mb=2048 -max_len=65536 \
       -artifact_prefix="$BUILD/findings/$t/" -print_final_stats=1 2>"$BUILD/fuzz_$t.log"; then
     echo "fuzz_$t: FINDING, see $BUILD/fuzz_$t.log and $BUILD/findings/$t/" >&2
     grep -E "ERROR|SUMMARY|Test unit written" "$BUILD/fuzz_$t.log" | head -5 >&2 || true
