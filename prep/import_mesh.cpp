@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <set>
 #include <sstream>
 #include <vector>
 
@@ -173,10 +174,34 @@ void check_claimed_counts(const std::string& path, const std::string& extension,
       if (t == "double" || t == "float64") return 8;
       return 4;
     };
+    // Every header line must be one the PLY format defines, with its exact word count and known
+    // types: assimp 5.2 reads corrupt headers (fuzzing found property lines followed by data
+    // lines, a second "ply" inside the header) and then took over 2 GB.
+    static const std::set<std::string> kTypes = {"char", "uchar", "short", "ushort", "int", "uint", "float",
+                                                 "double", "int8", "uint8", "int16", "uint16", "int32",
+                                                 "uint32", "float32", "float64"};
+    int line_number = 0;
     while (std::getline(in, line)) {
+      ++line_number;
+      if (!line.empty() && line.back() == '\r') line.pop_back();
       std::istringstream words(line);
+      std::vector<std::string> all;
+      for (std::string w; words >> w;) all.push_back(w);
+      words.clear();
+      words.str(line);
       std::string keyword;
       words >> keyword;
+      const bool valid =
+          (line_number == 1 && keyword == "ply" && all.size() == 1) || keyword == "comment" || keyword == "obj_info" ||
+          (keyword == "format" && all.size() == 3 &&
+           (all[1] == "ascii" || all[1] == "binary_little_endian" || all[1] == "binary_big_endian")) ||
+          (keyword == "element" && all.size() == 3) ||
+          (keyword == "property" && all.size() == 3 && kTypes.count(all[1])) ||
+          (keyword == "property" && all.size() == 5 && all[1] == "list" && kTypes.count(all[2]) && kTypes.count(all[3])) ||
+          (keyword == "end_header" && all.size() == 1);
+      if (!valid && line_number > 1 && head.compare(0, 3, "ply") == 0)
+        throw InputError(path, "header line " + std::to_string(line_number),
+                         "'" + line.substr(0, 40) + "' is not a PLY header line (corrupt file)");
       if (keyword == "format") {
         std::string kind;
         words >> kind;
