@@ -87,8 +87,9 @@ TEST(SigkillDuringPrep, NeverLeavesATruncatedPackageAndThePreviousOneSurvives) {
       continue;
     }
     ++replaced;
-    // A new package is there: it must be whole.
-    EXPECT_EQ(now.size(), complete_new.size()) << "kill at " << fraction << " of the run";
+    // A new package is there: it must be whole (the reader checks every section's size and
+    // checksum). Its size need not equal complete_new's: the metadata records the run's own
+    // creation time and stage timings, whose text length varies (seen: 8 bytes longer).
     try {
       const vessel::Package p = vessel::read_package(target);
       vessel::validate_package(p, target);
