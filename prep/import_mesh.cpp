@@ -1,5 +1,6 @@
 #include "prep/import_mesh.h"
 
+#include <assimp/BaseImporter.h>
 #include <assimp/Importer.hpp>
 #include <assimp/importerdesc.h>
 #include <assimp/postprocess.h>
@@ -14,11 +15,13 @@
 #include <fstream>
 #include <iterator>
 #include <set>
+#include <stdexcept>
 #include <sstream>
 #include <vector>
 
 #include "common/error.h"
 #include "prep/mesh_format.h"
+#include "prep/validate_off_text.h"
 #include "prep/weld_vertices.h"
 
 namespace vessel::prep {
@@ -46,56 +49,6 @@ std::string read_head(const std::string& path, size_t max_bytes) {
 bool looks_like_text(const std::string& head) {
   const size_t n = std::min<size_t>(head.size(), 512);
   return std::find(head.begin(), head.begin() + static_cast<std::ptrdiff_t>(n), '\0') == head.begin() + static_cast<std::ptrdiff_t>(n);
-}
-
-// The faces of an ASCII OFF file, line by line (after the counts line and the vertex lines;
-// blank and '#' lines skipped): each needs a whole-number corner count of at least 3, that many
-// whole-number indices below the vertex count on its line (colours may follow). assimp 5.2's
-// OFF reader trusts these and read out of bounds on a corrupt face line ("3 0 \x02ply2 1" then
-// "243 6 3", found by fuzzing: a SEGV inside libassimp).
-void check_off_faces(const std::string& path, uint64_t nvertex, uint64_t nface) {
-  std::ifstream in(path, std::ios::binary);
-  std::string line;
-  int stage = 0;  // 0: header keyword / counts, 1: vertices, 2: faces
-  uint64_t vertices_seen = 0, faces_seen = 0, line_number = 0;
-  auto whole = [](const std::string& t) {
-    return !t.empty() && t.size() <= 18 && std::all_of(t.begin(), t.end(), [](unsigned char c) { return std::isdigit(c); });
-  };
-  while (faces_seen < nface && std::getline(in, line)) {
-    ++line_number;
-    std::istringstream words(line);
-    std::vector<std::string> tokens;
-    for (std::string t; words >> t;) {
-      if (t[0] == '#') break;
-      tokens.push_back(t);
-    }
-    if (tokens.empty()) continue;
-    if (stage == 0) {
-      // The keyword may share the line with the counts ("OFF 8 12 0") or stand alone.
-      const bool keyword = tokens[0].size() >= 3 && tokens[0].compare(tokens[0].size() - 3, 3, "OFF") == 0;
-      if (keyword && tokens.size() == 1) continue;
-      stage = nvertex > 0 ? 1 : 2;
-      continue;
-    }
-    if (stage == 1) {
-      if (++vertices_seen == nvertex) stage = 2;
-      continue;
-    }
-    ++faces_seen;
-    auto fail = [&](const std::string& problem) {
-      throw InputError(path, "line " + std::to_string(line_number) + " (face " + std::to_string(faces_seen - 1) + ")", problem);
-    };
-    if (!whole(tokens[0])) fail("corner count '" + tokens[0].substr(0, 24) + "' is not a whole number");
-    const uint64_t corners = std::stoull(tokens[0]);
-    if (corners < 3) fail("a face needs at least 3 corners, this one has " + tokens[0]);
-    if (corners > tokens.size() - 1)
-      fail("claims " + tokens[0] + " corners but the line has " + std::to_string(tokens.size() - 1) + " values");
-    for (uint64_t k = 1; k <= corners; ++k) {
-      if (!whole(tokens[k])) fail("vertex index '" + tokens[k].substr(0, 24) + "' is not a whole number");
-      if (std::stoull(tokens[k]) >= nvertex)
-        fail("vertex index " + tokens[k] + " is out of range (" + std::to_string(nvertex) + " vertices)");
-    }
-  }
 }
 
 // A header claiming more elements than the file has bytes for is refused here, before
@@ -131,30 +84,7 @@ void check_claimed_counts(const std::string& path, const std::string& extension,
   }
 
   if (extension == ".off") {
-    // [C][N][4]OFF, then "nvertex nface nedge"; '#' starts a comment. ASCII only: each vertex
-    // takes at least "0 0 0\n" (6 bytes), each face at least "3 0 1 2\n" (8 bytes).
-    std::istringstream in(head);
-    std::string token;
-    std::vector<uint64_t> counts;
-    while (counts.size() < 2 && in >> token) {
-      if (token[0] == '#') {
-        std::string rest;
-        std::getline(in, rest);
-        continue;
-      }
-      if (counts.empty() && token.size() >= 3 && token.compare(token.size() - 3, 3, "OFF") == 0)
-        continue;
-      if (!std::all_of(token.begin(), token.end(), [](unsigned char c) { return std::isdigit(c); }))
-        return;  // not a header we understand: let assimp judge
-      if (token.size() > 18) token = "999999999999999999";
-      counts.push_back(std::stoull(token));
-    }
-    if (counts.size() == 2) {
-      const uint64_t need = counts[0] * 6 + counts[1] * 8;
-      if (need > size)
-        refuse(std::to_string(counts[0]) + " vertices and " + std::to_string(counts[1]) + " faces", need);
-      check_off_faces(path, counts[0], counts[1]);
-    }
+    validate_off_text(path, size);  // counts against the size, and the whole layout
     return;
   }
 
@@ -323,13 +253,57 @@ void check_claimed_counts(const std::string& path, const std::string& extension,
   }
 }
 
-std::string importer_name(Assimp::Importer& importer, const std::string& extension) {
-  const int index = importer.GetImporterIndex(extension.c_str());
-  if (index >= 0) {
-    const aiImporterDesc* desc = importer.GetImporterInfo(static_cast<size_t>(index));
-    if (desc && desc->mName) return desc->mName;
+// The importer that assimp 5.2's Importer::ReadFile picks for `path`, by its rule: the one
+// importer whose extension list holds the file's extension; if several do (.gltf: glTF 1 and
+// glTF 2), the first whose signature check accepts the content; if none does, or the extension
+// is unknown, the first importer of all whose signature check accepts the content. That last
+// fallback reads a file named .gltf whose content is PLY with the PLY reader, past the checks
+// keyed to the name (a PLY header without end_header named .gltf hung assimp, found by
+// fuzzing). So the reader is chosen here, the content checks follow the reader, and a file
+// that the readers of its own extension do not recognise is refused. Returns -1 when no reader
+// accepts the file.
+int choose_importer(Assimp::Importer& importer, const std::string& path, std::string* extension_readers) {
+  const std::string name = lowercase(path);
+  std::vector<int> by_extension;
+  for (size_t i = 0; i < importer.GetImporterCount(); ++i) {
+    std::set<std::string> extensions;
+    importer.GetImporter(i)->GetExtensionList(extensions);
+    for (const std::string& ext : extensions) {
+      if (ext.size() + 1 > name.size()) continue;
+      if (name.compare(name.size() - ext.size(), ext.size(), ext) == 0 && name[name.size() - ext.size() - 1] == '.') {
+        by_extension.push_back(static_cast<int>(i));
+        break;
+      }
+    }
   }
-  return extension.empty() ? std::string("unknown") : extension;
+  if (by_extension.size() == 1) return by_extension[0];
+  Assimp::IOSystem* io = importer.GetIOHandler();
+  for (int i : by_extension)
+    if (importer.GetImporter(static_cast<size_t>(i))->CanRead(path, io, true)) return i;
+  if (!by_extension.empty()) {
+    for (int i : by_extension) {
+      const aiImporterDesc* desc = importer.GetImporterInfo(static_cast<size_t>(i));
+      *extension_readers += (extension_readers->empty() ? "" : ", ") + std::string(desc && desc->mName ? desc->mName : "?");
+    }
+    return -1;
+  }
+  for (size_t i = 0; i < importer.GetImporterCount(); ++i)
+    if (importer.GetImporter(i)->CanRead(path, io, true)) return static_cast<int>(i);
+  return -1;
+}
+
+// The extension our content checks know the chosen reader by (".stl", ".ply", ".off"), or "".
+std::string checked_format(Assimp::Importer& importer, int index) {
+  std::set<std::string> extensions;
+  importer.GetImporter(static_cast<size_t>(index))->GetExtensionList(extensions);
+  for (const char* known : {"stl", "ply", "off"})
+    if (extensions.count(known)) return std::string(".") + known;
+  return "";
+}
+
+std::string importer_name(Assimp::Importer& importer, int index) {
+  const aiImporterDesc* desc = importer.GetImporterInfo(static_cast<size_t>(index));
+  return desc && desc->mName ? desc->mName : std::string("unknown");
 }
 
 struct Soup {
@@ -386,9 +360,17 @@ SurfaceMesh import_mesh(const std::string& path, ImportReport* report_out) {
   }
 
   const std::string extension = lowercase(fs::path(path).extension().string());
-  check_claimed_counts(path, extension, size);
-
   Assimp::Importer importer;
+  std::string extension_readers;
+  const int reader = choose_importer(importer, path, &extension_readers);
+  if (reader < 0 && !extension_readers.empty())
+    throw InputError(path, "", "the content is not what the " + extension + " extension says: no reader of " +
+                                   extension + " recognises it (" + extension_readers + ")");
+  if (reader < 0)
+    throw InputError(path, "", "cannot read it as a mesh (assimp: no reader recognises the " +
+                                   (extension.empty() ? std::string("file") : extension + " file") + ")");
+  check_claimed_counts(path, checked_format(importer, reader), size);
+
   // No post-processing at first: assimp's validation calls a scene without meshes invalid,
   // and we want to say "no triangles" for that. Then validate (it refuses indices out of
   // range), and triangulate only if there are polygons, so that they can be counted.
@@ -399,6 +381,9 @@ SurfaceMesh import_mesh(const std::string& path, ImportReport* report_out) {
     return message.empty() ? std::string("no reader accepted the file") : message;
   };
   if (!scene) throw InputError(path, "", "cannot read it as a mesh (assimp: " + assimp_error() + ")");
+  // The content checks above were for `reader`; assimp must have used it.
+  if (importer.GetPropertyInteger("importerIndex", reader) != reader)
+    throw std::logic_error("import_mesh: assimp read " + path + " with another reader than the one checked");
   if (scene->mNumMeshes == 0)
     throw InputError(path, "", "no triangles in the file (assimp found no mesh in it: is it a surface mesh?)");
   scene = importer.ApplyPostProcessing(aiProcess_ValidateDataStructure);
@@ -406,7 +391,7 @@ SurfaceMesh import_mesh(const std::string& path, ImportReport* report_out) {
 
   // Count the polygons before assimp splits them.
   ImportReport report;
-  report.format = importer_name(importer, extension);
+  report.format = importer_name(importer, reader);
   for (unsigned m = 0; m < scene->mNumMeshes; ++m)
     for (unsigned f = 0; f < scene->mMeshes[m]->mNumFaces; ++f)
       if (scene->mMeshes[m]->mFaces[f].mNumIndices > 3) ++report.triangulated_polygons;

@@ -230,19 +230,31 @@ void print_markdown(const VesselTable& t, double dt, const std::string& integrat
                 mm400->median_us / mm100->median_us, 0.541 / 0.455, s400->median_us / s100->median_us, 2.093 / 1.406);
 }
 
+// One clause per goal whose rows were measured (--model and --load may leave some out).
 void print_goals(const VesselTable& t) {
-  double worst_mm_gf = 0, worst_surface = 0, worst_mm_lf = 0, worst_volume = 0;
-  for (const Row& r : t.rows) {
-    const bool gf = r.load[0] == 'G';
-    if (r.model == ModelKind::mm) (gf ? worst_mm_gf : worst_mm_lf) = std::max(gf ? worst_mm_gf : worst_mm_lf, r.median_us);
-    if (r.model == ModelKind::surface_ms) worst_surface = std::max(worst_surface, r.median_us);
-    if (r.model == ModelKind::volume_ms) worst_volume = std::max(worst_volume, r.median_us);
+  struct Goal {
+    const char* name;
+    ModelKind model;
+    char load_kind;  // 'G' or 'L'; 0 for any load
+    double limit_us;
+    double worst_us = -1;  // worst median over the loads; < 0 when no row was measured
+  };
+  Goal goals[] = {{"MM-Model GF", ModelKind::mm, 'G', 10},
+                  {"surface-ms", ModelKind::surface_ms, 0, 30},
+                  {"MM-Model LF", ModelKind::mm, 'L', 30},
+                  {"volume-ms", ModelKind::volume_ms, 0, 250}};
+  for (const Row& r : t.rows)
+    for (Goal& g : goals)
+      if (r.model == g.model && (g.load_kind == 0 || r.load[0] == g.load_kind)) g.worst_us = std::max(g.worst_us, r.median_us);
+  std::string line;
+  for (const Goal& g : goals) {
+    if (g.worst_us < 0) continue;
+    char clause[160];
+    std::snprintf(clause, sizeof clause, "%s%s <= %.0f us: %.1f us, %s", line.empty() ? "" : "; ", g.name, g.limit_us,
+                  g.worst_us, g.worst_us <= g.limit_us ? "met" : "NOT met");
+    line += clause;
   }
-  auto verdict = [](double v, double goal) { return v <= goal ? "met" : "NOT met"; };
-  std::printf("\nGoals (%s, worst median over the loads): MM-Model GF <= 10 us: %.1f us, %s; surface-ms <= 30 us: %.1f us, %s; "
-              "MM-Model LF <= 30 us: %.1f us, %s; volume-ms <= 250 us: %.1f us, %s.\n",
-              t.vessel.c_str(), worst_mm_gf, verdict(worst_mm_gf, 10), worst_surface, verdict(worst_surface, 30), worst_mm_lf,
-              verdict(worst_mm_lf, 30), worst_volume, verdict(worst_volume, 250));
+  if (!line.empty()) std::printf("\nGoals (%s, worst median over the loads): %s.\n", t.vessel.c_str(), line.c_str());
 }
 
 nlohmann::json table_json(const VesselTable& t) {

@@ -15,12 +15,7 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 BUILD_DIR="${BUILD_DIR:-build-asan}"
 JOBS="${JOBS:-$(nproc)}"
-if [ "${VESSEL_SKIP_APT:-0}" != 1 ]; then
-  export DEBIAN_FRONTEND=noninteractive
-  SUDO=""
-  [ "$(id -u)" = 0 ] || SUDO="sudo"
-  $SUDO apt-get install -y --no-install-recommends clang-14 libclang-rt-14-dev
-fi
+bash tools/install_packages.sh clang-14 libclang-rt-14-dev
 CC="${SANITIZE_CC:-clang-14}" CXX="${SANITIZE_CXX:-clang++-14}" cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g0" \
   -DVESSEL_SANITIZE=ON -DVESSEL_BUILD_BENCHMARKS=OFF -DVESSEL_BUILD_TESTS=ON ${CMAKE_ARGS:-}

@@ -13,13 +13,7 @@ VESSEL_PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
 )
 
-if [ "${VESSEL_SKIP_APT:-0}" != 1 ]; then
-  export DEBIAN_FRONTEND=noninteractive
-  SUDO=""
-  [ "$(id -u)" = 0 ] || SUDO="sudo"
-  $SUDO apt-get update
-  $SUDO apt-get install -y --no-install-recommends "${VESSEL_PACKAGES[@]}"
-fi
+bash tools/install_packages.sh --update "${VESSEL_PACKAGES[@]}"
 
 BUILD_DIR="${BUILD_DIR:-build}"
 BUILD_TYPE="${BUILD_TYPE:-Release}"

@@ -69,38 +69,19 @@ inline uint32_t cell_bucket(uint32_t code, int64_t x, int64_t y, int64_t z, int 
 // A hash table rebuilt from scratch every frame by counting sort: count the entries of each
 // bucket, turn the counts into offsets, then place each entry. A bucket's entries end up
 // contiguous, so a lookup scans one run of memory instead of chasing a linked list. The bucket
-// count is chosen per frame from that frame's entry count (about buckets_per_entry buckets per
-// entry), so zeroing the counts costs O(entries), like writing them; nothing is cleared at the
-// table's full capacity and nothing is allocated after construction.
-class CellHashTable {
+// count is chosen per frame from that frame's entry count, so zeroing the counts costs
+// O(entries), like writing them; nothing is cleared at the table's full capacity and nothing is
+// allocated after construction. EntryT is the record stored per (cell, item).
+template <class EntryT>
+class CountingSortTable {
  public:
-  CellHashTable() = default;
+  using Entry = EntryT;
+  CountingSortTable() = default;
   // The table holds at most 2^max_bucket_bits buckets and max_entries entries.
-  CellHashTable(int max_bucket_bits, int32_t max_entries)
+  CountingSortTable(int max_bucket_bits, int32_t max_entries)
       : max_bits_(max_bucket_bits),
         offset_((size_t(1) << max_bucket_bits) + 1, 0),
         entries_(static_cast<size_t>(max_entries)) {}
-
-  // A float bounding box carried by each entry, so that a lookup can reject an entry whose
-  // item cannot contain the point while scanning the bucket's contiguous entries, without
-  // touching the item itself.
-  struct Box {
-    float lo[3], hi[3];
-  };
-  // One entry: stored together (one 40-byte record), because a lookup reads the key and then,
-  // for almost every entry of its bucket, the box: one random memory access instead of three.
-  struct Entry {
-    uint64_t key;  // cell_key() of the entry's cell
-    Box box;       // bounding box of the item, mm
-    int32_t item;  // what the entry refers to
-  };
-
-  // Bucket count for about `entries` entries at `buckets_per_entry` buckets each.
-  int bits_for(int64_t entries, int buckets_per_entry) const {
-    int bits = 1;
-    while (bits < max_bits_ && (int64_t(1) << bits) < entries * buckets_per_entry) ++bits;
-    return bits;
-  }
 
   // 1. Starts a frame with 2^bits buckets (clamped to the capacity) and zero counts.
   void begin_frame(int bits) {
@@ -129,19 +110,13 @@ class CellHashTable {
     size_ = static_cast<int32_t>(running);
     return true;
   }
-  // 4. Places an entry (each counted entry exactly once, in any order).
-  void place(uint32_t bucket, uint64_t key, int32_t item, const Box& box) {
-    Entry& e = entries_[--offset_[bucket]];
-    e.key = key;
-    e.box = box;
-    e.item = item;
-  }
+  // 4. The slot of a new entry of `bucket`, to be filled (each counted entry exactly once, in
+  //    any order).
+  Entry& place(uint32_t bucket) { return entries_[--offset_[bucket]]; }
+
   // After placing: bucket b holds entries [begin(b), end(b)).
   uint32_t begin(uint32_t bucket) const { return offset_[bucket]; }
   uint32_t end(uint32_t bucket) const { return offset_[bucket + 1]; }
-  uint64_t key(uint32_t i) const { return entries_[i].key; }
-  int32_t item(uint32_t i) const { return entries_[i].item; }
-  const Box& box(uint32_t i) const { return entries_[i].box; }
   // Raw arrays for tight loops: offsets (2^bits + 1) and entries (size()).
   const uint32_t* offsets() const { return offset_.data(); }
   const Entry* entries() const { return entries_.data(); }
@@ -151,8 +126,10 @@ class CellHashTable {
   int32_t capacity() const { return static_cast<int32_t>(entries_.size()); }
   bool overflowed() const { return overflowed_; }
 
- private:
+ protected:
   int max_bits_ = 1;
+
+ private:
   int bits_ = 1;
   int32_t size_ = 0;
   bool overflowed_ = false;
@@ -160,25 +137,56 @@ class CellHashTable {
   std::vector<Entry> entries_;    // the entries, by bucket (max_entries)
 };
 
-// The per-frame table of the tet-vertex detection (spatial_hash.h): the same counting-sort
-// build as CellHashTable, with a smaller entry (24 bytes instead of 40) that carries the tet's
-// box QUANTIZED relative to the entry's own cell (quantized_box_word() below) instead of a float
+// A float bounding box carried by each entry of CellHashTable, so that a lookup can reject an
+// entry whose item cannot contain the point while scanning the bucket's contiguous entries,
+// without touching the item itself.
+struct CellBox {
+  float lo[3], hi[3];
+};
+// One entry: stored together (one 40-byte record), because a lookup reads the key and then,
+// for almost every entry of its bucket, the box: one random memory access instead of three.
+struct CellBoxEntry {
+  uint64_t key;  // cell_key() of the entry's cell
+  CellBox box;   // bounding box of the item, mm
+  int32_t item;  // what the entry refers to
+};
+
+// The boundary-triangle grid of contact_response.h: entries with a float box.
+class CellHashTable : public CountingSortTable<CellBoxEntry> {
+ public:
+  using Box = CellBox;
+  using CountingSortTable::CountingSortTable;
+  // Bucket count for about `entries` entries at `buckets_per_entry` buckets each.
+  int bits_for(int64_t entries, int buckets_per_entry) const {
+    int bits = 1;
+    while (bits < max_bits_ && (int64_t(1) << bits) < entries * buckets_per_entry) ++bits;
+    return bits;
+  }
+  void place(uint32_t bucket, uint64_t key, int32_t item, const Box& box) {
+    Entry& e = CountingSortTable::place(bucket);
+    e.key = key;
+    e.box = box;
+    e.item = item;
+  }
+  uint64_t key(uint32_t i) const { return entries()[i].key; }
+  int32_t item(uint32_t i) const { return entries()[i].item; }
+  const Box& box(uint32_t i) const { return entries()[i].box; }
+};
+
+// One entry of the tet-vertex detection's table (spatial_hash.h): 24 bytes instead of 40, with
+// the tet's box QUANTIZED relative to the entry's own cell (box word, below) instead of a float
 // box. A lookup's candidate test is then one 64-bit compare of the key and three integer
 // operations on one word (box_word_contains), branch-free; see spatial_hash.cpp.
-class QuantizedCellTable {
- public:
-  struct Entry {
-    uint64_t key;  // cell_key() of the entry's cell
-    uint64_t box;  // the item's box in this cell's coordinates (quantized_box_word)
-    int32_t item;  // index of the hashed tet
-    int32_t pad;
-  };
-  QuantizedCellTable() = default;
-  QuantizedCellTable(int max_bucket_bits, int32_t max_entries)
-      : max_bits_(max_bucket_bits),
-        offset_((size_t(1) << max_bucket_bits) + 1, 0),
-        entries_(static_cast<size_t>(max_entries)) {}
+struct QuantizedEntry {
+  uint64_t key;  // cell_key() of the entry's cell
+  uint64_t box;  // the item's box in this cell's coordinates (box word, below)
+  int32_t item;  // index of the hashed tet
+  int32_t pad;
+};
 
+class QuantizedCellTable : public CountingSortTable<QuantizedEntry> {
+ public:
+  using CountingSortTable::CountingSortTable;
   // Bucket count for `entries` entries at about `entries_per_bucket` entries each (a cell's
   // entries share a bucket, and a cell holds several, so fewer buckets than entries suffice).
   int bits_for(int64_t entries, int entries_per_bucket) const {
@@ -186,49 +194,12 @@ class QuantizedCellTable {
     while (bits < max_bits_ && (int64_t(1) << bits) * entries_per_bucket < entries) ++bits;
     return bits;
   }
-  void begin_frame(int bits) {
-    bits_ = bits < 1 ? 1 : (bits > max_bits_ ? max_bits_ : bits);
-    std::fill(offset_.begin(), offset_.begin() + (size_t(1) << bits_) + 1, 0u);
-    size_ = 0;
-    overflowed_ = false;
-  }
-  void count(uint32_t bucket) { ++offset_[bucket]; }
-  bool end_counting() {
-    const size_t n = size_t(1) << bits_;
-    uint32_t running = 0;
-    for (size_t b = 0; b < n; ++b) {
-      running += offset_[b];
-      offset_[b] = running;
-    }
-    offset_[n] = running;
-    if (running > entries_.size()) {
-      overflowed_ = true;
-      std::fill(offset_.begin(), offset_.begin() + n + 1, 0u);
-      return false;
-    }
-    size_ = static_cast<int32_t>(running);
-    return true;
-  }
   void place(uint32_t bucket, uint64_t key, uint64_t box, int32_t item) {
-    Entry& e = entries_[--offset_[bucket]];
+    Entry& e = CountingSortTable::place(bucket);
     e.key = key;
     e.box = box;
     e.item = item;
   }
-  const uint32_t* offsets() const { return offset_.data(); }
-  const Entry* entries() const { return entries_.data(); }
-  int bits() const { return bits_; }
-  int32_t size() const { return size_; }
-  int32_t capacity() const { return static_cast<int32_t>(entries_.size()); }
-  bool overflowed() const { return overflowed_; }
-
- private:
-  int max_bits_ = 1;
-  int bits_ = 1;
-  int32_t size_ = 0;
-  bool overflowed_ = false;
-  std::vector<uint32_t> offset_;  // bucket offsets (2^max_bucket_bits + 1)
-  std::vector<Entry> entries_;    // the entries, by bucket (max_entries)
 };
 
 // --- quantized boxes (exact, conservative) -----------------------------------------------------
@@ -250,8 +221,10 @@ inline uint64_t quantize_in_cell(double t, double c) {
 // (q(p), 127 - q(p)). The point is inside iff every byte of the point's word is >= the box's:
 // q(lo) <= q(p) and q(p) <= q(hi). All bytes are < 128, so one subtraction compares all eight
 // without borrows (SWAR): byte i of (P | 0x80..) - B keeps its high bit iff P_i >= B_i.
+// axis_bytes: the two bytes of axis k (low step lo, high step hi) in their places.
+inline uint64_t axis_bytes(int k, uint64_t lo, uint64_t hi) { return (lo | (127u - hi) << 32) << (8 * k); }
 inline uint64_t point_word(uint64_t qx, uint64_t qy, uint64_t qz) {
-  return qx | qy << 8 | qz << 16 | (127u - qx) << 32 | (127u - qy) << 40 | (127u - qz) << 48;
+  return axis_bytes(0, qx, qx) | axis_bytes(1, qy, qy) | axis_bytes(2, qz, qz);
 }
 inline bool box_word_contains(uint64_t box, uint64_t point) {
   constexpr uint64_t kHigh = 0x8080808080808080ull;

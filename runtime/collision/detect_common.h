@@ -363,11 +363,9 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   for (int32_t i = 0; i < nhashed; ++i) {
     const CollisionState::TetBlock& b = blocks[i];
     // Per axis and cell of the block, the box word's bytes: the low step in the first cell
-    // (0 elsewhere) and the complemented high step in the last (0 = step 127 elsewhere).
+    // (0 elsewhere) and the high step in the last (127 elsewhere).
     auto axis_word = [&b](int k, int32_t j) {
-      const uint64_t lo_step = j == 0 ? b.q_lo[k] : 0u;
-      const uint64_t hi_complement = j == b.count[k] - 1 ? 127u - b.q_hi[k] : 0u;
-      return (lo_step | hi_complement << 32) << (8 * k);
+      return axis_bytes(k, j == 0 ? b.q_lo[k] : 0u, j == b.count[k] - 1 ? b.q_hi[k] : 127u);
     };
     // cell_bucket and cell_key term by term (the same values): each axis's terms once per
     // block row instead of once per cell.

@@ -44,6 +44,7 @@ if(VESSEL_FUZZ)
   find_package(assimp REQUIRED)
   add_library(vessel_fuzz_readers STATIC
     ${PROJECT_SOURCE_DIR}/prep/import_mesh.cpp
+    ${PROJECT_SOURCE_DIR}/prep/validate_off_text.cpp
     ${PROJECT_SOURCE_DIR}/prep/weld_vertices.cpp
     ${PROJECT_SOURCE_DIR}/prep/read_tet_mesh.cpp
     ${PROJECT_SOURCE_DIR}/prep/extract_boundary_surface.cpp

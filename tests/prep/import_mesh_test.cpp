@@ -242,11 +242,98 @@ TEST(ImportMesh, RefusesAHeaderClaimingABillionVertices) {
   expect_input_error([&] { import_mesh(dir.file("huge.gltf")); }, {"huge.gltf", "cannot read it as a mesh (assimp: ", "out of range"});
 }
 
+// The content checks follow the reader assimp will use, not the name: a file named .gltf that
+// no glTF reader recognises is refused (assimp would hand it to whichever reader sniffs it), and
+// a file without a known extension gets the checks of the reader its content picks.
+TEST(ImportMesh, ChecksFollowTheReaderNotTheName) {
+  TempDir dir;
+  const std::string ply_header =
+      "ply\nformat ascii 1.0\nelement vertex 1000000000\nproperty float x\nproperty float y\nproperty float z\n"
+      "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n";
+  write_text(dir.file("disguised.gltf"), ply_header);
+  expect_input_error([&] { import_mesh(dir.file("disguised.gltf")); },
+                     {"disguised.gltf", "the content is not what the .gltf extension says", "glTF"});
+  write_text(dir.file("no_extension"), ply_header);
+  expect_input_error([&] { import_mesh(dir.file("no_extension")); },
+                     {"no_extension", "claims 1000000000 vertex elements"});
+  // A real glTF with a right name still reads, and the report names the reader.
+  write_gltf(dir.file("cube.gltf"), box());
+  ImportReport report;
+  EXPECT_EQ(import_mesh(dir.file("cube.gltf"), &report).triangles.rows(), 12);
+  EXPECT_NE(report.format.find("glTF"), std::string::npos) << report.format;
+}
+
 TEST(ImportMesh, RefusesATruncatedBinaryStl) {
   TempDir dir;
   write_binary_stl(dir.file("cut.stl"), box());
   std::filesystem::resize_file(dir.file("cut.stl"), 84 + 50 * 5 + 17);
   expect_input_error([&] { import_mesh(dir.file("cut.stl")); }, {"cut.stl", "claims 12 triangles"});
+}
+
+// OFF is checked strictly before assimp reads it (prep/validate_off_text.h): the layouts that
+// assimp parses as meant are read, every other one is refused naming the line.
+TEST(ImportMesh, ReadsTheCanonicalOffLayouts) {
+  TempDir dir;
+  const std::string tetra_vertices = "0 0 0\n1 0 0\n0 1 0\n0 0 1\n";
+  const std::string tetra_faces = "3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
+  const std::vector<std::pair<std::string, std::string>> layouts = {
+      {"plain.off", "OFF\n4 4 6\n" + tetra_vertices + tetra_faces},
+      {"same_line.off", "OFF 4 4 6\n" + tetra_vertices + tetra_faces},
+      {"comments.off", "# made by hand\nOFF # keyword\n\n# counts next\n4 4 6 # edges\n  \n# vertices\n" + tetra_vertices +
+                           tetra_faces + "# trailing lines are never read\n"},
+      {"crlf.off", "OFF\r\n4 4 6\r\n0 0 0\r\n1 0 0\r\n0 1 0\r\n0 0 1\r\n3 0 2 1\r\n3 0 1 3\r\n3 0 3 2\r\n3 1 2 3\r\n"},
+      {"colours.off", "COFF\n4 4 6\n0 0 0 255 0 0 255\n1 0 0 0 255 0 255\n0 1 0 0 0 255 255\n0 0 1 9 9 9 255\n" +
+                          tetra_faces},
+      {"face_colours.off", "OFF\n4 4 6\n" + tetra_vertices + "3 0 2 1 0.5 0.5 0.5\n3 0 1 3\n3 0 3 2\n3 1 2 3\n"},
+  };
+  for (const auto& [name, text] : layouts) {
+    write_text(dir.file(name), text);
+    SurfaceMesh mesh;
+    ASSERT_NO_THROW(mesh = import_mesh(dir.file(name))) << name;
+    EXPECT_EQ(mesh.vertices.rows(), 4) << name;
+    EXPECT_EQ(mesh.triangles.rows(), 4) << name;
+  }
+}
+
+TEST(ImportMesh, RefusesOffFilesOutsideTheCanonicalLayout) {
+  TempDir dir;
+  const std::string vertices = "0 0 0\n1 0 0\n0 1 0\n0 0 1\n";
+  const std::vector<std::pair<std::string, std::vector<std::string>>> cases = {
+      // The fuzzing finding: one number on the counts line made assimp take the first vertex's
+      // coordinates for the face count, then SEGV.
+      {"OFF\n# c\n3\n68.96 -3.69 -1.53\n68.96 -1.53 -3.69\n68.96 1.53 -3.69\n3 0 1 2\n",
+       {"line 3", "counts line must be three whole numbers", "found '3'"}},
+      {"OFF\n4 1\n" + vertices + "3 0 1 2\n", {"line 2", "found '4 1'"}},
+      {"OFF\n4 1 0 0 0 0\n" + vertices + "3 0 1 2\n", {"line 2", "counts line"}},
+      {"4 1 0\n" + vertices + "3 0 1 2\n", {"line 1", "expected the keyword OFF", "found '4'"}},
+      {"4OFF\n4 1 0\n" + vertices + "3 0 1 2\n", {"line 1", "found '4OFF'"}},
+      {"OFF\n0 1 0\n3 0 1 2\n", {"line 2", "claims no vertices"}},
+      {"OFF\n4 0 0\n" + vertices, {"line 2", "claims no faces"}},
+      {"OFF\n4 1 0\n0 0 0\n1 0\n0 1 0\n0 0 1\n3 0 1 2\n", {"line 4", "vertex 1 needs 3 numbers, found 2"}},
+      {"OFF\n4 1 0\n0 0 0\n1 0 x\n0 1 0\n0 0 1\n3 0 1 2\n", {"line 4", "found 2 before 'x'"}},
+      {"OFF\n4 1 0\n0 0 0\n# here\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n", {"line 4", "comment line inside the vertex list"}},
+      {"COFF\n4 1 0\n" + vertices + "3 0 1 2\n", {"line 3", "vertex 0 needs 4 numbers, found 3"}},
+      {"OFF\n4 1 0\n" + vertices + "\n  \n3 0 1 2\n", {"line 8", "blank line inside the face list (face 0)"}},
+      {"OFF\n4 1 0\n" + vertices + "3 0 1 9\n", {"line 7", "face 0: vertex index 9 is out of range (4 vertices)"}},
+      {"OFF\n4 1 0\n" + vertices + "3 0 1\n", {"line 7", "claims 3 corners but the line has 2 values"}},
+      {"OFF\n4 1 0\n" + vertices + "2 0 1\n", {"line 7", "at least 3 corners"}},
+      {"OFF\n4 1 0\n" + vertices + "10 0 1 2 3 0 1 2 3 0 1\n", {"line 7", "more than 9 corners are not supported"}},
+      {"OFF\n4 1 0\n" + vertices + "3 0 1 -2\n", {"line 7", "vertex index '-2' is not a whole number"}},
+      {"OFF\n4 2 0\n" + vertices + "3 0 1 2\n", {"truncated: the header claims 2 faces, the file has 1"}},
+      {"OFF\n4 1 0\n0 0 0\n" + std::string("1 0 0") + std::string(5000, ' ') + "\n0 1 0\n0 0 1\n3 0 1 2\n",
+       {"line 4", "longer than 4000 characters"}},
+      {std::string("OFF\n4 1 0\n0 0 0\n1 0") + '\0' + " 0\n0 1 0\n0 0 1\n3 0 1 2\n", {"line 4", "NUL byte"}},
+      {"# nothing\n\n", {"no OFF keyword"}},
+      {"OFF\n", {"no counts line"}},
+  };
+  for (size_t k = 0; k < cases.size(); ++k) {
+    const std::string name = "bad" + std::to_string(k) + ".off";
+    write_text(dir.file(name), cases[k].first);
+    std::vector<std::string> parts = cases[k].second;
+    parts.push_back(name);
+    SCOPED_TRACE(name);
+    expect_input_error([&] { import_mesh(dir.file(name)); }, parts);
+  }
 }
 
 // ---- the real aorta -----------------------------------------------------------------------
