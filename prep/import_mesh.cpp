@@ -43,6 +43,13 @@ std::string read_head(const std::string& path, size_t max_bytes) {
   return head;
 }
 
+// `text` with every byte outside printable ASCII shown as '?', for messages.
+std::string printable(std::string text) {
+  for (char& c : text)
+    if (static_cast<unsigned char>(c) < 32 || static_cast<unsigned char>(c) > 126) c = '?';
+  return text;
+}
+
 // Text has no NUL byte; binary STL nearly always has some in its first 512 bytes (header
 // padding, the 2-byte attribute count of each triangle, zero coordinates). Bytes above 127 are
 // allowed (a UTF-8 solid name).
@@ -129,9 +136,14 @@ void check_claimed_counts(const std::string& path, const std::string& extension,
           (keyword == "property" && all.size() == 3 && kTypes.count(all[1])) ||
           (keyword == "property" && all.size() == 5 && all[1] == "list" && kTypes.count(all[2]) && kTypes.count(all[3])) ||
           (keyword == "end_header" && all.size() == 1);
-      if (!valid && line_number > 1 && head.compare(0, 3, "ply") == 0)
+      // The reader is assimp's PLY reader (by the name or by its content), which also takes a
+      // first line other than "ply" ("Ply" with no end_header hung it, found by fuzzing).
+      if (!valid && line_number == 1)
+        throw InputError(path, "header line 1", "a PLY file starts with the line 'ply', this one with '" +
+                                                    printable(line.substr(0, 40)) + "' (not a PLY file)");
+      if (!valid)
         throw InputError(path, "header line " + std::to_string(line_number),
-                         "'" + line.substr(0, 40) + "' is not a PLY header line (corrupt file)");
+                         "'" + printable(line.substr(0, 40)) + "' is not a PLY header line (corrupt file)");
       if (keyword == "format") {
         std::string kind;
         words >> kind;
@@ -172,12 +184,13 @@ void check_claimed_counts(const std::string& path, const std::string& extension,
         // its count before reading it, so one corrupt count (an 18 KB file whose face line
         // starts with 34137931030072, found by fuzzing) made it allocate ~18 GB and run for
         // minutes. A body we cannot follow is left to assimp.
-        const size_t body = head.find("end_header");
-        const size_t newline = body == std::string::npos ? body : head.find('\n', body);
-        if (newline == std::string::npos) return;
+        // The body starts after the end_header line's '\n' (a header line that ends the head
+        // without one leaves no body).
+        const std::streampos body = in.tellg();
+        if (body < 0) return;
         std::ifstream file(path, std::ios::binary);
         std::string bytes((std::istreambuf_iterator<char>(file)), std::istreambuf_iterator<char>());
-        size_t at = newline + 1;
+        size_t at = static_cast<size_t>(body);
         auto refuse_list = [&](const Element& e, uint64_t index, uint64_t count, uint64_t left) {
           throw InputError(path, "element '" + e.name + "' " + std::to_string(index),
                            "a list claims " + std::to_string(count) + " entries, but only " + std::to_string(left) +
@@ -216,31 +229,65 @@ void check_claimed_counts(const std::string& path, const std::string& extension,
                 at += count * p.item_bytes;
               }
         } else {
-          // One token at a time; a list count must be a whole number whose entries (at least
-          // 2 bytes each, "0 ") fit in the rest of the file.
-          auto next_token = [&](size_t& begin, size_t& end) {
-            while (at < bytes.size() && std::isspace(static_cast<unsigned char>(bytes[at]))) ++at;
-            begin = at;
-            while (at < bytes.size() && !std::isspace(static_cast<unsigned char>(bytes[at]))) ++at;
-            end = at;
-            return end > begin;
+          // One element per line, as assimp 5.2's ASCII reader takes them: it reads an element's
+          // values from its own line whatever the line holds, so a line with values shifted in
+          // from another (a mutated tube, found by fuzzing) gave it a list count of 10^10 and it
+          // asked for 32 GB. So each line must hold exactly the values its element declares: a
+          // list's count, then that many entries. Blank lines are refused too (the reader would
+          // take one for an element).
+          std::vector<std::pair<size_t, size_t>> tokens;  // [begin, end) of each value of the line
+          // A line ends at "\n" (or "\r\n"); the reader also ends lines at '\r', '\f' and NUL
+          // and skips some blank lines but not others, so those are refused: then it and this walk
+          // see the same lines.
+          auto next_line = [&](const Element& e, uint64_t i) {
+            tokens.clear();
+            if (at >= bytes.size()) return false;
+            size_t end = bytes.find('\n', at);
+            if (end == std::string::npos) end = bytes.size();
+            size_t content_end = end;
+            if (content_end > at && bytes[content_end - 1] == '\r') --content_end;
+            for (size_t c = at; c < content_end; ++c)
+              if (bytes[c] == '\r' || bytes[c] == '\f' || bytes[c] == '\v' || bytes[c] == '\0')
+                throw InputError(path, "element '" + e.name + "' " + std::to_string(i),
+                                 "its line holds a control character (byte " + std::to_string(int(uint8_t(bytes[c]))) +
+                                     "; corrupt file)");
+            for (size_t c = at; c < content_end;) {
+              while (c < content_end && (bytes[c] == ' ' || bytes[c] == '\t')) ++c;
+              const size_t begin = c;
+              while (c < content_end && bytes[c] != ' ' && bytes[c] != '\t') ++c;
+              if (c > begin) tokens.emplace_back(begin, c);
+            }
+            at = end + 1;
+            return true;
           };
-          size_t begin = 0, end = 0;
+          auto element_error = [&](const Element& e, uint64_t i, const std::string& problem) {
+            throw InputError(path, "element '" + e.name + "' " + std::to_string(i), problem);
+          };
           for (const Element& e : elements)
-            for (uint64_t i = 0; i < e.count; ++i)
+            for (uint64_t i = 0; i < e.count; ++i) {
+              if (!next_line(e, i)) refuse_short(e, i);
+              size_t k = 0;  // next value of the line
               for (const Property& p : e.properties) {
-                if (!next_token(begin, end)) refuse_short(e, i);
-                if (!p.list) continue;
-                const std::string token = bytes.substr(begin, end - begin);
-                if (!std::all_of(token.begin(), token.end(), [](unsigned char c) { return std::isdigit(c); }))
-                  throw InputError(path, "element '" + e.name + "' " + std::to_string(i),
-                                   "list count '" + token.substr(0, 24) + "' is not a whole number (corrupt file)");
-                const uint64_t left = bytes.size() - at;
-                const uint64_t count = token.size() > 18 ? UINT64_MAX : std::stoull(token);
-                if (count > left / 2 + 1) refuse_list(e, i, count, left);
-                for (uint64_t k = 0; k < count; ++k)
-                  if (!next_token(begin, end)) refuse_short(e, i);
+                if (k == tokens.size())
+                  element_error(e, i, "its line has " + std::to_string(tokens.size()) +
+                                          " values, fewer than the header declares (corrupt file)");
+                if (!p.list) {
+                  ++k;
+                  continue;
+                }
+                const std::string token = bytes.substr(tokens[k].first, tokens[k].second - tokens[k].first);
+                if (token.size() > 18 || !std::all_of(token.begin(), token.end(), [](unsigned char c) { return std::isdigit(c); }))
+                  element_error(e, i, "list count '" + printable(token.substr(0, 24)) + "' is not a whole number (corrupt file)");
+                const uint64_t count = std::stoull(token);
+                if (count > tokens.size() - k - 1)
+                  element_error(e, i, "a list claims " + std::to_string(count) + " entries, but its line has only " +
+                                          std::to_string(tokens.size() - k - 1) + " values after the count (corrupt file)");
+                k += 1 + count;
               }
+              if (k != tokens.size())
+                element_error(e, i, "its line has " + std::to_string(tokens.size()) + " values, the header declares " +
+                                        std::to_string(k) + " (corrupt file)");
+            }
         }
         return;
       }
@@ -248,8 +295,7 @@ void check_claimed_counts(const std::string& path, const std::string& extension,
     // No end_header in the first 64 KB (a real header is a few hundred bytes): assimp would
     // search the whole file for it and, on a corrupt one found by fuzzing (a 400-byte cube
     // whose "end_header" had bytes inserted), ran for minutes.
-    if (head.compare(0, 3, "ply") == 0)
-      throw InputError(path, "header", "no 'end_header' line in the first 64 KB: not a PLY header (corrupt file)");
+    throw InputError(path, "header", "no 'end_header' line in the first 64 KB: not a PLY header (corrupt file)");
   }
 }
 

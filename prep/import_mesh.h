@@ -40,7 +40,13 @@ struct ImportReport {
 // Throws vessel::InputError naming `path` when the file is missing, is not a regular file, is
 // empty, is not a format assimp can read (assimp's message is included), holds no triangles,
 // has a NaN or infinite coordinate, or has a header that claims more elements than the file
-// has bytes for (checked for PLY, OFF and binary STL before assimp allocates anything).
+// has bytes for (checked for PLY, OFF and binary STL before assimp allocates anything). The
+// reader is chosen here by assimp's own rule, and the content checks are those of that reader,
+// not of the name: a file that the readers of its extension do not recognise is refused
+// (assimp would hand it to whichever reader sniffs it). OFF must be in the canonical layout
+// (validate_off_text.h) and PLY must start with "ply" and have a header of known lines, and
+// its body is walked before assimp reads it, because assimp 5.2's readers trust what they
+// read (the fuzzing findings in tests/README.md).
 SurfaceMesh import_mesh(const std::string& path, ImportReport* report = nullptr);
 
 }  // namespace vessel::prep

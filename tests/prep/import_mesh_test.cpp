@@ -263,6 +263,48 @@ TEST(ImportMesh, ChecksFollowTheReaderNotTheName) {
   EXPECT_NE(report.format.find("glTF"), std::string::npos) << report.format;
 }
 
+TEST(ImportMesh, RefusesAPlyThatDoesNotStartWithPly) {
+  TempDir dir;
+  // assimp's reader took "Ply" and, without an end_header, hung (found by fuzzing).
+  write_text(dir.file("capital.ply"), "Ply\nformat ascii 1.0\ncomment -3.69 1.53\n13.79 -3.69 -1.53\n");
+  expect_input_error([&] { import_mesh(dir.file("capital.ply")); },
+                     {"capital.ply", "header line 1", "starts with the line 'ply', this one with 'Ply'"});
+  // A comment naming end_header does not end the header.
+  write_text(dir.file("comment.ply"),
+             "ply\nformat ascii 1.0\ncomment end_header\nelement vertex 3\nproperty float x\nproperty float y\n"
+             "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+             "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  EXPECT_EQ(import_mesh(dir.file("comment.ply")).triangles.rows(), 1);
+}
+
+// An ASCII PLY body is read one element per line, as assimp's reader takes it.
+TEST(ImportMesh, RefusesAnAsciiPlyBodyOutOfLine) {
+  TempDir dir;
+  const std::string header =
+      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+      "element face 1\nproperty list uchar int vertex_indices\nend_header\n";
+  const std::vector<std::pair<std::string, std::vector<std::string>>> cases = {
+      {"0 0 0\n1 0 0 0 1 0\n3 0 1 2\n", {"element 'vertex' 1", "its line has 6 values, the header declares 3"}},
+      {"0 0 0\n1 0\n0 1 0\n3 0 1 2\n", {"element 'vertex' 1", "its line has 2 values, fewer than the header declares"}},
+      {"0 0 0\n1 0 0\n0 1 0\n9 0 1 2\n", {"element 'face' 0", "a list claims 9 entries, but its line has only 3 values"}},
+      {"0 0 0\n1 0 0\n0 1 0\n3.0 0 1 2\n", {"element 'face' 0", "list count '3.0' is not a whole number"}},
+      {"0 0 0\n  \n1 0 0\n0 1 0\n3 0 1 2\n", {"element 'vertex' 1", "its line has 0 values"}},
+      {"0 0 0\r\n\r\n1 0 0\n0 1 0\n3 0 1 2\n", {"element 'vertex' 1", "its line has 0 values"}},
+      {"0 0 0\n1 0 0\r0 1 0\n3 0 1 2\n", {"element 'vertex' 1", "control character (byte 13"}},
+      {"0 0 0\n1 0 0\n", {"element 'vertex' 2", "the file ends before this element"}},
+  };
+  for (size_t k = 0; k < cases.size(); ++k) {
+    const std::string name = "body" + std::to_string(k) + ".ply";
+    write_text(dir.file(name), header + cases[k].first);
+    std::vector<std::string> parts = cases[k].second;
+    parts.push_back(name);
+    SCOPED_TRACE(name);
+    expect_input_error([&] { import_mesh(dir.file(name)); }, parts);
+  }
+  write_text(dir.file("good.ply"), header + "0 0 0\r\n1 0 0\r\n0 1 0\n3 0 1 2");
+  EXPECT_EQ(import_mesh(dir.file("good.ply")).triangles.rows(), 1);
+}
+
 TEST(ImportMesh, RefusesATruncatedBinaryStl) {
   TempDir dir;
   write_binary_stl(dir.file("cut.stl"), box());
