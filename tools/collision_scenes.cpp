@@ -255,8 +255,11 @@ Scene stretched(int scale) {
 
 // Each object: a fine tube (radius 3, 30 mm) continued by a coarse one (radius 12, 60 mm, edges 4
 // times longer) with half as many tets, so the count-weighted mean edge (the uniform grid's
-// cell) fits neither part: a vessel entering an organ meshed 4x coarser. The fine
-// parts cross each other; the coarse parts lie nearby (within the region of interest) but apart.
+// cell) fits neither part: a vessel entering an organ meshed 4x coarser. B's fine part is pressed
+// across A's coarse part, so the contact region holds both sizes: B's fine vertices in A's coarse
+// tets and A's coarse vertices in B's fine tets. (Until 2026-12-15 the fine parts crossed each
+// other and the coarse parts only lay nearby, so no coarse tet was ever hashed by either grid,
+// measured: 0 of ~5,000 hashed tets per frame, and the scene did not test what it is for.)
 Scene mixed_sizes(int scale) {
   Scene s;
   s.name = "mixed-sizes";
@@ -269,9 +272,11 @@ Scene mixed_sizes(int scale) {
     transform_nodes(o.rest.nodes, rot, shift);
     return o;
   };
-  // A along +x (fine for x < 0); B along +y, its fine part across A's fine part at x = -15.
+  // A along +x (fine for x < 0, coarse for x > 0, top of the coarse part at z = 12); B along +y,
+  // its fine part (y in [-15, 15]) across A's coarse part at x = 24, its coarse part (y > 15)
+  // beside A's, 3 mm apart.
   s.objects.push_back(mixed("mixed-a", kZtoX, {0, 0, 0}));
-  s.objects.push_back(mixed("mixed-b", kZtoY, {-15.0, 15.0, 0}));
+  s.objects.push_back(mixed("mixed-b", kZtoY, {24.0, 15.0, 0}));
   s.pairs = {{0, 1}};
   s.frames = 16;
   const MatrixX3d rest_a = s.objects[0].rest.nodes, rest_b = s.objects[1].rest.nodes;
@@ -280,8 +285,9 @@ Scene mixed_sizes(int scale) {
     const double t = static_cast<double>(f) / frames;
     smooth_deform(rest_a, t, 0.2, 25.0, x[0]);
     smooth_deform(rest_b, t + 0.2, 0.2, 25.0, x[1]);
-    // B's fine part comes down onto A's: from 2 mm apart to 1.5 mm into it, and back.
-    x[1].col(2).array() += 8.0 - 3.5 * std::sin(kPi * t);
+    // B's fine part (bottom at z = -3 at rest) comes down onto A's coarse part (top at z = 12):
+    // from 2 mm apart to 1.5 mm into it, and back.
+    x[1].col(2).array() += 17.0 - 3.5 * std::sin(kPi * t);
   };
   return s;
 }

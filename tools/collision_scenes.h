@@ -62,7 +62,7 @@ std::vector<const double*> rest_pointers(const Scene& s);
 //  "probe": a tube and a kinematic probe (a thin tube) pushed into its wall and back.
 //  "stretched": two crossing tubes stretched from 1x to 4x along their axes over the frames.
 //  "mixed-sizes": two objects, each a fine tube continued by a coarse one (edges 1:4, half as
-//      many coarse tets), the fine parts crossing each other.
+//      many coarse tets), B's fine part pressed across A's coarse part (fine against coarse).
 //  "containment": a small tube wholly inside a large one for part of the frames (FCL misses it).
 std::vector<std::string> scene_names();
 Scene make_named_scene(const std::string& name, int scale = 1);

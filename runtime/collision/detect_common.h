@@ -240,7 +240,8 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
 
   int64_t visited = 0;
   // Tet t (global nodes n) of object o with partner objects `partners`.
-  auto process = [&](int32_t t, const int32_t* n, uint32_t o, uint32_t partners) {
+  // Inlined at both call sites (GCC and Clang otherwise call it, spilling the loop's state).
+  auto process = [&](int32_t t, const int32_t* n, uint32_t o, uint32_t partners) __attribute__((always_inline)) {
     ++visited;
     if (!(enabled[t] & valid[n[0]] & valid[n[1]] & valid[n[2]] & valid[n[3]])) return;
     double lo[3], hi[3];

@@ -59,7 +59,7 @@ struct TetGridBlock {
 // The level rule above, for a box [lo, hi] (mm). Pure. A box of zero extent (all four nodes
 // equal) gets cells == 0: it contains nothing and is not hashed. Inline: it runs once per
 // hashed tet.
-inline TetGridBlock adaptive_tet_block(const double* lo, const double* hi) {
+__attribute__((always_inline)) inline TetGridBlock adaptive_tet_block(const double* lo, const double* hi) {
   auto clamp_level = [](int l) { return l < kMinLevel ? kMinLevel : (l > kMaxLevel ? kMaxLevel : l); };
   double extent = 0.0;
   for (int k = 0; k < 3; ++k) extent = hi[k] - lo[k] > extent ? hi[k] - lo[k] : extent;
@@ -77,7 +77,7 @@ inline TetGridBlock adaptive_tet_block(const double* lo, const double* hi) {
   for (int k = 0; k < 3; ++k) {
     c_lo[k] = floor_to_cell(lo[k] * inv);
     c_hi[k] = floor_to_cell(hi[k] * inv);
-    clamped = clamped || c_lo[k] <= -kMaxCellCoordinate || c_hi[k] >= kMaxCellCoordinate;
+    clamped = clamped | (c_lo[k] <= -kMaxCellCoordinate) | (c_hi[k] >= kMaxCellCoordinate);  // no branches
   }
   auto block_at = [&](int level) {
     TetGridBlock b;
@@ -103,22 +103,34 @@ inline TetGridBlock adaptive_tet_block(const double* lo, const double* hi) {
   const int coarsest = clamp_level(l0 + 1);
   if (!clamped) {
     // The common case, in registers: the first shift s giving fewer than eight cells.
-    for (int s = 0; s <= coarsest - finest; ++s) {
-      const int64_t nx = (c_hi[0] >> s) - (c_lo[0] >> s) + 1;
-      const int64_t ny = (c_hi[1] >> s) - (c_lo[1] >> s) + 1;
-      const int64_t nz = (c_hi[2] >> s) - (c_lo[2] >> s) + 1;
-      if (nx * ny * nz < 8) {
-        TetGridBlock b;
-        b.level = finest + s;
-        b.lowest[0] = c_lo[0] >> s;
-        b.lowest[1] = c_lo[1] >> s;
-        b.lowest[2] = c_lo[2] >> s;
-        b.count[0] = nx;
-        b.count[1] = ny;
-        b.count[2] = nz;
-        b.cells = nx * ny * nz;
-        return b;
+    auto cells_at = [&](int s) {
+      return ((c_hi[0] >> s) - (c_lo[0] >> s) + 1) * ((c_hi[1] >> s) - (c_lo[1] >> s) + 1) *
+             ((c_hi[2] >> s) - (c_lo[2] >> s) + 1);
+    };
+    auto block_at_shift = [&](int s) {
+      TetGridBlock b;
+      b.level = finest + s;
+      for (int k = 0; k < 3; ++k) {
+        b.lowest[k] = c_lo[k] >> s;
+        b.count[k] = (c_hi[k] >> s) - b.lowest[k] + 1;
       }
+      b.cells = b.count[0] * b.count[1] * b.count[2];
+      return b;
+    };
+    if (coarsest - finest == 4) {
+      // The usual range (levels not clamped): the answer is mostly s = 3 (level l0), else s = 4.
+      // cells_at never grows with s (each cell's parent covers it), so the first s with fewer
+      // than eight cells is found by testing s = 3 first and then only the finer shifts that
+      // can still be it: two tests instead of four for most tets, the same level as a scan.
+      if (cells_at(3) < 8) {
+        int s = 3;
+        while (s > 0 && cells_at(s - 1) < 8) --s;
+        return block_at_shift(s);
+      }
+      if (cells_at(4) < 8) return block_at_shift(4);
+    } else {
+      for (int s = 0; s <= coarsest - finest; ++s)
+        if (cells_at(s) < 8) return block_at_shift(s);
     }
   } else {
     for (int level = finest; level <= coarsest; ++level) {

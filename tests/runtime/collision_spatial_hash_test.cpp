@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <new>
 #include <set>
@@ -441,6 +442,70 @@ TEST(CollisionSpatialHash, ExtentLevelRule) {
   }
   const double point[3] = {1, 2, 3};
   EXPECT_EQ(extent_tet_block(point, point).cells, 0);  // no extent: contains nothing
+}
+
+// The mixed-sizes scene is there to make both grids meet coarse and fine tets in one contact
+// (paper section 3.1: one uniform cell fits neither). Until 2026-12-15 its coarse parts never
+// came near the partner and no coarse tet was ever hashed. Checks: coarse tets (rest box extent
+// above twice the scene's smallest) are hashed near the contact, the same ones by both grids,
+// and the adaptive grid maps them into fewer cells than the uniform grid.
+TEST(CollisionSpatialHash, MixedSizesSceneHashesCoarseTetsAtTheContact) {
+  const Scene scene = collision_scenes::make_named_scene("mixed-sizes");
+  const CollisionScene cs = collision_scenes::make_scene(scene);
+  std::vector<double> extent(static_cast<size_t>(cs.ntet), 0.0);
+  double smallest = INFINITY;
+  for (size_t o = 0; o < scene.objects.size(); ++o) {
+    const TetMesh& mesh = scene.objects[o].rest;
+    for (Eigen::Index t = 0; t < mesh.tets.rows(); ++t) {
+      double e = 0.0;
+      for (int k = 0; k < 3; ++k) {
+        double lo = INFINITY, hi = -INFINITY;
+        for (int i = 0; i < 4; ++i) {
+          lo = std::min(lo, mesh.nodes(mesh.tets(t, i), k));
+          hi = std::max(hi, mesh.nodes(mesh.tets(t, i), k));
+        }
+        e = std::max(e, hi - lo);
+      }
+      extent[static_cast<size_t>(cs.objects[o].tet_offset + t)] = e;
+      smallest = std::min(smallest, e);
+    }
+  }
+  CollisionState adaptive = make_collision_state(cs, collision_scenes::rest_pointers(scene));
+  CollisionState uniform = make_collision_state(cs, collision_scenes::rest_pointers(scene));
+  // Per grid: coarse tets hashed, the cells they were mapped into, and fine tets hashed.
+  struct Count {
+    int64_t coarse = 0, coarse_cells = 0, fine = 0;
+  };
+  auto count = [&](const CollisionState& st, Count& c) {
+    for (int32_t i = 0; i < st.nhashed; ++i) {
+      const CollisionState::TetBlock& b = st.blocks[static_cast<size_t>(i)];
+      if (extent[static_cast<size_t>(st.hashed[static_cast<size_t>(i)].tet)] > 2.0 * smallest) {
+        ++c.coarse;
+        c.coarse_cells += int64_t(b.count[0]) * b.count[1] * b.count[2];
+      } else {
+        ++c.fine;
+      }
+    }
+  };
+  Count a, u;
+  std::vector<MatrixX3d> x;
+  for (int f = 0; f < scene.frames; ++f) {
+    scene.pose(f, x);
+    const auto p = pointers(x);
+    detect(cs, adaptive, p.data(), Method::adaptive_hash);
+    detect(cs, uniform, p.data(), Method::uniform_hash);
+    count(adaptive, a);
+    count(uniform, u);
+  }
+  EXPECT_GT(a.coarse, 0);
+  EXPECT_GT(a.fine, 0);
+  EXPECT_EQ(a.coarse, u.coarse);  // the culling does not depend on the grid
+  EXPECT_EQ(a.fine, u.fine);
+  EXPECT_LT(a.coarse_cells, u.coarse_cells);
+  std::printf("mixed-sizes, %d frames: %lld coarse and %lld fine tets hashed; cells per coarse tet: adaptive %.2f, "
+              "uniform %.2f\n", scene.frames, static_cast<long long>(a.coarse), static_cast<long long>(a.fine),
+              static_cast<double>(a.coarse_cells) / static_cast<double>(std::max<int64_t>(1, a.coarse)),
+              static_cast<double>(u.coarse_cells) / static_cast<double>(std::max<int64_t>(1, u.coarse)));
 }
 
 // The quantized box test of the table (cell_hash.h) never rejects a point of the box, for
