@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "runtime/kernels/bending.h"
+#include "runtime/kernels/implicit_assembly.h"
 #include "runtime/kernels/spring.h"
 #include "runtime/kernels/tet_volume.h"
 
@@ -42,14 +43,7 @@ void apply_preconditioner(const MatrixX9dRow& precond, const MatrixX3d& r, Matri
   const double* pp = precond.data();
   const double* pr = r.data();
   double* pz = z.data();
-  for (Eigen::Index i = 0; i < n; ++i) {
-    const double* p = pp + 9 * i;
-    const double* ri = pr + 3 * i;
-    double* zi = pz + 3 * i;
-    zi[0] = p[0] * ri[0] + p[1] * ri[1] + p[2] * ri[2];
-    zi[1] = p[3] * ri[0] + p[4] * ri[1] + p[5] * ri[2];
-    zi[2] = p[6] * ri[0] + p[7] * ri[1] + p[8] * ri[2];
-  }
+  for (Eigen::Index i = 0; i < n; ++i) kernels::apply_diagonal_block(static_cast<int32_t>(i), pp, pr, pz);
 }
 
 // out = A p with A = (1 + h alpha) M + h² K_anchor + Σ spring blocks + Σ term blocks, from the
@@ -70,39 +64,13 @@ void apply_system(const MassSpringSystem& sys, const MassSpringState& st, double
   const double* dir = st.spring_direction.data();
   const double* c1 = st.spring_coef_nn.data();
   const double* c2 = st.spring_coef_id.data();
-  for (int32_t s = 0; s < sys.nspring; ++s) {
-    const int32_t i = ends[2 * s], j = ends[2 * s + 1];
-    const double* n = dir + 3 * s;
-    const double q0 = pp[3 * i] - pp[3 * j];
-    const double q1 = pp[3 * i + 1] - pp[3 * j + 1];
-    const double q2 = pp[3 * i + 2] - pp[3 * j + 2];
-    const double a = c1[s] * (n[0] * q0 + n[1] * q1 + n[2] * q2);
-    const double b = c2[s];
-    const double y0 = a * n[0] + b * q0, y1 = a * n[1] + b * q1, y2 = a * n[2] + b * q2;
-    po[3 * i] += y0;
-    po[3 * i + 1] += y1;
-    po[3 * i + 2] += y2;
-    po[3 * j] -= y0;
-    po[3 * j + 1] -= y1;
-    po[3 * j + 2] -= y2;
-  }
+  for (int32_t s = 0; s < sys.nspring; ++s)
+    kernels::apply_spring_block(ends[2 * s], ends[2 * s + 1], dir + 3 * s, c1[s], c2[s], pp, po);
   const int32_t nterm = sys.nterm();
   const int32_t* nodes = sys.term_node.data();
   const double* grad = st.term_gradient.data();
   const double* coef = st.term_coef.data();
-  for (int32_t t = 0; t < nterm; ++t) {
-    const double* g = grad + 12 * t;
-    const int32_t* v = nodes + 4 * t;
-    double gp = 0.0;
-    for (int a = 0; a < 4; ++a)
-      gp += g[3 * a] * pp[3 * v[a]] + g[3 * a + 1] * pp[3 * v[a] + 1] + g[3 * a + 2] * pp[3 * v[a] + 2];
-    const double c = coef[t] * gp;
-    for (int a = 0; a < 4; ++a) {
-      po[3 * v[a]] += c * g[3 * a];
-      po[3 * v[a] + 1] += c * g[3 * a + 1];
-      po[3 * v[a] + 2] += c * g[3 * a + 2];
-    }
-  }
+  for (int32_t t = 0; t < nterm; ++t) kernels::apply_term_block(nodes + 4 * t, grad + 12 * t, coef[t], pp, po);
   zero_held(st.held, out);
 }
 
@@ -121,66 +89,15 @@ void forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, 
   double* kv = st.product.data();    // K v accumulates here (a CG buffer, free at this point)
   double* diag = st.precond.data();  // diagonal blocks, inverted at the end
 
-  for (Eigen::Index i = 0; i < sys.nnode; ++i) {
-    const double ka = sys.anchor_stiffness[i];
-    const double m = sys.mass[i];
-    for (int c = 0; c < 3; ++c) {
-      const Eigen::Index k = 3 * i + c;
-      f[k] = ext[k] - ka * (x[k] - x0[k]) - alpha * m * v[k];
-      kv[k] = ka * v[k];
-    }
-    if (implicit) {
-      double* d = diag + 9 * i;
-      const double dd = (1.0 + h * alpha) * m + h2 * ka;
-      d[0] = dd, d[1] = 0, d[2] = 0, d[3] = 0, d[4] = dd, d[5] = 0, d[6] = 0, d[7] = 0, d[8] = dd;
-    }
-  }
+  for (int32_t i = 0; i < sys.nnode; ++i)
+    kernels::assemble_node(i, sys.mass[i], sys.anchor_stiffness[i], alpha, ext, x, x0, v, h, h2, implicit, f, kv, diag);
 
   const int32_t* ends = sys.spring_node.data();
   double* dir = st.spring_direction.data();
-  for (int32_t s = 0; s < sys.nspring; ++s) {
-    const int32_t i = ends[2 * s], j = ends[2 * s + 1];
-    const double d0 = x[3 * i] - x[3 * j], d1 = x[3 * i + 1] - x[3 * j + 1], d2 = x[3 * i + 2] - x[3 * j + 2];
-    const double length = std::sqrt(d0 * d0 + d1 * d1 + d2 * d2);
-    double* n = dir + 3 * s;
-    if (!(length > kernels::kDegenerateLengthMm)) {
-      // Coincident nodes: no direction, no force (kernels::spring_force), no stiffness.
-      n[0] = n[1] = n[2] = 0.0;
-      if (implicit) st.spring_coef_nn[s] = st.spring_coef_id[s] = 0.0;
-      continue;
-    }
-    const double inv = 1.0 / length;
-    n[0] = d0 * inv, n[1] = d1 * inv, n[2] = d2 * inv;
-    const double k = sys.spring_stiffness[s];
-    const double damping = sys.spring_damping[s];
-    const double l0 = sys.spring_rest_length[s];
-    const double q0 = v[3 * i] - v[3 * j], q1 = v[3 * i + 1] - v[3 * j + 1], q2 = v[3 * i + 2] - v[3 * j + 2];
-    const double nq = n[0] * q0 + n[1] * q1 + n[2] * q2;
-    // Paper eq. (1) with the damper of Fig. 1(B): f_i = (−k (l − l0) − d (vi − vj)·n) n.
-    const double fs = -k * (length - l0) - damping * nq;
-    f[3 * i] += fs * n[0], f[3 * i + 1] += fs * n[1], f[3 * i + 2] += fs * n[2];
-    f[3 * j] -= fs * n[0], f[3 * j + 1] -= fs * n[1], f[3 * j + 2] -= fs * n[2];
-    if (!implicit) continue;
-    const double kt = std::max(0.0, k * (1.0 - l0 * inv));
-    // K v of this spring: (k − kt) n (n·q) + kt q, q = vi − vj.
-    const double a = (k - kt) * nq;
-    const double y0 = a * n[0] + kt * q0, y1 = a * n[1] + kt * q1, y2 = a * n[2] + kt * q2;
-    kv[3 * i] += y0, kv[3 * i + 1] += y1, kv[3 * i + 2] += y2;
-    kv[3 * j] -= y0, kv[3 * j + 1] -= y1, kv[3 * j + 2] -= y2;
-    // System block B = h d n nᵀ + h² (k n nᵀ + kt (I − n nᵀ)) = c1 n nᵀ + c2 I.
-    const double c1 = h * damping + h2 * (k - kt);
-    const double c2 = h2 * kt;
-    st.spring_coef_nn[s] = c1;
-    st.spring_coef_id[s] = c2;
-    const double b00 = c1 * n[0] * n[0] + c2, b01 = c1 * n[0] * n[1], b02 = c1 * n[0] * n[2];
-    const double b11 = c1 * n[1] * n[1] + c2, b12 = c1 * n[1] * n[2], b22 = c1 * n[2] * n[2] + c2;
-    for (const int32_t node : {i, j}) {
-      double* b = diag + 9 * node;
-      b[0] += b00, b[1] += b01, b[2] += b02;
-      b[3] += b01, b[4] += b11, b[5] += b12;
-      b[6] += b02, b[7] += b12, b[8] += b22;
-    }
-  }
+  for (int32_t s = 0; s < sys.nspring; ++s)
+    kernels::assemble_spring(ends[2 * s], ends[2 * s + 1], sys.spring_stiffness[s], sys.spring_damping[s],
+                             sys.spring_rest_length[s], x, v, h, h2, implicit, dir + 3 * s, st.spring_coef_nn[s],
+                             st.spring_coef_id[s], f, kv, diag);
 
   // Four-node terms (tet volume, hinge bending): f_a = −c g_a with c = dE/dq (q the volume or
   // the dihedral angle) plus the damper beta s (g·v); for the implicit step the Gauss–Newton
@@ -189,40 +106,13 @@ void forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, 
   double* grad = st.term_gradient.data();
   double* coef_out = st.term_coef.data();
   auto accumulate_term = [&](int32_t t, const double* g, double force_factor, double stiffness) {
-    const int32_t* tv = nodes + 4 * t;
-    double gv = 0.0;
-    for (int a = 0; a < 4; ++a)
-      gv += g[3 * a] * v[3 * tv[a]] + g[3 * a + 1] * v[3 * tv[a] + 1] + g[3 * a + 2] * v[3 * tv[a] + 2];
-    const double fc = force_factor + sys.term_damping * stiffness * gv;
-    for (int a = 0; a < 4; ++a) {
-      double* fa = f + 3 * tv[a];
-      fa[0] -= fc * g[3 * a], fa[1] -= fc * g[3 * a + 1], fa[2] -= fc * g[3 * a + 2];
-    }
-    if (!implicit) return;
-    const double coef = (h2 + h * sys.term_damping) * stiffness;
-    coef_out[t] = coef;
-    const double sgv = stiffness * gv;
-    for (int a = 0; a < 4; ++a) {
-      const double g0 = g[3 * a], g1 = g[3 * a + 1], g2 = g[3 * a + 2];
-      double* kva = kv + 3 * tv[a];
-      kva[0] += sgv * g0, kva[1] += sgv * g1, kva[2] += sgv * g2;
-      double* b = diag + 9 * tv[a];
-      const double c0 = coef * g0, c1 = coef * g1, c2 = coef * g2;
-      b[0] += c0 * g0, b[1] += c0 * g1, b[2] += c0 * g2;
-      b[3] += c1 * g0, b[4] += c1 * g1, b[5] += c1 * g2;
-      b[6] += c2 * g0, b[7] += c2 * g1, b[8] += c2 * g2;
-    }
+    const double coef = kernels::assemble_four_node_term(nodes + 4 * t, g, force_factor, stiffness, sys.term_damping, v,
+                                                         h, h2, implicit, f, kv, diag);
+    if (implicit) coef_out[t] = coef;
   };
   for (int32_t t = 0; t < sys.ntet; ++t) {
-    const int32_t* tv = nodes + 4 * t;
-    const CMap3 p0(x + 3 * tv[0]), p1(x + 3 * tv[1]), p2(x + 3 * tv[2]), p3(x + 3 * tv[3]);
     double* g = grad + 12 * t;
-    // ∂V/∂x (kernels::tet_volume_gradient), written straight into the state's gradient row.
-    const Vec3 e1 = p1 - p0, e2 = p2 - p0, e3 = p3 - p0;
-    const Vec3 g1 = e2.cross(e3) / 6.0, g2 = e3.cross(e1) / 6.0, g3 = e1.cross(e2) / 6.0;
-    const Vec3 g0 = -(g1 + g2 + g3);
-    for (int c = 0; c < 3; ++c) g[c] = g0[c], g[3 + c] = g1[c], g[6 + c] = g2[c], g[9 + c] = g3[c];
-    const double volume = e1.dot(g1);  // e1·(e2 × e3)/6 (kernels::tet_volume)
+    const double volume = kernels::tet_volume_gradient_flat(x, nodes + 4 * t, g);
     const double strain = volume / sys.tet_rest_volume[t] - 1.0;
     accumulate_term(t, g, sys.tet_force_coef[t] * strain, sys.tet_hessian_coef[t]);
   }
@@ -241,21 +131,8 @@ void forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, 
   double* rhs = st.rhs.data();
   const Eigen::Index n3 = 3 * Eigen::Index(sys.nnode);
   for (Eigen::Index k = 0; k < n3; ++k) rhs[k] = h * f[k] - h2 * kv[k];
-  // Invert the diagonal blocks: symmetric positive definite (mass plus PSD terms), by cofactors.
-  for (Eigen::Index i = 0; i < sys.nnode; ++i) {
-    double* b = diag + 9 * i;
-    const double c00 = b[4] * b[8] - b[5] * b[7];
-    const double c01 = b[5] * b[6] - b[3] * b[8];
-    const double c02 = b[3] * b[7] - b[4] * b[6];
-    const double det = b[0] * c00 + b[1] * c01 + b[2] * c02;
-    const double id = 1.0 / det;
-    const double i00 = c00 * id, i01 = (b[2] * b[7] - b[1] * b[8]) * id, i02 = (b[1] * b[5] - b[2] * b[4]) * id;
-    const double i11 = (b[0] * b[8] - b[2] * b[6]) * id, i12 = (b[2] * b[3] - b[0] * b[5]) * id;
-    const double i22 = (b[0] * b[4] - b[1] * b[3]) * id;
-    b[0] = i00, b[1] = i01, b[2] = i02;
-    b[3] = i01, b[4] = i11, b[5] = i12;
-    b[6] = i02, b[7] = i12, b[8] = i22;
-  }
+  // Invert the diagonal blocks: symmetric positive definite (mass plus PSD terms).
+  for (Eigen::Index i = 0; i < sys.nnode; ++i) kernels::invert_spd_block(diag + 9 * i);
 }
 
 // Filtered preconditioned conjugate gradients on A dv = rhs (held rows fixed at 0), from the

@@ -31,6 +31,7 @@
 #include "common/package.h"
 #include "common/types.h"
 #include "runtime/inputs.h"
+#include "runtime/local_patch.h"
 
 namespace vessel::runtime {
 
@@ -100,6 +101,10 @@ struct MMOptions {
   // atoms (one spring only) when pin_end_atoms is set, plus the listed atom indices.
   bool pin_end_atoms = false;
   std::vector<int32_t> pinned_atoms;
+
+  // Local mode (paper section 2.2, a force below the threshold): step only the moving part of
+  // the surface mass-spring, a local patch (runtime/local_patch.h; figures in runtime/README.md).
+  LocalPatchOptions local_patch;
 };
 
 // The compiled MM-Model: everything the package's medial_atoms, spokes, surface and material

@@ -13,6 +13,7 @@
 #include "common/package.h"
 #include "common/types.h"
 #include "runtime/inputs.h"
+#include "runtime/local_patch.h"
 #include "runtime/mm_model.h"
 
 namespace vessel::runtime {
@@ -115,6 +116,7 @@ struct MassSpringSystem {
 // on every edge, a bending hinge on every interior edge (system.nhinge).
 struct SurfaceMassSpring {
   MassSpringSystem system;
+  LocalPatchTopology patch;  // node adjacency for the MM-Model's local patch step (runtime/local_patch.h)
 };
 
 // Volume mass-spring: springs on the tet edges, lumped tet masses, optional volume terms.

@@ -7,6 +7,7 @@ target_sources(vessel_runtime PRIVATE
   integrator.cpp
   surface_mass_spring.cpp
   volume_mass_spring.cpp
+  local_patch.cpp
 )
 # mm-model
 target_sources(vessel_runtime PRIVATE

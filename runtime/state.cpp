@@ -12,6 +12,7 @@ State make_state(const Model& model) {
   if (model.has(ModelKind::mm)) {
     state.mm = make_centerline_state(*model.mm);
     make_mass_spring_state(model.surface_ms->system, state.mm_local);
+    make_local_patch_state(model.surface_ms->system, model.mm->options.local_patch, state.mm_patch);
   }
   return state;
 }
@@ -24,6 +25,7 @@ void reset_state(const Model& model, State& state) {
   if (model.has(ModelKind::mm)) {
     reset_centerline_state(*model.mm, state.mm);
     reset_mass_spring_state(model.surface_ms->system, state.mm_local);
+    reset_local_patch_state(state.mm_patch);
   }
 }
 

@@ -66,6 +66,7 @@ struct State {
   // surface mass-spring in rest space (sized when the model has the MM-Model, else empty).
   CenterlineState mm;
   MassSpringState mm_local;
+  LocalPatchState mm_patch;  // which nodes of mm_local the local patch steps (MMOptions::local_patch)
   std::array<PointForce, kMaxPointForces> mm_forces{};  // the step's valid forces (scratch)
 
   StepStats stats;

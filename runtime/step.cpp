@@ -1,8 +1,10 @@
 #include "runtime/step.h"
 
+#include <array>
 #include <cmath>
 
 #include "runtime/integrator.h"
+#include "runtime/local_patch.h"
 
 namespace vessel::runtime {
 namespace {
@@ -98,13 +100,26 @@ void step_mm(const Model& model, State& state, const Inputs& inputs, double dt) 
   const bool global = mm_is_global(mm, forces);
   state.mm_local.external.setZero();
   bool local_forced = false;
+  std::array<int32_t, kMaxPointForces> loaded{};  // the locally loaded nodes (for the local patch)
+  int32_t nloaded = 0;
   if (!global)
     for (int32_t k = 0; k < count; ++k) {
       const PointForce& f = state.mm_forces[size_t(k)];
       state.mm_local.external.row(f.vertex) += mm_force_to_rest_space(mm, state.mm, f.vertex, f.force_mN).transpose();
+      if (f.force_mN.squaredNorm() > 0.0) loaded[size_t(nloaded++)] = f.vertex;
       local_forced = local_forced || f.force_mN.squaredNorm() > 0.0;
     }
-  run_mass_spring(model, local, state.mm_local, inputs, identity, local_forced, dt, state.stats);
+  if (mm.options.local_patch.enabled) {
+    // The local patch (runtime/local_patch.h): only the moving part of the surface is stepped.
+    apply_holds(local, state.mm_local, model, inputs, identity, state.stats);
+    if (local_forced || !state.mm_local.asleep) {
+      advance_local_patch(local, model.surface_ms->patch, mm.options.local_patch, state.mm_local, state.mm_patch,
+                          loaded.data(), nloaded, integrator_settings(model.options), dt, state.stats);
+      update_sleep(local, state.mm_local, model.options, local_forced);
+    }
+  } else {
+    run_mass_spring(model, local, state.mm_local, inputs, identity, local_forced, dt, state.stats);
+  }
   // A sleeping local part sits exactly at rest (update_sleep snaps it): no local displacement to
   // compose, so the surface is the reconstruction itself (saves a pass over every node).
   if (state.mm_local.asleep)

@@ -9,6 +9,7 @@
 
 #include "common/error.h"
 #include "runtime/kernels/bending.h"
+#include "runtime/local_patch.h"
 
 namespace vessel::runtime {
 namespace {
@@ -139,6 +140,7 @@ SurfaceMassSpring build_surface_mass_spring(const MatrixX3d& vertices, const Mat
   }
   sys.anchor_stiffness.setConstant(nvert, options.anchor_stiffness_mN_per_mm);
   sys.mass_damping = material.damping_per_s;
+  out.patch = build_local_patch_topology(sys);
   return out;
 }
 

@@ -16,4 +16,5 @@ vessel_add_test(mm_switching_test SOURCES mm_switching_test.cpp LIBS vessel_runt
 vessel_add_test(mm_reconstruction_test SOURCES mm_reconstruction_test.cpp LIBS vessel_runtime)
 vessel_add_test(mm_artificial_test SOURCES mm_artificial_test.cpp LIBS vessel_scenes)
 vessel_add_test(mm_implicit_test SOURCES mm_implicit_test.cpp LIBS vessel_scenes)
+vessel_add_test(mm_local_patch_test SOURCES mm_local_patch_test.cpp LIBS vessel_scenes)
 vessel_add_test(solver_accuracy_test SOURCES solver_accuracy_test.cpp LIBS vessel_scenes)

@@ -1,0 +1,177 @@
+// The per-element pieces of the implicit Euler step of a mass-spring system (runtime/integrator.h,
+// Baraff and Witkin 1998), shared by the full-surface step (runtime/integrator.cpp) and the local
+// patch step (runtime/local_patch.cpp), so that the two compute the same numbers in the same order
+// (the patch step with every node awake is the full step bit for bit). Pure functions over the
+// row-major flat arrays of runtime/state.h: f, kv (K v) and q, out are (nnode x 3), mN or mm/s;
+// diag holds a 3x3 block per node (nnode x 9). Units: mm, s, kg, mN.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include "runtime/kernels/spring.h"
+
+namespace vessel::runtime::kernels {
+
+// Node i of mass m and anchor (return) stiffness ka, with mass damping alpha: its external,
+// anchor and damping force into f (row i), its anchor share of K v into kv and, when `implicit`,
+// its diagonal block (1 + h alpha) m I + h² ka I into diag. Starts the node's rows (assigns).
+inline void assemble_node(int32_t i, double m, double ka, double alpha, const double* ext, const double* x,
+                          const double* x0, const double* v, double h, double h2, bool implicit, double* f,
+                          double* kv, double* diag) {
+  for (int c = 0; c < 3; ++c) {
+    const int32_t k = 3 * i + c;
+    f[k] = ext[k] - ka * (x[k] - x0[k]) - alpha * m * v[k];
+    kv[k] = ka * v[k];
+  }
+  if (!implicit) return;
+  double* d = diag + 9 * i;
+  const double dd = (1.0 + h * alpha) * m + h2 * ka;
+  d[0] = dd, d[1] = 0, d[2] = 0, d[3] = 0, d[4] = dd, d[5] = 0, d[6] = 0, d[7] = 0, d[8] = dd;
+}
+
+// The spring (i, j) of stiffness k, damping d and rest length l0 at positions x and velocities v:
+// paper eq. (1) with the damper of Fig. 1(B), f_i = (−k (l − l0) − d (vi − vj)·n) n, into f. When
+// `implicit`, also its share of K v into kv, its system block B = h d n nᵀ + h² (k n nᵀ + kt (I −
+// n nᵀ)) = c1 n nᵀ + c2 I into both nodes' diagonal blocks, with kt = max(0, k (1 − l0 / l)) (the
+// compressive transverse stiffness dropped, so the system stays positive definite). Writes the
+// unit direction n (3) and c1, c2 (0 for coincident nodes, which get no force).
+inline void assemble_spring(int32_t i, int32_t j, double k, double damping, double l0, const double* x,
+                            const double* v, double h, double h2, bool implicit, double* n, double& c1_out,
+                            double& c2_out, double* f, double* kv, double* diag) {
+  const double d0 = x[3 * i] - x[3 * j], d1 = x[3 * i + 1] - x[3 * j + 1], d2 = x[3 * i + 2] - x[3 * j + 2];
+  const double length = std::sqrt(d0 * d0 + d1 * d1 + d2 * d2);
+  if (!(length > kDegenerateLengthMm)) {
+    n[0] = n[1] = n[2] = 0.0;
+    if (implicit) c1_out = c2_out = 0.0;
+    return;
+  }
+  const double inv = 1.0 / length;
+  n[0] = d0 * inv, n[1] = d1 * inv, n[2] = d2 * inv;
+  const double q0 = v[3 * i] - v[3 * j], q1 = v[3 * i + 1] - v[3 * j + 1], q2 = v[3 * i + 2] - v[3 * j + 2];
+  const double nq = n[0] * q0 + n[1] * q1 + n[2] * q2;
+  const double fs = -k * (length - l0) - damping * nq;
+  f[3 * i] += fs * n[0], f[3 * i + 1] += fs * n[1], f[3 * i + 2] += fs * n[2];
+  f[3 * j] -= fs * n[0], f[3 * j + 1] -= fs * n[1], f[3 * j + 2] -= fs * n[2];
+  if (!implicit) return;
+  const double kt = std::max(0.0, k * (1.0 - l0 * inv));
+  // K v of this spring: (k − kt) n (n·q) + kt q, q = vi − vj.
+  const double a = (k - kt) * nq;
+  const double y0 = a * n[0] + kt * q0, y1 = a * n[1] + kt * q1, y2 = a * n[2] + kt * q2;
+  kv[3 * i] += y0, kv[3 * i + 1] += y1, kv[3 * i + 2] += y2;
+  kv[3 * j] -= y0, kv[3 * j + 1] -= y1, kv[3 * j + 2] -= y2;
+  const double c1 = h * damping + h2 * (k - kt);
+  const double c2 = h2 * kt;
+  c1_out = c1;
+  c2_out = c2;
+  const double b00 = c1 * n[0] * n[0] + c2, b01 = c1 * n[0] * n[1], b02 = c1 * n[0] * n[2];
+  const double b11 = c1 * n[1] * n[1] + c2, b12 = c1 * n[1] * n[2], b22 = c1 * n[2] * n[2] + c2;
+  for (const int32_t node : {i, j}) {
+    double* b = diag + 9 * node;
+    b[0] += b00, b[1] += b01, b[2] += b02;
+    b[3] += b01, b[4] += b11, b[5] += b12;
+    b[6] += b02, b[7] += b12, b[8] += b22;
+  }
+}
+
+// ∂V/∂x of the tet `tv` (kernels::tet_volume_gradient) into g (4 x 3, row-major); returns its
+// volume e1·(e2 × e3)/6 (kernels::tet_volume), mm³.
+inline double tet_volume_gradient_flat(const double* x, const int32_t* tv, double* g) {
+  using CMap3 = Eigen::Map<const Eigen::Vector3d>;
+  const CMap3 p0(x + 3 * tv[0]), p1(x + 3 * tv[1]), p2(x + 3 * tv[2]), p3(x + 3 * tv[3]);
+  const Eigen::Vector3d e1 = p1 - p0, e2 = p2 - p0, e3 = p3 - p0;
+  const Eigen::Vector3d g1 = e2.cross(e3) / 6.0, g2 = e3.cross(e1) / 6.0, g3 = e1.cross(e2) / 6.0;
+  const Eigen::Vector3d g0 = -(g1 + g2 + g3);
+  for (int c = 0; c < 3; ++c) g[c] = g0[c], g[3 + c] = g1[c], g[6 + c] = g2[c], g[9 + c] = g3[c];
+  return e1.dot(g1);
+}
+
+// A four-node term (tet volume, hinge bending) on nodes tv with gradient g (4 x 3) of its
+// measure q: f_a = −c g_a with c = force_factor (dE/dq) plus the damper term_damping s (g·v), s =
+// stiffness (d²E/dq²), into f. When `implicit`, also s (g·v) g into kv and the Gauss–Newton block
+// (h² + h term_damping) s g gᵀ into the diagonal blocks; returns that coefficient (0 otherwise).
+inline double assemble_four_node_term(const int32_t* tv, const double* g, double force_factor, double stiffness,
+                                      double term_damping, const double* v, double h, double h2, bool implicit,
+                                      double* f, double* kv, double* diag) {
+  double gv = 0.0;
+  for (int a = 0; a < 4; ++a)
+    gv += g[3 * a] * v[3 * tv[a]] + g[3 * a + 1] * v[3 * tv[a] + 1] + g[3 * a + 2] * v[3 * tv[a] + 2];
+  const double fc = force_factor + term_damping * stiffness * gv;
+  for (int a = 0; a < 4; ++a) {
+    double* fa = f + 3 * tv[a];
+    fa[0] -= fc * g[3 * a], fa[1] -= fc * g[3 * a + 1], fa[2] -= fc * g[3 * a + 2];
+  }
+  if (!implicit) return 0.0;
+  const double coef = (h2 + h * term_damping) * stiffness;
+  const double sgv = stiffness * gv;
+  for (int a = 0; a < 4; ++a) {
+    const double g0 = g[3 * a], g1 = g[3 * a + 1], g2 = g[3 * a + 2];
+    double* kva = kv + 3 * tv[a];
+    kva[0] += sgv * g0, kva[1] += sgv * g1, kva[2] += sgv * g2;
+    double* b = diag + 9 * tv[a];
+    const double c0 = coef * g0, c1 = coef * g1, c2 = coef * g2;
+    b[0] += c0 * g0, b[1] += c0 * g1, b[2] += c0 * g2;
+    b[3] += c1 * g0, b[4] += c1 * g1, b[5] += c1 * g2;
+    b[6] += c2 * g0, b[7] += c2 * g1, b[8] += c2 * g2;
+  }
+  return coef;
+}
+
+// Inverts a symmetric positive definite 3x3 block (row-major, 9) in place, by cofactors.
+inline void invert_spd_block(double* b) {
+  const double c00 = b[4] * b[8] - b[5] * b[7];
+  const double c01 = b[5] * b[6] - b[3] * b[8];
+  const double c02 = b[3] * b[7] - b[4] * b[6];
+  const double det = b[0] * c00 + b[1] * c01 + b[2] * c02;
+  const double id = 1.0 / det;
+  const double i00 = c00 * id, i01 = (b[2] * b[7] - b[1] * b[8]) * id, i02 = (b[1] * b[5] - b[2] * b[4]) * id;
+  const double i11 = (b[0] * b[8] - b[2] * b[6]) * id, i12 = (b[2] * b[3] - b[0] * b[5]) * id;
+  const double i22 = (b[0] * b[4] - b[1] * b[3]) * id;
+  b[0] = i00, b[1] = i01, b[2] = i02;
+  b[3] = i01, b[4] = i11, b[5] = i12;
+  b[6] = i02, b[7] = i12, b[8] = i22;
+}
+
+// z_i = B_i r_i for node i's (inverted) diagonal block B_i: the block-Jacobi preconditioner.
+inline void apply_diagonal_block(int32_t i, const double* blocks, const double* r, double* z) {
+  const double* b = blocks + 9 * i;
+  const double* ri = r + 3 * i;
+  double* zi = z + 3 * i;
+  zi[0] = b[0] * ri[0] + b[1] * ri[1] + b[2] * ri[2];
+  zi[1] = b[3] * ri[0] + b[4] * ri[1] + b[5] * ri[2];
+  zi[2] = b[6] * ri[0] + b[7] * ri[1] + b[8] * ri[2];
+}
+
+// out += the spring's block applied to q: y = c1 n (n·(qi − qj)) + c2 (qi − qj) at i, −y at j.
+inline void apply_spring_block(int32_t i, int32_t j, const double* n, double c1, double c2, const double* q,
+                               double* out) {
+  const double q0 = q[3 * i] - q[3 * j];
+  const double q1 = q[3 * i + 1] - q[3 * j + 1];
+  const double q2 = q[3 * i + 2] - q[3 * j + 2];
+  const double a = c1 * (n[0] * q0 + n[1] * q1 + n[2] * q2);
+  const double y0 = a * n[0] + c2 * q0, y1 = a * n[1] + c2 * q1, y2 = a * n[2] + c2 * q2;
+  out[3 * i] += y0;
+  out[3 * i + 1] += y1;
+  out[3 * i + 2] += y2;
+  out[3 * j] -= y0;
+  out[3 * j + 1] -= y1;
+  out[3 * j + 2] -= y2;
+}
+
+// out += the four-node term's block applied to q: coef (g·q) g_a at each node a.
+inline void apply_term_block(const int32_t* tv, const double* g, double coef, const double* q, double* out) {
+  double gq = 0.0;
+  for (int a = 0; a < 4; ++a)
+    gq += g[3 * a] * q[3 * tv[a]] + g[3 * a + 1] * q[3 * tv[a] + 1] + g[3 * a + 2] * q[3 * tv[a] + 2];
+  const double c = coef * gq;
+  for (int a = 0; a < 4; ++a) {
+    out[3 * tv[a]] += c * g[3 * a];
+    out[3 * tv[a] + 1] += c * g[3 * a + 1];
+    out[3 * tv[a] + 2] += c * g[3 * a + 2];
+  }
+}
+
+}  // namespace vessel::runtime::kernels

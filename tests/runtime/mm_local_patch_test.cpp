@@ -1,0 +1,247 @@
+// The MM-Model's local patch (runtime/local_patch.h): in local mode only the moving part of the
+// surface mass-spring is stepped. Checked against the full-surface step (MMOptions::local_patch
+// off), through runtime::step: exact when every node is awake or the capacity is 0, within 2%
+// of the dent on a poke; it grows with a longer and a larger poke, falls back to the full step at
+// its capacity, returns to rest after release, switches without a jump, never allocates.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <limits>
+#include <vector>
+
+#include "runtime/local_patch.h"
+#include "runtime/scenes.h"
+#include "runtime/step.h"
+#include "tests/counting_allocator.h"
+
+namespace vessel::runtime {
+namespace {
+
+ModelOptions patch_options(bool enabled) {
+  ModelOptions options = scenes::scene_model_options();
+  options.build_volume_ms = false;
+  options.mm.local_patch.enabled = enabled;
+  return options;
+}
+
+// A poke of `force_mN` along the inward normal of the Table 1 load point, ramped over `ramp`
+// steps, held until `release`, then removed (step index k, 0-based).
+struct Poke {
+  double force_mN = 10.0;
+  int ramp = 50;
+  int release = 600;
+};
+// Where and which way the Table 1 load pushes (found once: load_vertices allocates).
+struct PokePoint {
+  int32_t vertex;
+  Eigen::Vector3d direction;
+  explicit PokePoint(const Model& model)
+      : vertex(scenes::load_vertices(model, 1)[0]), direction(scenes::inward_normal(model, vertex)) {}
+};
+void set_poke(const PokePoint& at, const Poke& poke, int k, Inputs& inputs) {
+  inputs.model = ModelKind::mm;
+  inputs.clear_forces();
+  if (k >= poke.release) return;
+  const double scale = std::min(1.0, double(k + 1) / std::max(1, poke.ramp));
+  inputs.add_force(at.vertex, poke.force_mN * scale * at.direction);
+}
+
+struct Comparison {
+  double peak_mm = 0;       // largest displacement of the loaded point (full step)
+  double point_error = 0;   // largest |patch − full| at the loaded point over the run, mm
+  double surface_error = 0; // largest |patch − full| over every node and step, mm
+  double loaded_error = 0;  // the same while the poke is on, mm
+  double release_error = 0; // the same after release, mm
+  double end_hold_error = 0;  // over every node at the end of the hold, mm
+  bool bitwise_equal = true;
+};
+
+// Runs the same poke with and without the patch; `patched` may change the patch options.
+Comparison compare(const Package& package, const Poke& poke, int steps, const LocalPatchOptions& patched,
+                   State* patch_state_out = nullptr) {
+  ModelOptions full_options = patch_options(false), patch = patch_options(true);
+  patch.mm.local_patch = patched;
+  patch.mm.local_patch.enabled = true;
+  const Model full_model = build_model(package, full_options), patch_model = build_model(package, patch);
+  State full = make_state(full_model), local = make_state(patch_model);
+  const PokePoint at(full_model);
+  const int32_t loaded = at.vertex;
+  Comparison c;
+  Inputs inputs;
+  for (int k = 0; k < steps; ++k) {
+    set_poke(at, poke, k, inputs);
+    step(full_model, full, inputs, 1e-3);
+    step(patch_model, local, inputs, 1e-3);
+    c.peak_mm = std::max(c.peak_mm, (full.surface.row(loaded) - full_model.surface_rest.row(loaded)).norm());
+    c.point_error = std::max(c.point_error, (full.surface.row(loaded) - local.surface.row(loaded)).norm());
+    const double e = (full.surface - local.surface).rowwise().norm().maxCoeff();
+    c.surface_error = std::max(c.surface_error, e);
+    (k < poke.release ? c.loaded_error : c.release_error) = std::max(k < poke.release ? c.loaded_error : c.release_error, e);
+    if (k == poke.release - 1) c.end_hold_error = e;
+    c.bitwise_equal = c.bitwise_equal && full.surface == local.surface && full.mm_local.velocity == local.mm_local.velocity;
+  }
+  if (patch_state_out) *patch_state_out = local;
+  return c;
+}
+
+TEST(MMLocalPatch, EveryNodeAwakeGivesTheFullStepBitForBit) {
+  // A core that reaches every node and zero wake thresholds: the patch is the whole free surface
+  // and must reproduce the full step exactly (same sums in the same order).
+  LocalPatchOptions all;
+  all.core_radius_mm = 1e9;
+  all.wake_speed_mm_per_s = 0.0;
+  all.wake_force_mN = 0.0;
+  all.wake_distance_mm = 0.0;
+  all.max_awake_fraction = 1.0;
+  State patched;
+  const Comparison c = compare(scenes::small_tube_package(), {10.0, 20, 150}, 250, all, &patched);
+  EXPECT_TRUE(c.bitwise_equal) << "largest difference " << c.surface_error << " mm";
+  EXPECT_GT(c.peak_mm, 0.05);
+  EXPECT_GT(patched.mm_patch.patch_steps, 0);
+  EXPECT_EQ(patched.mm_patch.full_steps, 0);
+}
+
+TEST(MMLocalPatch, ZeroCapacityFallsBackToTheFullStepExactly) {
+  LocalPatchOptions none;
+  none.max_awake_fraction = 0.0;
+  State patched;
+  const Comparison c = compare(scenes::small_tube_package(), {10.0, 20, 150}, 250, none, &patched);
+  EXPECT_TRUE(c.bitwise_equal) << "largest difference " << c.surface_error << " mm";
+  EXPECT_EQ(patched.mm_patch.patch_steps, 0);
+  EXPECT_GT(patched.mm_patch.full_steps, 0);
+}
+
+TEST(MMLocalPatch, PokeMatchesTheFullSurfaceStepWithinTwoPercentWhileLoaded) {
+  // LF(10) on the paper's artificial vessel, ramped over 50 ms, held 0.55 s, released 0.25 s.
+  // After release the patch settles a little sooner than the full surface (its held boundary
+  // damps the last percent of the vessel's ringing), hence the looser bound there.
+  State patched;
+  const Comparison c = compare(scenes::artificial_vessel_package(), {10.0, 50, 600}, 850, LocalPatchOptions{}, &patched);
+  ASSERT_GT(c.peak_mm, 0.25);
+  std::printf("peak %.4f mm; error at the loaded point %.5f mm (%.2f%%), over the surface: poke on %.5f mm (%.2f%%), "
+              "end of hold %.5f mm (%.2f%%), after release %.5f mm (%.2f%%)\n",
+              c.peak_mm, c.point_error, 100 * c.point_error / c.peak_mm, c.loaded_error, 100 * c.loaded_error / c.peak_mm,
+              c.end_hold_error, 100 * c.end_hold_error / c.peak_mm, c.release_error, 100 * c.release_error / c.peak_mm);
+  EXPECT_LT(c.loaded_error, 0.02 * c.peak_mm);
+  EXPECT_LT(c.end_hold_error, 0.01 * c.peak_mm);
+  EXPECT_LT(c.release_error, 0.03 * c.peak_mm);
+  // And it is a patch: most updates stepped a small part of the surface.
+  EXPECT_GT(patched.mm_patch.patch_steps, patched.mm_patch.full_steps);
+  EXPECT_GT(patched.mm_patch.resyncs, 1);  // the poke and its release
+}
+
+// Awake nodes after `steps` steps of a poke, with the resync off so that the patch starts from
+// its core and grows on its own.
+int32_t awake_after(const Package& package, double force_mN, int steps) {
+  ModelOptions options = patch_options(true);
+  options.mm.local_patch.resync_load_fraction = std::numeric_limits<double>::infinity();
+  options.mm.local_patch.max_awake_fraction = 1.0;
+  const Model model = build_model(package, options);
+  const PokePoint at(model);
+  State state = make_state(model);
+  Inputs inputs;
+  for (int k = 0; k < steps; ++k) {
+    set_poke(at, {force_mN, 1, 1 << 30}, k, inputs);
+    step(model, state, inputs, 1e-3);
+  }
+  EXPECT_EQ(state.mm_patch.full_steps, 0);
+  return state.mm_patch.nawake;
+}
+
+TEST(MMLocalPatch, GrowsWhenThePokeIsHeldLongerOrIsLarger) {
+  const Package package = scenes::artificial_vessel_package();
+  const int32_t early = awake_after(package, 10.0, 2), later = awake_after(package, 10.0, 12);
+  const int32_t small = awake_after(package, 0.05, 12);
+  std::printf("awake: 10 mN after 2 steps %d, after 12 steps %d; 0.05 mN after 12 steps %d\n", early, later, small);
+  EXPECT_GT(later, early + 50);  // about one ring of neighbours per step while the boundary moves
+  EXPECT_GT(later, small);
+}
+
+TEST(MMLocalPatch, FallsBackToTheFullStepAtCapacityAndComesBack) {
+  // Capacity 20% of the nodes: the poke's ringing needs more, so full steps run, then the
+  // patch takes over again once the far field settles; still within 2% of the full step.
+  LocalPatchOptions small;
+  small.max_awake_fraction = 0.2;
+  State patched;
+  const Comparison c = compare(scenes::artificial_vessel_package(), {10.0, 50, 1 << 30}, 900, small, &patched);
+  EXPECT_GT(patched.mm_patch.full_steps, 0);
+  EXPECT_GT(patched.mm_patch.patch_steps, 0);
+  EXPECT_FALSE(patched.mm_patch.last_full);
+  EXPECT_LE(patched.mm_patch.max_awake, patched.mm_patch.capacity);
+  EXPECT_LT(c.surface_error, 0.02 * c.peak_mm);
+}
+
+TEST(MMLocalPatch, ReleaseReturnsExactlyToRest) {
+  const Model model = build_model(scenes::artificial_vessel_package(), patch_options(true));
+  const PokePoint at(model);
+  State state = make_state(model);
+  Inputs inputs;
+  const Poke poke{20.0, 20, 300};
+  for (int k = 0; k < 1800 && !(k > poke.release && state.mm_local.asleep); ++k) {
+    set_poke(at, poke, k, inputs);
+    step(model, state, inputs, 1e-3);
+  }
+  EXPECT_TRUE(state.mm_local.asleep);
+  EXPECT_EQ(state.mm_local.position, model.surface_ms->system.rest_position);
+  EXPECT_LT((state.surface - model.surface_rest).rowwise().norm().maxCoeff(), 1e-9);
+}
+
+TEST(MMLocalPatch, DeterministicAndNoJumpAtTheSwitches) {
+  // local poke -> global push -> local poke -> nothing, twice on two states: identical, and no
+  // step moves the surface by more than twice the moves around it at a switch.
+  const Model model = build_model(scenes::artificial_vessel_package(), patch_options(true));
+  auto run = [&model](std::vector<double>& moves, std::vector<size_t>& switches) {
+    State state = make_state(model);
+    Inputs local, global, none;
+    local.model = global.model = none.model = ModelKind::mm;
+    scenes::apply_load(model, 20.0, 1, Eigen::Vector3d(0, 0, -1), local);
+    scenes::apply_load(model, 200.0, 10, Eigen::Vector3d(0, 0, -1), global);
+    const std::vector<std::pair<const Inputs*, int>> phases = {{&local, 150}, {&global, 150}, {&local, 150}, {&none, 150}};
+    MatrixX3d previous = state.surface;
+    for (size_t p = 0; p < phases.size(); ++p) {
+      if (p > 0) switches.push_back(moves.size());
+      for (int k = 0; k < phases[p].second; ++k) {
+        step(model, state, *phases[p].first, 1e-3);
+        moves.push_back((state.surface - previous).rowwise().norm().maxCoeff());
+        previous = state.surface;
+      }
+    }
+    return state;
+  };
+  std::vector<double> moves_a, moves_b;
+  std::vector<size_t> switches_a, switches_b;
+  const State a = run(moves_a, switches_a), b = run(moves_b, switches_b);
+  EXPECT_EQ(a.surface, b.surface);
+  EXPECT_EQ(a.mm_local.position, b.mm_local.position);
+  EXPECT_EQ(moves_a, moves_b);
+  EXPECT_GT(a.mm_patch.patch_steps, 0);
+  for (size_t s : switches_a) {
+    double around = 0;
+    for (size_t k = s - 5; k < s + 6; ++k)
+      if (k != s) around = std::max(around, moves_a[k]);
+    EXPECT_LT(moves_a[s], 2.0 * around + 1e-6) << "jump at step " << s << ": " << moves_a[s] << " mm vs " << around;
+  }
+}
+
+TEST(MMLocalPatch, NoHeapAllocationWhileStepping) {
+  for (const double capacity : {0.6, 0.05}) {  // the patch, and the full-step fallback
+    ModelOptions options = patch_options(true);
+    options.mm.local_patch.max_awake_fraction = capacity;
+    const Model model = build_model(scenes::artificial_vessel_package(), options);
+    const PokePoint at(model);
+    State state = make_state(model);
+    Inputs inputs;
+    const long before = g_allocations.load();
+    for (int k = 0; k < 400; ++k) {
+      set_poke(at, {15.0, 30, 250}, k, inputs);
+      if (k == 100) inputs.add_held(inputs.forces[0].vertex + 1);  // a grasped neighbour
+      step(model, state, inputs, 1e-3);
+    }
+    EXPECT_EQ(g_allocations.load() - before, 0) << "capacity " << capacity;
+    EXPECT_GT(state.mm_patch.patch_steps + state.mm_patch.full_steps, 0);
+    EXPECT_TRUE(state.surface.allFinite());
+  }
+}
+
+}  // namespace
+}  // namespace vessel::runtime
