@@ -63,6 +63,12 @@ struct LocalPatchOptions {
   double max_awake_fraction = 0.6;   // capacity, fraction of the nodes; beyond it the full step runs
 };
 
+inline LocalPatchOptions disabled_local_patch() {
+  LocalPatchOptions options;
+  options.enabled = false;
+  return options;
+}
+
 // Adjacency of a MassSpringSystem's nodes through its springs, in CSR form (built once).
 struct LocalPatchTopology {
   int32_t nnode = 0;

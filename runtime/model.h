@@ -62,6 +62,12 @@ struct ModelOptions {
   // The MM-Model's own options (runtime/mm_model.h).
   MMOptions mm;
 
+  // The surface mass-spring model: step only its moving part, the same local patch as the
+  // MM-Model's local mode (runtime/local_patch.h; within 2 % of the full step, runtime/README.md
+  // "Local patch"). Off by default: the surface-ms model is the paper's baseline, a full-surface
+  // step per update, and Table 1 compares against that.
+  LocalPatchOptions surface_local_patch = disabled_local_patch();
+
   // Sleeping: a mass-spring model with no force on it whose nodes are all within
   // sleep_distance_mm of rest and slower than sleep_speed_mm_per_s is snapped to rest and not
   // integrated until a force arrives (Box2D's sleeping bodies). It lets the MM-Model skip its

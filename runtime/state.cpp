@@ -7,7 +7,10 @@ namespace vessel::runtime {
 State make_state(const Model& model) {
   State state;
   state.surface = model.surface_rest;
-  if (model.surface_ms) make_mass_spring_state(model.surface_ms->system, state.surface_ms);
+  if (model.surface_ms) {
+    make_mass_spring_state(model.surface_ms->system, state.surface_ms);
+    make_local_patch_state(model.surface_ms->system, model.options.surface_local_patch, state.surface_patch);
+  }
   if (model.volume_ms) make_mass_spring_state(model.volume_ms->system, state.volume_ms);
   if (model.has(ModelKind::mm)) {
     state.mm = make_centerline_state(*model.mm);
@@ -20,7 +23,10 @@ State make_state(const Model& model) {
 void reset_state(const Model& model, State& state) {
   state.time = 0.0;
   state.surface = model.surface_rest;
-  if (model.surface_ms) reset_mass_spring_state(model.surface_ms->system, state.surface_ms);
+  if (model.surface_ms) {
+    reset_mass_spring_state(model.surface_ms->system, state.surface_ms);
+    reset_local_patch_state(state.surface_patch);
+  }
   if (model.volume_ms) reset_mass_spring_state(model.volume_ms->system, state.volume_ms);
   if (model.has(ModelKind::mm)) {
     reset_centerline_state(*model.mm, state.mm);

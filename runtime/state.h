@@ -60,6 +60,7 @@ struct State {
   MatrixX3d surface;
 
   MassSpringState surface_ms;  // sized when the model has the surface mass-spring, else empty
+  LocalPatchState surface_patch;  // which nodes of surface_ms the local patch steps (ModelOptions::surface_local_patch)
   MassSpringState volume_ms;   // sized when the model has the volume mass-spring, else empty
 
   // The MM-Model: the centerline and spokes, and the local displacement it carries on the

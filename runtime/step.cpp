@@ -61,6 +61,31 @@ void run_mass_spring(const Model& model, const MassSpringSystem& sys, MassSpring
   update_sleep(sys, st, model.options, forced);
 }
 
+// run_mass_spring with the local patch step (runtime/local_patch.h) in place of the full one;
+// `loaded` lists the nloaded nodes with a force this step.
+void run_local_patch(const Model& model, const MassSpringSystem& sys, const LocalPatchTopology& topology,
+                     const LocalPatchOptions& options, MassSpringState& st, LocalPatchState& patch,
+                     const Inputs& inputs, const int32_t* loaded, int32_t nloaded, bool forced, double dt,
+                     StepStats& stats) {
+  auto identity = [](int32_t v) { return v; };
+  apply_holds(sys, st, model, inputs, identity, stats);
+  if (!forced && st.asleep) return;
+  advance_local_patch(sys, topology, options, st, patch, loaded, nloaded, integrator_settings(model.options), dt,
+                      stats);
+  update_sleep(sys, st, model.options, forced);
+}
+
+// The surface vertices with a valid non-zero force this step (a vertex listed once per force).
+int32_t loaded_nodes(const Model& model, const Inputs& inputs, std::array<int32_t, kMaxPointForces>& loaded) {
+  int32_t n = 0;
+  const int32_t nforce = clamp_count(inputs.nforce, kMaxPointForces);
+  for (int32_t k = 0; k < nforce; ++k) {
+    const PointForce& f = inputs.forces[size_t(k)];
+    if (valid_force(model, f) && f.force_mN.squaredNorm() > 0.0) loaded[size_t(n++)] = f.vertex;
+  }
+  return n;
+}
+
 // Stage 1 forces for a mass-spring model, straight from the inputs. Returns whether any applies.
 template <typename NodeOfVertex>
 bool gather_forces(const Model& model, MassSpringState& st, const Inputs& inputs, NodeOfVertex node_of_vertex,
@@ -111,12 +136,8 @@ void step_mm(const Model& model, State& state, const Inputs& inputs, double dt) 
     }
   if (mm.options.local_patch.enabled) {
     // The local patch (runtime/local_patch.h): only the moving part of the surface is stepped.
-    apply_holds(local, state.mm_local, model, inputs, identity, state.stats);
-    if (local_forced || !state.mm_local.asleep) {
-      advance_local_patch(local, model.surface_ms->patch, mm.options.local_patch, state.mm_local, state.mm_patch,
-                          loaded.data(), nloaded, integrator_settings(model.options), dt, state.stats);
-      update_sleep(local, state.mm_local, model.options, local_forced);
-    }
+    run_local_patch(model, local, model.surface_ms->patch, mm.options.local_patch, state.mm_local, state.mm_patch,
+                    inputs, loaded.data(), nloaded, local_forced, dt, state.stats);
   } else {
     run_mass_spring(model, local, state.mm_local, inputs, identity, local_forced, dt, state.stats);
   }
@@ -140,7 +161,15 @@ void step(const Model& model, State& state, const Inputs& inputs, double dt) {
       const MassSpringSystem& sys = model.surface_ms->system;
       auto identity = [](int32_t v) { return v; };
       const bool forced = gather_forces(model, state.surface_ms, inputs, identity, state.stats);
-      run_mass_spring(model, sys, state.surface_ms, inputs, identity, forced, dt, state.stats);
+      if (model.options.surface_local_patch.enabled) {
+        // The local patch (runtime/local_patch.h): only the moving part of the surface is stepped.
+        std::array<int32_t, kMaxPointForces> loaded{};
+        const int32_t nloaded = loaded_nodes(model, inputs, loaded);
+        run_local_patch(model, sys, model.surface_ms->patch, model.options.surface_local_patch, state.surface_ms,
+                        state.surface_patch, inputs, loaded.data(), nloaded, forced, dt, state.stats);
+      } else {
+        run_mass_spring(model, sys, state.surface_ms, inputs, identity, forced, dt, state.stats);
+      }
       state.surface = state.surface_ms.position;
       break;
     }

@@ -243,5 +243,35 @@ TEST(MMLocalPatch, NoHeapAllocationWhileStepping) {
   }
 }
 
+// The same patch for the plain surface mass-spring model (ModelOptions::surface_local_patch, off
+// by default): through runtime::step with ModelKind::surface_ms, a poke within 2% of its full
+// step while loaded, and no allocation.
+TEST(SurfaceLocalPatch, PokeMatchesTheFullSurfaceStepAndNeverAllocates) {
+  ModelOptions full_options = patch_options(false), patch_options_on = patch_options(false);
+  full_options.build_mm = patch_options_on.build_mm = false;
+  patch_options_on.surface_local_patch.enabled = true;
+  const Package package = scenes::artificial_vessel_package();
+  const Model full_model = build_model(package, full_options), patch_model = build_model(package, patch_options_on);
+  State full = make_state(full_model), local = make_state(patch_model);
+  const PokePoint at(full_model);
+  Inputs inputs;
+  double peak = 0, loaded_error = 0;
+  const Poke poke{10.0, 50, 400};
+  const long before = g_allocations.load();
+  for (int k = 0; k < 400; ++k) {
+    set_poke(at, poke, k, inputs);
+    inputs.model = ModelKind::surface_ms;
+    step(full_model, full, inputs, 1e-3);
+    step(patch_model, local, inputs, 1e-3);
+    peak = std::max(peak, (full.surface.row(at.vertex) - full_model.surface_rest.row(at.vertex)).norm());
+    loaded_error = std::max(loaded_error, (full.surface - local.surface).rowwise().norm().maxCoeff());
+  }
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  ASSERT_GT(peak, 0.25);
+  EXPECT_LT(loaded_error, 0.02 * peak) << "peak " << peak << " mm";
+  EXPECT_GT(local.surface_patch.patch_steps, local.surface_patch.full_steps);
+  EXPECT_EQ(full.surface_patch.patch_steps + full.surface_patch.full_steps, 0);  // off: the full step only
+}
+
 }  // namespace
 }  // namespace vessel::runtime
