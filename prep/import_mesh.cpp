@@ -95,6 +95,31 @@ void check_claimed_counts(const std::string& path, const std::string& extension,
     return;
   }
 
+  if (extension == ".gltf") {
+    // glTF (text, or the JSON chunk of a .glb): a primitive "mode" other than triangles (4),
+    // strips (5) or fans (6) is points or lines, not a surface, and assimp 5.2's line-loop path
+    // dereferenced null on a corrupt buffer (found by fuzzing), so such a file is refused before
+    // it reads it. Any "mode" key counts (glTF has no other; "alphaMode" does not match).
+    std::ifstream in(path, std::ios::binary);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    for (size_t at = text.find("\"mode\""); at != std::string::npos; at = text.find("\"mode\"", at + 6)) {
+      size_t k = at + 6;
+      while (k < text.size() && (text[k] == ' ' || text[k] == '\t' || text[k] == '\n' || text[k] == '\r')) ++k;
+      if (k >= text.size() || text[k] != ':') continue;
+      ++k;
+      while (k < text.size() && (text[k] == ' ' || text[k] == '\t' || text[k] == '\n' || text[k] == '\r')) ++k;
+      std::string value;
+      while (k < text.size() && value.size() < 12 && (std::isalnum(static_cast<unsigned char>(text[k])) || text[k] == '-' ||
+                                                       text[k] == '.' || text[k] == '"'))
+        value += text[k++];
+      if (value != "4" && value != "5" && value != "6")
+        throw InputError(path, "byte " + std::to_string(at),
+                         "a glTF primitive of mode " + printable(value) +
+                             ": only triangles (4), triangle strips (5) and fans (6) make a surface");
+    }
+    return;
+  }
+
   if (extension == ".ply") {
     // element <name> <count>, then its properties; binary scalars have known sizes and an
     // ASCII value takes at least 2 bytes ("0 ").
@@ -342,7 +367,7 @@ int choose_importer(Assimp::Importer& importer, const std::string& path, std::st
 std::string checked_format(Assimp::Importer& importer, int index) {
   std::set<std::string> extensions;
   importer.GetImporter(static_cast<size_t>(index))->GetExtensionList(extensions);
-  for (const char* known : {"stl", "ply", "off"})
+  for (const char* known : {"stl", "ply", "off", "gltf"})
     if (extensions.count(known)) return std::string(".") + known;
   return "";
 }

@@ -256,6 +256,19 @@ TEST(ImportMesh, ChecksFollowTheReaderNotTheName) {
   write_text(dir.file("no_extension"), ply_header);
   expect_input_error([&] { import_mesh(dir.file("no_extension")); },
                      {"no_extension", "claims 1000000000 vertex elements"});
+  // A glTF of lines is not a surface (assimp's line-loop path crashed on a corrupt buffer).
+  write_gltf(dir.file("lines.gltf"), box());
+  {
+    std::ifstream in(dir.file("lines.gltf"));
+    std::string json((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const size_t at = json.find("\"mode\"");
+    ASSERT_NE(at, std::string::npos);
+    const size_t colon = json.find(':', at);
+    json.replace(colon + 1, json.find_first_of(",}", colon) - colon - 1, "2");
+    write_text(dir.file("lines.gltf"), json);
+  }
+  expect_input_error([&] { import_mesh(dir.file("lines.gltf")); },
+                     {"lines.gltf", "a glTF primitive of mode 2: only triangles (4)"});
   // A real glTF with a right name still reads, and the report names the reader.
   write_gltf(dir.file("cube.gltf"), box());
   ImportReport report;
