@@ -56,13 +56,33 @@ struct TetGridBlock {
   int64_t cells = 0;          // count[0] * count[1] * count[2]
 };
 
+// The block of cells that [lo, hi] (mm) covers in the grid of factor inv (cell = 1 / inv mm),
+// labelled `level`: the cells a vertex of the box would look itself up in (floor(x * inv)).
+inline TetGridBlock tet_block_at_factor(const double* lo, const double* hi, double inv, int level) {
+  TetGridBlock b;
+  b.level = level;
+  b.cells = 1;
+  for (int k = 0; k < 3; ++k) {
+    b.lowest[k] = floor_to_cell(lo[k] * inv);
+    b.count[k] = floor_to_cell(hi[k] * inv) - b.lowest[k] + 1;
+    b.cells *= b.count[k];
+  }
+  return b;
+}
+
+// The largest side of the box [lo, hi], mm.
+inline double box_extent(const double* lo, const double* hi) {
+  double extent = 0.0;
+  for (int k = 0; k < 3; ++k) extent = hi[k] - lo[k] > extent ? hi[k] - lo[k] : extent;
+  return extent;
+}
+
 // The level rule above, for a box [lo, hi] (mm). Pure. A box of zero extent (all four nodes
 // equal) gets cells == 0: it contains nothing and is not hashed. Inline: it runs once per
 // hashed tet.
 __attribute__((always_inline)) inline TetGridBlock adaptive_tet_block(const double* lo, const double* hi) {
   auto clamp_level = [](int l) { return l < kMinLevel ? kMinLevel : (l > kMaxLevel ? kMaxLevel : l); };
-  double extent = 0.0;
-  for (int k = 0; k < 3; ++k) extent = hi[k] - lo[k] > extent ? hi[k] - lo[k] : extent;
+  const double extent = box_extent(lo, hi);
   if (!(extent > 0.0)) return TetGridBlock{};  // all four nodes coincide: contains nothing
   // 2^l0 is the smallest power of two >= extent.
   const int l0 = clamp_level(ceil_log2(extent));
@@ -80,23 +100,15 @@ __attribute__((always_inline)) inline TetGridBlock adaptive_tet_block(const doub
     clamped = clamped | (c_lo[k] <= -kMaxCellCoordinate) | (c_hi[k] >= kMaxCellCoordinate);  // no branches
   }
   auto block_at = [&](int level) {
+    if (clamped || level < finest) return tet_block_at_factor(lo, hi, power_of_two(-level), level);
     TetGridBlock b;
     b.level = level;
     b.cells = 1;
-    if (!clamped && level >= finest) {
-      const int s = level - finest;
-      for (int k = 0; k < 3; ++k) {
-        b.lowest[k] = c_lo[k] >> s;
-        b.count[k] = (c_hi[k] >> s) - b.lowest[k] + 1;
-        b.cells *= b.count[k];
-      }
-    } else {
-      const double level_inv = power_of_two(-level);
-      for (int k = 0; k < 3; ++k) {
-        b.lowest[k] = floor_to_cell(lo[k] * level_inv);
-        b.count[k] = floor_to_cell(hi[k] * level_inv) - b.lowest[k] + 1;
-        b.cells *= b.count[k];
-      }
+    const int s = level - finest;
+    for (int k = 0; k < 3; ++k) {
+      b.lowest[k] = c_lo[k] >> s;
+      b.count[k] = (c_hi[k] >> s) - b.lowest[k] + 1;
+      b.cells *= b.count[k];
     }
     return b;
   };
@@ -152,20 +164,11 @@ __attribute__((always_inline)) inline TetGridBlock adaptive_tet_block(const doub
 // of the two the paper's rule spreads them over (a box straddling a grid plane goes one level
 // coarser). Pure; a box of zero extent gets cells == 0.
 inline TetGridBlock extent_tet_block(const double* lo, const double* hi) {
-  double extent = 0.0;
-  for (int k = 0; k < 3; ++k) extent = hi[k] - lo[k] > extent ? hi[k] - lo[k] : extent;
+  const double extent = box_extent(lo, hi);
   if (!(extent > 0.0)) return TetGridBlock{};
   const int l = ceil_log2(extent);
-  TetGridBlock b;
-  b.level = l < kMinLevel ? kMinLevel : (l > kMaxLevel ? kMaxLevel : l);
-  const double inv = power_of_two(-b.level);
-  b.cells = 1;
-  for (int k = 0; k < 3; ++k) {
-    b.lowest[k] = floor_to_cell(lo[k] * inv);
-    b.count[k] = floor_to_cell(hi[k] * inv) - b.lowest[k] + 1;
-    b.cells *= b.count[k];
-  }
-  return b;
+  const int level = l < kMinLevel ? kMinLevel : (l > kMaxLevel ? kMaxLevel : l);
+  return tet_block_at_factor(lo, hi, power_of_two(-level), level);
 }
 
 // Stages of detect() for the hash methods (called by detect(); exposed for tests and tools).

@@ -6,15 +6,7 @@
 namespace vessel::collision {
 
 TetGridBlock uniform_tet_block(const double* lo, const double* hi, double inv_cell) {
-  TetGridBlock b;
-  b.level = 0;
-  b.cells = 1;
-  for (int k = 0; k < 3; ++k) {
-    b.lowest[k] = floor_to_cell(lo[k] * inv_cell);
-    b.count[k] = floor_to_cell(hi[k] * inv_cell) - b.lowest[k] + 1;
-    b.cells *= b.count[k];
-  }
-  return b;
+  return tet_block_at_factor(lo, hi, inv_cell, 0);
 }
 
 void hash_tets_uniform(const CollisionScene& scene, CollisionState& state) {
