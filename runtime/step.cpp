@@ -75,21 +75,13 @@ void run_local_patch(const Model& model, const MassSpringSystem& sys, const Loca
   update_sleep(sys, st, model.options, forced);
 }
 
-// The surface vertices with a valid non-zero force this step (a vertex listed once per force).
-int32_t loaded_nodes(const Model& model, const Inputs& inputs, std::array<int32_t, kMaxPointForces>& loaded) {
-  int32_t n = 0;
-  const int32_t nforce = clamp_count(inputs.nforce, kMaxPointForces);
-  for (int32_t k = 0; k < nforce; ++k) {
-    const PointForce& f = inputs.forces[size_t(k)];
-    if (valid_force(model, f) && f.force_mN.squaredNorm() > 0.0) loaded[size_t(n++)] = f.vertex;
-  }
-  return n;
-}
-
 // Stage 1 forces for a mass-spring model, straight from the inputs. Returns whether any applies.
+// When `loaded` is given, the nodes with a non-zero force go there (*nloaded of them).
 template <typename NodeOfVertex>
 bool gather_forces(const Model& model, MassSpringState& st, const Inputs& inputs, NodeOfVertex node_of_vertex,
-                   StepStats& stats) {
+                   StepStats& stats, std::array<int32_t, kMaxPointForces>* loaded = nullptr,
+                   int32_t* nloaded = nullptr) {
+  if (nloaded) *nloaded = 0;
   st.external.setZero();
   bool any = false;
   const int32_t nforce = clamp_count(inputs.nforce, kMaxPointForces);
@@ -100,6 +92,7 @@ bool gather_forces(const Model& model, MassSpringState& st, const Inputs& inputs
       continue;
     }
     st.external.row(node_of_vertex(f.vertex)) += f.force_mN.transpose();
+    if (loaded && f.force_mN.squaredNorm() > 0.0) (*loaded)[size_t((*nloaded)++)] = node_of_vertex(f.vertex);
     any = any || f.force_mN.squaredNorm() > 0.0;
   }
   return any;
@@ -160,11 +153,11 @@ void step(const Model& model, State& state, const Inputs& inputs, double dt) {
     case ModelKind::surface_ms: {
       const MassSpringSystem& sys = model.surface_ms->system;
       auto identity = [](int32_t v) { return v; };
-      const bool forced = gather_forces(model, state.surface_ms, inputs, identity, state.stats);
+      std::array<int32_t, kMaxPointForces> loaded{};  // the loaded nodes (for the local patch)
+      int32_t nloaded = 0;
+      const bool forced = gather_forces(model, state.surface_ms, inputs, identity, state.stats, &loaded, &nloaded);
       if (model.options.surface_local_patch.enabled) {
         // The local patch (runtime/local_patch.h): only the moving part of the surface is stepped.
-        std::array<int32_t, kMaxPointForces> loaded{};
-        const int32_t nloaded = loaded_nodes(model, inputs, loaded);
         run_local_patch(model, sys, model.surface_ms->patch, model.options.surface_local_patch, state.surface_ms,
                         state.surface_patch, inputs, loaded.data(), nloaded, forced, dt, state.stats);
       } else {
