@@ -357,6 +357,75 @@ void apply_load(const Model& model, const Table1Load& load, Inputs& inputs) {
   apply_load(model, load.force_mN, load.points, inward_normal(model, vertices[0]), inputs);
 }
 
+const std::vector<ProbePhase>& probe_phases() {
+  static const std::vector<ProbePhase> phases = {{"press", 0.0, 0.1},  {"tremor", 0.1, 0.6},  {"slide", 0.6, 1.1},
+                                                 {"push", 1.1, 1.4},   {"release", 1.4, 1.5}, {"rest", 1.5, 2.0}};
+  return phases;
+}
+
+double probe_duration_s() { return probe_phases().back().end_s; }
+
+double probe_force_mN(double t) {
+  constexpr double kPoke = 10.0, kPush = 150.0, kPi = 3.14159265358979323846;
+  auto smooth = [](double u) {
+    u = std::clamp(u, 0.0, 1.0);
+    return u * u * (3.0 - 2.0 * u);
+  };
+  if (!(t >= 0.0) || t >= 1.5) return 0.0;
+  if (t < 0.1) return kPoke * smooth(t / 0.1);
+  if (t < 0.6) return kPoke * (1.0 + 0.1 * std::sin(2.0 * kPi * 4.0 * (t - 0.1)));
+  if (t < 1.1) return kPoke;
+  if (t < 1.4) return kPoke + (kPush - kPoke) * smooth((t - 1.1) / 0.1);
+  return kPush * (1.0 - smooth((t - 1.4) / 0.1));
+}
+
+std::vector<int32_t> probe_path(const Model& model, int length) {
+  const MatrixX3d& x = model.surface_rest;
+  std::vector<std::vector<int32_t>> neighbours(size_t(model.nvert));
+  for (Eigen::Index t = 0; t < model.triangles.rows(); ++t)
+    for (int c = 0; c < 3; ++c) {
+      const int32_t a = model.triangles(t, c), b = model.triangles(t, (c + 1) % 3);
+      neighbours[size_t(a)].push_back(b);
+      neighbours[size_t(b)].push_back(a);
+    }
+  std::vector<int32_t> path = {load_vertices(model, 1)[0]};
+  const Eigen::Vector3d n = inward_normal(model, path[0]);
+  Eigen::Vector3d d = Eigen::Vector3d::UnitX() - n.x() * n;
+  if (d.norm() < 1e-6) d = Eigen::Vector3d::UnitY() - n.y() * n;
+  d.normalize();
+  while (int(path.size()) < length) {
+    const int32_t at = path.back();
+    int32_t next = -1;
+    double best = 0.0;
+    for (const int32_t j : neighbours[size_t(at)]) {
+      if (model.vertex_pinned[j] || std::find(path.begin(), path.end(), j) != path.end()) continue;
+      const double along = (x.row(j) - x.row(at)).dot(d.transpose());
+      if (along > best) best = along, next = j;
+    }
+    if (next < 0) break;
+    path.push_back(next);
+  }
+  return path;
+}
+
+void apply_probe(const Model& model, const std::vector<int32_t>& path, double t, Inputs& inputs) {
+  inputs.clear_forces();
+  const double force = probe_force_mN(t);
+  if (path.empty() || !(force > 0.0)) return;
+  // The contact's place along the path: the first vertex until the slide, the last after it.
+  const double u = std::clamp((t - 0.6) / 0.5, 0.0, 1.0) * double(path.size() - 1);
+  const size_t a = std::min(path.size() - 1, size_t(std::floor(u)));
+  const size_t b = std::min(path.size() - 1, a + 1);
+  const double w = u - double(a);
+  const Eigen::Vector3d normal = ((1.0 - w) * inward_normal(model, path[a]) + w * inward_normal(model, path[b])).normalized();
+  if (b == a || w <= 0.0) {
+    inputs.add_force(path[a], force * normal);
+    return;
+  }
+  inputs.add_force(path[a], (1.0 - w) * force * normal);
+  inputs.add_force(path[b], w * force * normal);
+}
+
 LoadResponse load_response(const Model& model, const MatrixX3d& surface, const std::vector<int32_t>& loaded) {
   LoadResponse r;
   if (loaded.empty()) return r;

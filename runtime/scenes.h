@@ -97,6 +97,29 @@ struct LoadResponse {
 };
 LoadResponse load_response(const Model& model, const MatrixX3d& surface, const std::vector<int32_t>& loaded);
 
+// ---- a trainer's probe (vessel-bench haptic) -----------------------------------------------
+// Table 1's loads are step loads held still. A trainer's haptic probe is not: it is pressed in,
+// trembles with the hand, slides along the wall, is pushed past the switching threshold (paper
+// section 2.2: the MM-Model goes global) and released. The force is a function of time only, so
+// runs at any time step see the same interaction.
+struct ProbePhase {
+  const char* name;  // "press", "tremor", "slide", "push", "release", "rest"
+  double begin_s, end_s;
+};
+const std::vector<ProbePhase>& probe_phases();  // back to back from 0 to probe_duration_s()
+double probe_duration_s();                      // 2 s
+// The probe's force magnitude at time t, mN: 10 mN pressed in over 0.1 s (smoothstep), ±10 %
+// tremor at 4 Hz for 0.5 s, 10 mN while sliding for 0.5 s, pushed to 150 mN (above the 50 mN
+// switch) and held, then released over 0.1 s; 0 before 0 and from 1.5 s on.
+double probe_force_mN(double t);
+// The vertices the probe slides over, from load_vertices(model, 1)[0]: each next one the unpinned
+// edge neighbour farthest along the wall's tangent closest to +x (at most `length` vertices).
+std::vector<int32_t> probe_path(const Model& model, int length = 8);
+// Sets inputs.forces to the probe at time t: probe_force_mN(t) along the inward normal of the
+// contact, which moves along `path` during the slide phase (the force split linearly between
+// the two path vertices it lies between). Clears previous forces.
+void apply_probe(const Model& model, const std::vector<int32_t>& path, double t, Inputs& inputs);
+
 // ---- registered scenes -------------------------------------------------------------------
 
 struct SceneInstance {

@@ -1,6 +1,8 @@
 # vessel-bench: the benchmarks. Subcommands register themselves (tools/bench_registry.h):
 #   table1, stable-dt (tools/bench_table1.cpp, runtime models, issue 4)
 #   collision         (tools/bench_collision.cpp, issue 5; FCL is its reference)
+#   soak              (tools/bench_soak.cpp, issue 6)
+#   haptic            (tools/bench_haptic.cpp, the runtime under a trainer's probe)
 if(VESSEL_BUILD_BENCHMARKS)
   add_executable(vessel-bench
     vessel_bench_main.cpp
@@ -9,6 +11,7 @@ if(VESSEL_BUILD_BENCHMARKS)
     collision_scenes.cpp
     fcl_reference.cpp
     bench_soak.cpp
+    bench_haptic.cpp
   )
   get_filename_component(VESSEL_BENCH_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
   target_compile_definitions(vessel-bench PRIVATE VESSEL_BENCH_SHARED_DATA_DIR="${VESSEL_BENCH_SHARED_DATA_DIR}")

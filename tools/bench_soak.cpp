@@ -18,21 +18,13 @@
 #include "runtime/scenes.h"
 #include "tests/reliability/soak_run.h"
 #include "tools/bench_registry.h"
+#include "tools/bench_util.h"
 #ifdef VESSEL_BENCH_HAVE_PREP
 #include "prep/run_prep.h"
 #endif
 
 namespace vessel::bench {
 namespace {
-
-double load_average() {
-  double load = -1;
-  if (std::FILE* f = std::fopen("/proc/loadavg", "r")) {
-    if (std::fscanf(f, "%lf", &load) != 1) load = -1;
-    std::fclose(f);
-  }
-  return load;
-}
 
 int run_soak(int argc, char** argv) {
   CLI::App app{"vessel-bench soak: long run of the MM-Model under a moving load with collision (issue 6)"};

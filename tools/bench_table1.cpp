@@ -21,7 +21,6 @@
 #include <cstdlib>
 #include <ctime>
 #include <filesystem>
-#include <fstream>
 #include <string>
 #include <vector>
 
@@ -34,6 +33,7 @@
 #include "runtime/scenes.h"
 #include "runtime/step.h"
 #include "tools/bench_registry.h"
+#include "tools/bench_util.h"
 
 #ifdef VESSEL_BENCH_HAVE_PREP
 #include "prep/run_prep.h"
@@ -56,20 +56,6 @@ constexpr double kPaperMs[5][3] = {{1.281, 6.437, 1.266},
                                    {2.093, 15.281, 0.541}};
 constexpr ModelKind kModels[3] = {ModelKind::surface_ms, ModelKind::volume_ms, ModelKind::mm};
 
-double load_average() {
-  std::ifstream in("/proc/loadavg");
-  double one = -1;
-  in >> one;
-  return one;
-}
-
-double percentile(std::vector<double> v, double p) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const size_t k = std::min(v.size() - 1, size_t(std::floor(p * double(v.size() - 1) + 0.5)));
-  return v[k];
-}
-
 struct Row {
   std::string load;
   ModelKind model;
@@ -85,12 +71,6 @@ struct VesselTable {
   int surface_points = 0, tets = 0, tet_nodes = 0;
   std::vector<Row> rows;
 };
-
-double thread_cpu_us() {
-  timespec t;
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
-  return double(t.tv_sec) * 1e6 + double(t.tv_nsec) * 1e-3;
-}
 
 // Optional per-update trace (--trace FILE): one CSV line per timed update.
 struct TraceSink {

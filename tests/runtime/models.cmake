@@ -8,6 +8,7 @@ vessel_add_test(model_test SOURCES model_test.cpp LIBS vessel_scenes)
 vessel_add_test(integrator_test SOURCES integrator_test.cpp LIBS vessel_scenes)
 vessel_add_test(stability_test SOURCES stability_test.cpp LIBS vessel_scenes)
 vessel_add_test(scenes_test SOURCES scenes_test.cpp LIBS vessel_scenes)
+vessel_add_test(probe_scene_test SOURCES probe_scene_test.cpp LIBS vessel_scenes)
 # mm-model tests
 vessel_add_test(kernels_mm_test SOURCES kernels_mm_test.cpp LIBS vessel_common)
 vessel_add_test(mm_model_test SOURCES mm_model_test.cpp LIBS vessel_runtime)
