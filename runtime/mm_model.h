@@ -105,6 +105,13 @@ struct MMOptions {
   // Local mode (paper section 2.2, a force below the threshold): step only the moving part of
   // the surface mass-spring, a local patch (runtime/local_patch.h; figures in runtime/README.md).
   LocalPatchOptions local_patch;
+
+  // Global mode (a force above the threshold): the paper rebuilds the surface from the spokes
+  // alone, so the local displacement left from local mode is not simulated there but fades to
+  // rest, y ← rest + (y − rest) e^(−dt/τ) with τ = this, s (no jump at the switch). 0: the local
+  // surface mass-spring keeps integrating its free spring-back instead (measured under
+  // vessel-bench haptic: ~20 CG iterations per update for ~0.3 s after the switch).
+  double global_local_fade_s = 0.05;
 };
 
 // The compiled MM-Model: everything the package's medial_atoms, spokes, surface and material
