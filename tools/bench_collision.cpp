@@ -103,6 +103,7 @@ Scene two_copies(const std::string& name, const TetMesh& mesh, const Vector3d& n
   return s;
 }
 
+#ifdef VESSEL_BENCH_HAVE_PREP
 // Direction of least spread of the nodes (the normal of a flat shape such as the aorta's Y).
 Vector3d thinnest_direction(const MatrixX3d& nodes) {
   const Vector3d mean = nodes.colwise().mean().transpose();
@@ -114,6 +115,7 @@ Vector3d thinnest_direction(const MatrixX3d& nodes) {
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
   return eig.eigenvectors().col(0).normalized();
 }
+#endif
 
 // The stand-in for the aorta: a structured solid tube of 50,112 tets (radius 6 mm like the
 // aorta's trunk, 100 mm long), two copies crossing at right angles.

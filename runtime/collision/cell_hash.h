@@ -213,8 +213,10 @@ class QuantizedCellTable : public CountingSortTable<QuantizedEntry> {
 // it only admits points within 1/128 cell of it, which the exact narrow phase then rejects.
 constexpr double kQuantSteps = 128.0;
 inline uint64_t quantize_in_cell(double t, double c) {
-  const double v = (t - c) * kQuantSteps;  // t = x * inv, finite or +-inf (never NaN)
-  return v >= 0.0 ? (v < 127.0 ? static_cast<uint64_t>(static_cast<int64_t>(v)) : 127u) : 0u;
+  double v = (t - c) * kQuantSteps;  // t = x * inv, finite or +-inf (never NaN)
+  v = v > 0.0 ? v : 0.0;  // clamp, then truncate (= floor for v >= 0): min / max, no branches
+  v = v < 127.0 ? v : 127.0;
+  return static_cast<uint64_t>(static_cast<int64_t>(v));
 }
 // The 64-bit words compared per candidate: byte k (k = 0, 1, 2 for x, y, z) holds a low step,
 // byte 4 + k the complement 127 - (high step). For a box: (q(lo), 127 - q(hi)); for a point p:
@@ -229,6 +231,13 @@ inline uint64_t point_word(uint64_t qx, uint64_t qy, uint64_t qz) {
 inline bool box_word_contains(uint64_t box, uint64_t point) {
   constexpr uint64_t kHigh = 0x8080808080808080ull;
   return (((point | kHigh) - box) & kHigh) == kHigh;
+}
+// The same test with the point's word complemented once per lookup (point_word_complement):
+// byte i of complement + box is (127 - P_i) + B_i <= 254, so no carry crosses a byte, and its
+// high bit is set iff B_i > P_i. One addition and one test per candidate.
+inline uint64_t point_word_complement(uint64_t point) { return 0x7F7F7F7F7F7F7F7Full - point; }
+inline bool box_word_contains_complement(uint64_t box, uint64_t complement) {
+  return ((complement + box) & 0x8080808080808080ull) == 0;
 }
 
 }  // namespace vessel::collision

@@ -8,6 +8,9 @@
 #include <limits>
 #include <map>
 #include <string>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "common/error.h"
 #include "runtime/collision/brute_force.h"
@@ -324,8 +327,27 @@ void build_region_of_interest(const CollisionScene& scene, CollisionState& state
     const size_t o = static_cast<size_t>(cl.object);
     double lo[3] = {kInf, kInf, kInf}, hi[3] = {-kInf, -kInf, -kInf};
     if (scene.objects[o].partners) {
+      const int32_t* nodes = scene.cluster_nodes.data();
+#if defined(__SSE2__)
+      // Two lanes (x, y) and one (z): half the min / max instructions of the scalar loop.
+      __m128d lo_xy = _mm_set1_pd(kInf), hi_xy = _mm_set1_pd(-kInf), lo_z = lo_xy, hi_z = hi_xy;
       for (int32_t i = cl.node_begin; i < cl.node_end; ++i) {
-        const int32_t v = scene.cluster_nodes[static_cast<size_t>(i)];
+        const int32_t v = nodes[i];
+        if (!valid[v]) continue;
+        const double* p = x + 3 * static_cast<size_t>(v);
+        const __m128d xy = _mm_loadu_pd(p), z = _mm_load_sd(p + 2);
+        lo_xy = _mm_min_pd(lo_xy, xy);
+        hi_xy = _mm_max_pd(hi_xy, xy);
+        lo_z = _mm_min_sd(lo_z, z);
+        hi_z = _mm_max_sd(hi_z, z);
+      }
+      _mm_storeu_pd(lo, lo_xy);
+      _mm_storeu_pd(hi, hi_xy);
+      _mm_store_sd(lo + 2, lo_z);
+      _mm_store_sd(hi + 2, hi_z);
+#else
+      for (int32_t i = cl.node_begin; i < cl.node_end; ++i) {
+        const int32_t v = nodes[i];
         if (!valid[v]) continue;
         const double* p = x + 3 * static_cast<size_t>(v);
         for (int k = 0; k < 3; ++k) {
@@ -333,6 +355,7 @@ void build_region_of_interest(const CollisionScene& scene, CollisionState& state
           hi[k] = p[k] > hi[k] ? p[k] : hi[k];
         }
       }
+#endif
       // The query box: of the clusters owning query vertices (their own box holds them).
       if (cl.query_begin < cl.query_end)
         for (int k = 0; k < 3; ++k) {
@@ -349,9 +372,25 @@ void build_region_of_interest(const CollisionScene& scene, CollisionState& state
   }
   for (size_t c = 0; c < nc; ++c) {
     const CollisionScene::Cluster& cl = scene.clusters[c];
+    const int32_t* touch = scene.cluster_touch.data();
+#if defined(__SSE2__)
+    // The box as three lane pairs (lo x, lo y), (lo z, hi x), (hi y, hi z): the middle pair
+    // takes the min in lane 0 and the max in lane 1.
+    __m128d lo_xy = _mm_set1_pd(kInf), mid = _mm_set_pd(-kInf, kInf), hi_yz = _mm_set1_pd(-kInf);
+    for (int32_t i = cl.touch_begin; i < cl.touch_end; ++i) {
+      const double* b = own + 6 * static_cast<size_t>(touch[i]);
+      const __m128d m = _mm_loadu_pd(b + 2);
+      lo_xy = _mm_min_pd(lo_xy, _mm_loadu_pd(b));
+      mid = _mm_move_sd(_mm_max_pd(mid, m), _mm_min_pd(mid, m));
+      hi_yz = _mm_max_pd(hi_yz, _mm_loadu_pd(b + 4));
+    }
+    _mm_storeu_pd(box + 6 * c, lo_xy);
+    _mm_storeu_pd(box + 6 * c + 2, mid);
+    _mm_storeu_pd(box + 6 * c + 4, hi_yz);
+#else
     double lo[3] = {kInf, kInf, kInf}, hi[3] = {-kInf, -kInf, -kInf};
     for (int32_t i = cl.touch_begin; i < cl.touch_end; ++i) {
-      const double* b = own + 6 * static_cast<size_t>(scene.cluster_touch[static_cast<size_t>(i)]);
+      const double* b = own + 6 * static_cast<size_t>(touch[i]);
       for (int k = 0; k < 3; ++k) {
         lo[k] = b[k] < lo[k] ? b[k] : lo[k];
         hi[k] = b[3 + k] > hi[k] ? b[3 + k] : hi[k];
@@ -361,6 +400,7 @@ void build_region_of_interest(const CollisionScene& scene, CollisionState& state
       box[6 * c + static_cast<size_t>(k)] = lo[k];
       box[6 * c + 3 + static_cast<size_t>(k)] = hi[k];
     }
+#endif
   }
   // The region: the union, over ordered pairs (a, b), of box(a's query vertices) and
   // box(b's nodes) intersected; a vertex of a inside a tet of b lies in both.
@@ -391,28 +431,39 @@ void build_region_of_interest(const CollisionScene& scene, CollisionState& state
   state.fine_dims[0] = state.fine_dims[1] = state.fine_dims[2] = 0;
   if (!(rlo[0] <= rhi[0] && rlo[1] <= rhi[1] && rlo[2] <= rhi[2])) return;  // no pair can touch
 
-  // The fine grid: power-of-two cells from fine_min_cell_mm, doubled until the region fits.
+  // The fine grid: power-of-two cells from fine_min_cell_mm, doubled until the region and a
+  // margin of one unmarked cell per side fit (detect_common.h fine_coordinate), with fewer than
+  // 2^15 cells per axis (packed_fine_node).
   constexpr int kMaxExponent = 1000;  // power_of_two() is exact up to 2^+-1022
+  constexpr double kMaxCellsPerAxis = 32000.0;
   int exponent = std::clamp(ceil_log2(state.fine_min_cell_mm), -kMaxExponent, kMaxExponent);
   int64_t ncell = 1;
   double span[3];
   for (;; ++exponent) {
     state.fine_inv = power_of_two(-exponent);
     double cells = 1.0;
+    bool axis_fits = true;
     for (int k = 0; k < 3; ++k) {
       span[k] = (rhi[k] - rlo[k]) * state.fine_inv;
-      cells *= std::floor(std::min(span[k], 1e12)) + 1.0;
+      const double axis = std::floor(std::min(span[k], 1e12)) + 3.0;
+      axis_fits = axis_fits && axis <= kMaxCellsPerAxis;
+      cells *= axis;
     }
-    if (cells <= static_cast<double>(state.capacity.max_grid_cells)) break;
+    if (axis_fits && cells <= static_cast<double>(state.capacity.max_grid_cells)) break;
     if (exponent >= kMaxExponent) {  // cannot fit (coordinates near the double range): no culling
       state.roi_active = false;
       return;
     }
   }
   for (int k = 0; k < 3; ++k) {
-    state.fine_dims[k] = static_cast<int64_t>(std::min(span[k], 1e12)) + 1;
+    state.fine_dims[k] = static_cast<int64_t>(std::min(span[k], 1e12)) + 3;
     state.fine_top[k] = static_cast<double>(state.fine_dims[k] - 1);
     ncell *= state.fine_dims[k];
+  }
+  // A new frame for the packed node cells (all stale); on wrap-around, clear the stamps.
+  if (++state.node_fine_frame == 0) {
+    std::fill(state.node_fine_stamp.begin(), state.node_fine_stamp.end(), 0u);
+    state.node_fine_frame = 1;
   }
   state.stats.roi_cell_mm = 1.0 / state.fine_inv;
   std::memset(state.fine_vertices.data(), 0, static_cast<size_t>(ncell) * sizeof(uint32_t));
@@ -489,7 +540,6 @@ CollisionState make_collision_state(const CollisionScene& scene,
   state.vertex_valid.assign(nv, 0);
   state.tet_enabled.assign(nt, 1);
   state.hashed.resize(nt);
-  state.blocks.resize(nt);
   state.brute_boxes.assign(6 * nt, 0.0);
 
   const double edge = mean_edge_length_impl(scene, rest_positions.data());
@@ -543,6 +593,8 @@ CollisionState make_collision_state(const CollisionScene& scene,
   state.fine_vertices.assign(static_cast<size_t>(capacity.max_grid_cells), 0u);
   state.fine_tets.assign(static_cast<size_t>(capacity.max_grid_cells), 0u);
   state.fine_levels.assign(static_cast<size_t>(capacity.max_grid_cells), 0);
+  state.node_fine.assign(nv, 0);
+  state.node_fine_stamp.assign(nc, 0u);
   {
     int e = 0;
     std::frexp(capacity.roi_cell_edges * state.uniform_cell_mm, &e);

@@ -154,7 +154,8 @@ struct CollisionCapacity {
   LevelRule level_rule = LevelRule::paper;  // adaptive hash only
   bool region_of_interest = true;   // visit only tets and vertices near a partner (exact;
                                     // the two-level cluster culling of detect_common.h)
-  int32_t max_grid_cells = 1 << 18;  // cells of the region's fine grid (the cell grows to fit)
+  int32_t max_grid_cells = 1 << 18;  // cells of the region's fine grid, its margin of one cell per
+                                     // side included (the cell grows to fit; below 27 no region)
   double roi_cell_edges = 1.0;       // smallest fine cell: this many mean rest edge lengths,
                                      // rounded up to a power of two
 };
@@ -199,22 +200,14 @@ struct CollisionState {
     int32_t tet;       // global tet
     int32_t object;    // its object
   };
-  struct TetBlock {      // the tet's block of grid cells
-    int32_t cell[3];     // lowest cell per axis (wrapped to 32 bits)
-    int32_t count[3];    // cells per axis
-    uint32_t code;       // grid_code(level + 64 (adaptive) or 0 (uniform), object)
-    uint8_t q_lo[3];     // quantized box (cell_hash.h): low step in the lowest cell, per axis
-    uint8_t q_hi[3];     //   and high step in the highest cell
-  };
-  // One (cell, tet) entry between counting its bucket and placing it.
+  // One (cell, tet) entry between enumerating it and placing it.
   struct PendingEntry {
-    uint64_t key;     // cell_key()
-    uint64_t box;     // quantized_box word in that cell
-    uint32_t bucket;  // its bucket this frame
-    uint32_t pad;
+    uint64_t key;    // cell_key()
+    uint64_t box;    // quantized box word in that cell
+    uint32_t hash;   // top 32 bits of the finished cell hash: the bucket is its top table-bits bits
+    int32_t item;    // index of the hashed tet
   };
   std::vector<HashedTet> hashed;     // (ntet) capacity, first nhashed used
-  std::vector<TetBlock> blocks;      // (ntet) capacity, first nhashed used
   int32_t nhashed = 0;
   QuantizedCellTable table;
   std::vector<PendingEntry> pending; // (table capacity) the frame's entries in enumeration order
@@ -239,9 +232,16 @@ struct CollisionState {
   double region_lo[3] = {0, 0, 0};           // the region: where a partner's query vertex can be
   double region_hi[3] = {0, 0, 0};           //   inside a tet, mm
   double fine_inv = 1.0;                     // 1 / fine cell, a power of two
-  int64_t fine_dims[3] = {0, 0, 0};          // cells per axis (cell 0 starts at region_lo)
+  int64_t fine_dims[3] = {0, 0, 0};          // cells per axis, the one-cell margins included (cell 1
+                                             //   starts at region_lo; cells 0 and fine_dims - 1 are margins)
   double fine_top[3] = {0, 0, 0};            // fine_dims - 1, as doubles
   double fine_min_cell_mm = 1.0;             // smallest fine cell (power of two >= roi_cell_edges x mean edge)
+  // Each node's fine cell packed for the per-tet culling (detect_common.h packed_fine_node),
+  // written per frame only for the nodes owned by clusters whose tets are visited: node v's
+  // value is current when node_fine_stamp[its owner] == node_fine_frame.
+  std::vector<uint64_t> node_fine;           // (nvertex)
+  std::vector<uint32_t> node_fine_stamp;     // frame each cluster's owned nodes were packed (ncluster)
+  uint32_t node_fine_frame = 0;
   bool roi_active = false;
 
   // --- output: the contact set of the last detect() ---

@@ -8,6 +8,9 @@
 #include <cstdint>
 #include <cstring>
 #include <vector>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "runtime/collision/cell_hash.h"
 #include "runtime/collision/collision_world.h"
@@ -130,14 +133,56 @@ inline bool boxes_overlap(const double* lo, const double* hi, const double* lo2,
   return (lo[0] <= hi2[0]) & (lo2[0] <= hi[0]) & (lo[1] <= hi2[1]) & (lo2[1] <= hi[1]) &
          (lo[2] <= hi2[2]) & (lo2[2] <= hi[2]);
 }
-// Fine cell coordinate of x on axis k, clamped to the region's cells.
+// Fine cell coordinate of x on axis k, clamped to the grid's cells.
 // Any monotone map works here (it is the same for boxes and points): truncation of the
-// clamped offset from the region's corner, which needs no floor.
+// clamped offset from the region's corner plus one, which needs no floor. The grid has a margin
+// of one cell per side that no vertex marks: x < region_lo maps to cell 0, points of the region
+// to the cells between, x beyond the region by a cell or more to the last cell.
 inline int64_t fine_coordinate(const CollisionState& s, double x, int k) {
-  double v = (x - s.region_lo[k]) * s.fine_inv;
+  double v = (x - s.region_lo[k]) * s.fine_inv + 1.0;
   v = v > 0.0 ? v : 0.0;
   v = v < s.fine_top[k] ? v : s.fine_top[k];
   return static_cast<int64_t>(v);
+}
+// The same with every x > region_hi in the last cell: still monotone, and equal to
+// fine_coordinate on the region (so on every vertex that marks a cell), so a tet box missing the
+// region on some axis covers only margin cells there: for the packed node cells this is the
+// region test.
+inline int64_t fine_coordinate_strict(const CollisionState& s, double x, int k) {
+  return x > s.region_hi[k] ? static_cast<int64_t>(s.fine_top[k]) : fine_coordinate(s, x, k);
+}
+// A node's fine cell packed for the per-tet culling: 16 bits per axis (x, y, z; the grid has
+// fewer than 2^15 cells per axis), and in the top 16 bits 1 when the node is not valid.
+// The fine coordinate is monotone, so over a tet's nodes the smallest (largest) coordinate is
+// the coordinate of the box's low (high) side, exactly what fine_coordinate_strict(lo / hi)
+// gives: a vertex of the region in the tet's box has its cell within that range.
+inline uint64_t packed_fine_node(const CollisionState& s, const double* p, bool valid) {
+  if (!valid) return uint64_t(1) << 48;
+  return static_cast<uint64_t>(fine_coordinate_strict(s, p[0], 0)) |
+         static_cast<uint64_t>(fine_coordinate_strict(s, p[1], 1)) << 16 |
+         static_cast<uint64_t>(fine_coordinate_strict(s, p[2], 2)) << 32;
+}
+// Lane-wise minimum and maximum of four packed nodes (four unsigned 16-bit lanes, < 2^15):
+// the portable version, and the one used (SSE2 where available; the test checks they agree).
+inline void packed_min_max_portable(uint64_t a, uint64_t b, uint64_t c, uint64_t d, uint64_t& lo, uint64_t& hi) {
+  lo = hi = 0;
+  for (int k = 0; k < 4; ++k) {
+    const int sh = 16 * k;
+    const uint64_t x0 = a >> sh & 0xffff, x1 = b >> sh & 0xffff, x2 = c >> sh & 0xffff, x3 = d >> sh & 0xffff;
+    lo |= std::min(std::min(x0, x1), std::min(x2, x3)) << sh;
+    hi |= std::max(std::max(x0, x1), std::max(x2, x3)) << sh;
+  }
+}
+__attribute__((always_inline)) inline void packed_min_max(uint64_t a, uint64_t b, uint64_t c, uint64_t d,
+                                                          uint64_t& lo, uint64_t& hi) {
+#if defined(__SSE2__)
+  const __m128i va = _mm_cvtsi64_si128(static_cast<long long>(a)), vb = _mm_cvtsi64_si128(static_cast<long long>(b));
+  const __m128i vc = _mm_cvtsi64_si128(static_cast<long long>(c)), vd = _mm_cvtsi64_si128(static_cast<long long>(d));
+  lo = static_cast<uint64_t>(_mm_cvtsi128_si64(_mm_min_epi16(_mm_min_epi16(va, vb), _mm_min_epi16(vc, vd))));
+  hi = static_cast<uint64_t>(_mm_cvtsi128_si64(_mm_max_epi16(_mm_max_epi16(va, vb), _mm_max_epi16(vc, vd))));
+#else
+  packed_min_max_portable(a, b, c, d, lo, hi);
+#endif
 }
 // Whether any fine cell of the box [lo, hi] (clamped to the region) has a bit of `mask` in
 // `marks` (one word per cell).
@@ -148,13 +193,16 @@ inline bool fine_box_marked(const CollisionState& s, const uint32_t* marks, cons
     f0[k] = fine_coordinate(s, lo[k], k);
     f1[k] = fine_coordinate(s, hi[k], k);
   }
-  uint32_t any = 0;
-  for (int64_t ix = f0[0]; ix <= f1[0]; ++ix)
+  const int64_t stride_x = s.fine_dims[1] * s.fine_dims[2], stride_y = s.fine_dims[2];
+  for (int64_t ix = f0[0]; ix <= f1[0]; ++ix) {
+    uint32_t any = 0;  // over one slab of constant x, then stop at the first marked slab
     for (int64_t iy = f0[1]; iy <= f1[1]; ++iy) {
-      const uint32_t* row = marks + (ix * s.fine_dims[1] + iy) * s.fine_dims[2];
+      const uint32_t* row = marks + ix * stride_x + iy * stride_y;
       for (int64_t iz = f0[2]; iz <= f1[2]; ++iz) any |= row[iz];
     }
-  return (any & mask) != 0;
+    if (any & mask) return true;
+  }
+  return false;
 }
 // Index of the fine cell of a point (3 coordinates).
 inline size_t fine_cell(const CollisionState& s, const double* p) {
@@ -214,6 +262,10 @@ inline float float_up(double x) {
 // within one tet (cell_hash.h).
 constexpr int64_t kMaxCellsPerAxis = int64_t(1) << 16;
 
+// The top 32 bits of Teschner's hash h finished by the Fibonacci multiply (cell_hash.h
+// cell_bucket): a table of 2^bits buckets takes the top `bits` of them.
+inline uint32_t pending_hash(uint64_t h) { return static_cast<uint32_t>((h * 0x9E3779B97F4A7C15ull) >> 32); }
+
 // Shared tet-hashing stage: `rule(lo, hi)` gives a tet's TetGridBlock, `level_code(block)`
 // its grid's level code (level + 64, or 0 for the uniform grid) and `inv_cell(block)` the
 // grid's factor (1 / cell, the same double query_grid multiplies vertices by). Visits the tets
@@ -227,7 +279,8 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   const int32_t* tet_nodes = scene.tet_nodes.data();
   const bool roi = state.roi_active;
   CollisionState::HashedTet* hashed = state.hashed.data();
-  CollisionState::TetBlock* blocks = state.blocks.data();
+  CollisionState::PendingEntry* pending = state.pending.data();
+  const int64_t scratch = static_cast<int64_t>(state.pending.size());
   int32_t nhashed = 0;
   int64_t total = 0;
   std::array<int64_t, 11> histogram{};
@@ -236,40 +289,15 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   const uint32_t* fine_vertices = state.fine_vertices.data();
   uint32_t* fine_tets = state.fine_tets.data();
   uint8_t* fine_levels = state.fine_levels.data();
-  const int64_t dim_y = state.fine_dims[1], dim_z = state.fine_dims[2];
+  const int64_t dim_z = state.fine_dims[2], stride_x = state.fine_dims[1] * state.fine_dims[2];
+  uint64_t* node_fine = state.node_fine.data();
 
   int64_t visited = 0;
-  // Tet t (global nodes n) of object o with partner objects `partners`.
-  // Inlined at both call sites (GCC and Clang otherwise call it, spilling the loop's state).
-  auto process = [&](int32_t t, const int32_t* n, uint32_t o, uint32_t partners) __attribute__((always_inline)) {
-    ++visited;
-    if (!(enabled[t] & valid[n[0]] & valid[n[1]] & valid[n[2]] & valid[n[3]])) return;
-    double lo[3], hi[3];
-    tet_box_of_nodes(state, n, lo, hi);
-    int64_t f0[3] = {0, 0, 0}, f1[3] = {0, 0, 0};
-    if (roi) {
-      if (!boxes_overlap(lo, hi, state.region_lo, state.region_hi)) return;
-      for (int k = 0; k < 3; ++k) {
-        f0[k] = fine_coordinate(state, lo[k], k);
-        f1[k] = fine_coordinate(state, hi[k], k);
-      }
-      uint32_t marks = 0;
-      if (f1[0] - f0[0] <= 1 && f1[1] - f0[1] <= 1 && f1[2] - f0[2] <= 1) {
-        // At most 2 cells per axis (the usual case): the 8 corners, some read twice, no loops.
-        const int64_t r00 = (f0[0] * dim_y + f0[1]) * dim_z, r01 = (f0[0] * dim_y + f1[1]) * dim_z;
-        const int64_t r10 = (f1[0] * dim_y + f0[1]) * dim_z, r11 = (f1[0] * dim_y + f1[1]) * dim_z;
-        marks = fine_vertices[r00 + f0[2]] | fine_vertices[r00 + f1[2]] | fine_vertices[r01 + f0[2]] |
-                fine_vertices[r01 + f1[2]] | fine_vertices[r10 + f0[2]] | fine_vertices[r10 + f1[2]] |
-                fine_vertices[r11 + f0[2]] | fine_vertices[r11 + f1[2]];
-      } else {
-        for (int64_t ix = f0[0]; ix <= f1[0]; ++ix)
-          for (int64_t iy = f0[1]; iy <= f1[1]; ++iy) {
-            const uint32_t* row = fine_vertices + (ix * dim_y + iy) * dim_z;
-            for (int64_t iz = f0[2]; iz <= f1[2]; ++iz) marks |= row[iz];
-          }
-      }
-      if (!(marks & partners)) return;
-    }
+  // Tet t (global nodes n) of object o passed the culling; box [lo, hi]; with `mark`, its fine
+  // cells f0..f1 get the object's tet mark and the level's bit. Inlined at every call site
+  // (GCC and Clang otherwise call it, spilling the loop's state).
+  auto hash_one = [&](int32_t t, const int32_t* n, uint32_t o, const double* lo, const double* hi, bool mark,
+                      const int64_t* f0, const int64_t* f1) __attribute__((always_inline)) {
     const TetGridBlock block = rule(lo, hi);
     if (block.cells == 0) return;
     if (block.count[0] > kMaxCellsPerAxis || block.count[1] > kMaxCellsPerAxis ||
@@ -277,45 +305,90 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
       overflowed = true;
       return;
     }
-    CollisionState::HashedTet& h = hashed[nhashed];
-    CollisionState::TetBlock& b = blocks[nhashed];
-    ++nhashed;
-    // The box quantized in its lowest and highest cell per axis (cell_hash.h): every other
-    // cell of the block gets the full range [0, 127] on that axis, which is what the
-    // quantization gives there (the box passes through it).
-    const double inv = inv_cell(block);
-    for (int k = 0; k < 3; ++k) {
-      b.cell[k] = static_cast<int32_t>(wrap32(block.lowest[k]));
-      b.count[k] = static_cast<int32_t>(block.count[k]);
-      b.q_lo[k] = static_cast<uint8_t>(quantize_in_cell(lo[k] * inv, static_cast<double>(block.lowest[k])));
-      b.q_hi[k] = static_cast<uint8_t>(
-          quantize_in_cell(hi[k] * inv, static_cast<double>(block.lowest[k] + block.count[k] - 1)));
-    }
+    const int32_t item = nhashed++;
+    CollisionState::HashedTet& h = hashed[item];
     h.tet = t;
     h.object = static_cast<int32_t>(o);
     for (int k = 0; k < 4; ++k) h.nodes[k] = n[k];
     const uint32_t lc = level_code(block);
-    b.code = grid_code(lc, o);
+    const uint32_t code = grid_code(lc, o);
     levels[o][lc >> 6] |= uint64_t(1) << (lc & 63);
-    total += block.cells;
     ++histogram[block.cells <= 8 ? static_cast<size_t>(block.cells) : (block.cells <= 64 ? 9u : 10u)];
-    if (roi) {
+    const int64_t first = total;
+    total += block.cells;
+    if (total <= scratch) {
+      // The entries, written straight into the pending array: per (cell, tet) its key, the box
+      // word and the bucket hash (cell_hash.h cell_key / cell_bucket term by term, each axis's
+      // terms once). The box is quantized in its lowest and highest cell per axis
+      // (cell_hash.h); every other cell of the block gets the full range [0, 127] on that axis,
+      // which is what the quantization gives there (the box passes through it).
+      const double inv = inv_cell(block);
+      uint64_t q_lo[3], q_hi[3];
+      for (int k = 0; k < 3; ++k) {
+        q_lo[k] = quantize_in_cell(lo[k] * inv, static_cast<double>(block.lowest[k]));
+        q_hi[k] = quantize_in_cell(hi[k] * inv, static_cast<double>(block.lowest[k] + block.count[k] - 1));
+      }
+      const int32_t nx = static_cast<int32_t>(block.count[0]), ny = static_cast<int32_t>(block.count[1]),
+                    nz = static_cast<int32_t>(block.count[2]);
+      auto axis_word = [&](int k, int32_t j, int32_t count) {
+        return axis_bytes(k, j == 0 ? q_lo[k] : 0u, j == count - 1 ? q_hi[k] : 127u);
+      };
+      constexpr uint64_t kMask = (uint64_t(1) << 17) - 1;
+      const uint64_t hc = uint64_t(code) * kLevelPrime, kc = uint64_t(code & 4095u) << 51;
+      CollisionState::PendingEntry* out = pending + first;
+      if (nz <= 8) {
+        // The z terms once per tet (the innermost loop only combines).
+        uint64_t zw[8], zh[8], zk[8];
+        for (int32_t dz = 0; dz < nz; ++dz) {
+          const uint64_t z = static_cast<uint64_t>(wrap32(block.lowest[2] + dz));
+          zw[dz] = axis_word(2, dz, nz);
+          zh[dz] = z * kTeschnerPrime3;
+          zk[dz] = z & kMask;
+        }
+        for (int32_t dx = 0; dx < nx; ++dx) {
+          const uint64_t x = static_cast<uint64_t>(wrap32(block.lowest[0] + dx));
+          const uint64_t wx = axis_word(0, dx, nx), hx = hc ^ (x * kTeschnerPrime1), kx = kc | (x & kMask) << 34;
+          for (int32_t dy = 0; dy < ny; ++dy) {
+            const uint64_t y = static_cast<uint64_t>(wrap32(block.lowest[1] + dy));
+            const uint64_t wxy = wx | axis_word(1, dy, ny), hxy = hx ^ (y * kTeschnerPrime2),
+                           kxy = kx | (y & kMask) << 17;
+            for (int32_t dz = 0; dz < nz; ++dz, ++out)
+              *out = {kxy | zk[dz], wxy | zw[dz], pending_hash(hxy ^ zh[dz]), item};
+          }
+        }
+      } else {
+        for (int32_t dx = 0; dx < nx; ++dx) {
+          const uint64_t x = static_cast<uint64_t>(wrap32(block.lowest[0] + dx));
+          const uint64_t wx = axis_word(0, dx, nx), hx = hc ^ (x * kTeschnerPrime1), kx = kc | (x & kMask) << 34;
+          for (int32_t dy = 0; dy < ny; ++dy) {
+            const uint64_t y = static_cast<uint64_t>(wrap32(block.lowest[1] + dy));
+            const uint64_t wxy = wx | axis_word(1, dy, ny), hxy = hx ^ (y * kTeschnerPrime2),
+                           kxy = kx | (y & kMask) << 17;
+            for (int32_t dz = 0; dz < nz; ++dz, ++out) {
+              const uint64_t z = static_cast<uint64_t>(wrap32(block.lowest[2] + dz));
+              *out = {kxy | (z & kMask), wxy | axis_word(2, dz, nz), pending_hash(hxy ^ (z * kTeschnerPrime3)), item};
+            }
+          }
+        }
+      }
+    }
+    if (mark) {
       const uint32_t bit = uint32_t(1) << o;
       const uint8_t level = level_code_bit(lc);
       if (f1[0] - f0[0] <= 1 && f1[1] - f0[1] <= 1 && f1[2] - f0[2] <= 1) {
         // At most 2 cells per axis: the 8 corners (some twice; OR is idempotent), no loops.
-        const int64_t rows[4] = {(f0[0] * dim_y + f0[1]) * dim_z, (f0[0] * dim_y + f1[1]) * dim_z,
-                                 (f1[0] * dim_y + f0[1]) * dim_z, (f1[0] * dim_y + f1[1]) * dim_z};
-        for (int64_t r : rows) {
-          fine_tets[r + f0[2]] |= bit;
-          fine_tets[r + f1[2]] |= bit;
-          fine_levels[r + f0[2]] |= level;
-          fine_levels[r + f1[2]] |= level;
+        const int64_t base = f0[0] * stride_x + f0[1] * dim_z + f0[2];
+        const int64_t ox = (f1[0] - f0[0]) * stride_x, oy = (f1[1] - f0[1]) * dim_z, oz = f1[2] - f0[2];
+        const int64_t cells[8] = {base, base + oz, base + oy, base + oy + oz,
+                                  base + ox, base + ox + oz, base + ox + oy, base + ox + oy + oz};
+        for (int64_t c : cells) {
+          fine_tets[c] |= bit;
+          fine_levels[c] |= level;
         }
       } else {
         for (int64_t ix = f0[0]; ix <= f1[0]; ++ix)
           for (int64_t iy = f0[1]; iy <= f1[1]; ++iy) {
-            const size_t row = static_cast<size_t>((ix * dim_y + iy) * dim_z);
+            const size_t row = static_cast<size_t>(ix * stride_x + iy * dim_z);
             for (int64_t iz = f0[2]; iz <= f1[2]; ++iz) {
               fine_tets[row + static_cast<size_t>(iz)] |= bit;
               fine_levels[row + static_cast<size_t>(iz)] |= level;
@@ -324,16 +397,61 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
       }
     }
   };
+  // Without the region of interest: every usable tet.
+  auto process_all = [&](int32_t t, const int32_t* n, uint32_t o) __attribute__((always_inline)) {
+    ++visited;
+    if (!(enabled[t] & valid[n[0]] & valid[n[1]] & valid[n[2]] & valid[n[3]])) return;
+    double lo[3], hi[3];
+    tet_box_of_nodes(state, n, lo, hi);
+    hash_one(t, n, o, lo, hi, false, nullptr, nullptr);
+  };
+  // With it: the tet's fine cells from its nodes' packed cells (two SIMD min / max, no
+  // doubles), hashed only if they cover a partner's vertex mark.
+  auto process_roi = [&](int32_t t, const int32_t* n, uint32_t o, uint32_t partners) __attribute__((always_inline)) {
+    ++visited;
+    if (!enabled[t]) return;
+    uint64_t plo, phi;
+    packed_min_max(node_fine[n[0]], node_fine[n[1]], node_fine[n[2]], node_fine[n[3]], plo, phi);
+    if (phi >> 48) return;  // a node is not valid
+    const int64_t f0[3] = {static_cast<int64_t>(plo & 0xffff), static_cast<int64_t>(plo >> 16 & 0xffff),
+                           static_cast<int64_t>(plo >> 32 & 0xffff)};
+    const int64_t f1[3] = {static_cast<int64_t>(phi & 0xffff), static_cast<int64_t>(phi >> 16 & 0xffff),
+                           static_cast<int64_t>(phi >> 32 & 0xffff)};
+    uint32_t marks = 0;
+    if (f1[0] - f0[0] <= 1 && f1[1] - f0[1] <= 1 && f1[2] - f0[2] <= 1) {
+      // At most 2 cells per axis (the usual case): the 8 corners, some read twice, no loops.
+      const int64_t base = f0[0] * stride_x + f0[1] * dim_z + f0[2];
+      const int64_t ox = (f1[0] - f0[0]) * stride_x, oy = (f1[1] - f0[1]) * dim_z, oz = f1[2] - f0[2];
+      marks = fine_vertices[base] | fine_vertices[base + oz] | fine_vertices[base + oy] |
+              fine_vertices[base + oy + oz] | fine_vertices[base + ox] | fine_vertices[base + ox + oz] |
+              fine_vertices[base + ox + oy] | fine_vertices[base + ox + oy + oz];
+    } else {
+      for (int64_t ix = f0[0]; ix <= f1[0]; ++ix)
+        for (int64_t iy = f0[1]; iy <= f1[1]; ++iy) {
+          const uint32_t* row = fine_vertices + ix * stride_x + iy * dim_z;
+          for (int64_t iz = f0[2]; iz <= f1[2]; ++iz) marks |= row[iz];
+        }
+    }
+    if (!(marks & partners)) return;
+    double lo[3], hi[3];
+    tet_box_of_nodes(state, n, lo, hi);
+    hash_one(t, n, o, lo, hi, true, f0, f1);
+  };
 
   for (size_t o = 0; o < scene.objects.size(); ++o) {
     const CollisionScene::Object& obj = scene.objects[o];
     if (!obj.partners || roi) continue;
     for (int32_t t = obj.tet_offset; t < obj.tet_offset + obj.ntet; ++t)
-      process(t, tet_nodes + 4 * static_cast<size_t>(t), static_cast<uint32_t>(o), obj.partners);
+      process_all(t, tet_nodes + 4 * static_cast<size_t>(t), static_cast<uint32_t>(o));
   }
   if (roi) {
     const int32_t* cluster_tets = scene.cluster_tets.data();
     const int32_t* cluster_tet_nodes = scene.cluster_tet_nodes.data();
+    const int32_t* cluster_touch = scene.cluster_touch.data();
+    const int32_t* cluster_nodes = scene.cluster_nodes.data();
+    uint32_t* stamp = state.node_fine_stamp.data();
+    const uint32_t now = state.node_fine_frame;
+    const double* x = state.positions.data();
     for (int32_t i = 0; i < state.nactive; ++i) {
       const size_t c = static_cast<size_t>(state.active_clusters[static_cast<size_t>(i)]);
       const CollisionScene::Cluster& cl = scene.clusters[c];
@@ -343,8 +461,21 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
       if (cl.tet_begin == cl.tet_end || !boxes_overlap(state.region_lo, state.region_hi, box) ||
           !fine_box_marked(state, fine_vertices, box, box + 3, partners))
         continue;
+      // Its tets' nodes are owned by the clusters of its touch list: pack their fine cells
+      // once per frame.
+      for (int32_t j = cl.touch_begin; j < cl.touch_end; ++j) {
+        const size_t owner = static_cast<size_t>(cluster_touch[j]);
+        if (stamp[owner] == now) continue;
+        stamp[owner] = now;
+        const CollisionScene::Cluster& oc = scene.clusters[owner];
+        for (int32_t k = oc.node_begin; k < oc.node_end; ++k) {
+          const int32_t v = cluster_nodes[k];
+          node_fine[v] = packed_fine_node(state, x + 3 * static_cast<size_t>(v), valid[v] != 0);
+        }
+      }
       for (int32_t k = cl.tet_begin; k < cl.tet_end; ++k)
-        process(cluster_tets[k], cluster_tet_nodes + 4 * static_cast<size_t>(k), static_cast<uint32_t>(cl.object), partners);
+        process_roi(cluster_tets[k], cluster_tet_nodes + 4 * static_cast<size_t>(k), static_cast<uint32_t>(cl.object),
+                    partners);
     }
   }
   state.nhashed = nhashed;
@@ -353,50 +484,19 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   for (size_t k = 0; k < histogram.size(); ++k) st.cells_per_tet[k] += histogram[k];
   st.overflowed = st.overflowed || overflowed;
 
-  // Counting sort into the table: count every (cell, tet) entry's bucket, keeping the entry
-  // (key, quantized box, bucket) in the pending array, then place them from there.
+  // Counting sort into the table: count every pending entry's bucket, then place them. When
+  // the entries exceed the capacity (the pending array matches the table's), none was kept and
+  // the table stays empty for this frame, flagged as overflowed.
   QuantizedCellTable& table = state.table;
   table.begin_frame(table.bits_for(total, state.capacity.entries_per_bucket));
-  const int bits = table.bits();
-  CollisionState::PendingEntry* pending = state.pending.data();
-  const int64_t scratch = static_cast<int64_t>(state.pending.size());
-  int64_t e = 0;
-  for (int32_t i = 0; i < nhashed; ++i) {
-    const CollisionState::TetBlock& b = blocks[i];
-    // Per axis and cell of the block, the box word's bytes: the low step in the first cell
-    // (0 elsewhere) and the high step in the last (127 elsewhere).
-    auto axis_word = [&b](int k, int32_t j) {
-      return axis_bytes(k, j == 0 ? b.q_lo[k] : 0u, j == b.count[k] - 1 ? b.q_hi[k] : 127u);
-    };
-    // cell_bucket and cell_key term by term (the same values): each axis's terms once per
-    // block row instead of once per cell.
-    constexpr uint64_t kMask = (uint64_t(1) << 17) - 1;
-    const uint64_t hc = uint64_t(b.code) * kLevelPrime, kc = uint64_t(b.code & 4095u) << 51;
-    for (int32_t dx = 0; dx < b.count[0]; ++dx) {
-      const uint64_t x = static_cast<uint64_t>(wrap32(int64_t(b.cell[0]) + dx));
-      const uint64_t wx = axis_word(0, dx), hx = hc ^ (x * kTeschnerPrime1), kx = kc | (x & kMask) << 34;
-      for (int32_t dy = 0; dy < b.count[1]; ++dy) {
-        const uint64_t y = static_cast<uint64_t>(wrap32(int64_t(b.cell[1]) + dy));
-        const uint64_t wxy = wx | axis_word(1, dy), hxy = hx ^ (y * kTeschnerPrime2), kxy = kx | (y & kMask) << 17;
-        for (int32_t dz = 0; dz < b.count[2]; ++dz) {
-          const uint64_t z = static_cast<uint64_t>(wrap32(int64_t(b.cell[2]) + dz));
-          const uint32_t bucket =
-              static_cast<uint32_t>(((hxy ^ (z * kTeschnerPrime3)) * 0x9E3779B97F4A7C15ull) >> (64 - bits));
-          table.count(bucket);
-          if (e < scratch) pending[e] = {kxy | (z & kMask), wxy | axis_word(2, dz), bucket, 0u};
-          ++e;
-        }
-      }
-    }
-  }
-  // end_counting fails (overflow) whenever e exceeds the table's capacity, which the pending
-  // array matches, so every placed entry was kept.
-  if (table.end_counting()) {
-    e = 0;
-    for (int32_t i = 0; i < nhashed; ++i) {
-      const CollisionState::TetBlock& b = blocks[i];
-      const int64_t cells = int64_t(b.count[0]) * b.count[1] * b.count[2];
-      for (int64_t c = 0; c < cells; ++c, ++e) table.place(pending[e].bucket, pending[e].key, pending[e].box, i);
+  const int shift = 32 - table.bits();
+  if (total <= scratch) {
+    for (int64_t e = 0; e < total; ++e) table.count(pending[e].hash >> shift);
+    if (table.end_counting()) {
+      for (int64_t e = 0; e < total; ++e)
+        table.place(pending[e].hash >> shift, pending[e].key, pending[e].box, pending[e].item);
+    } else {
+      st.overflowed = true;
     }
   } else {
     st.overflowed = true;

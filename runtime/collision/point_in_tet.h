@@ -66,17 +66,24 @@ inline bool point_in_box_of_tet(const double* p, const double* a, const double* 
 }
 
 // The orientation part of point_in_closed_tet (no bounding-box rejection).
+// Barycentric volume i: the tet with node i replaced by p. The closed tet (of orientation o,
+// nonzero) contains p iff none of them has the sign -o. The four volumes sum exactly to the
+// tet's (for every p), so that is the same as: no two of their exact signs are opposite, and
+// not all four are zero (then o, the sign of the sum, is the sign they share; o == 0, a flat
+// tet, forces opposite signs or four zeros). This needs no fifth orientation test for o, and
+// stops at the first sign opposite to an earlier one.
 inline bool point_in_closed_tet_exact(const double* p, const double* a, const double* b,
                                       const double* c, const double* d) {
-  const int o = orient3d_sign(a, b, c, d);
-  if (o == 0) return false;
-  // Barycentric volume i: the tet with node i replaced by p. Inside the closed tet iff none of
-  // them has the sign opposite to the tet's.
-  if (orient3d_sign(a, b, c, p) == -o) return false;
-  if (orient3d_sign(a, b, p, d) == -o) return false;
-  if (orient3d_sign(a, p, c, d) == -o) return false;
-  if (orient3d_sign(p, b, c, d) == -o) return false;
-  return true;
+  int sign = orient3d_sign(a, b, c, p);
+  const int s1 = orient3d_sign(a, b, p, d);
+  if (sign * s1 < 0) return false;
+  sign = sign != 0 ? sign : s1;
+  const int s2 = orient3d_sign(a, p, c, d);
+  if (sign * s2 < 0) return false;
+  sign = sign != 0 ? sign : s2;
+  const int s3 = orient3d_sign(p, b, c, d);
+  if (sign * s3 < 0) return false;
+  return (sign != 0 ? sign : s3) != 0;
 }
 
 // Is point p inside the closed tetrahedron (a, b, c, d)? Exact (see the policy above).

@@ -12,14 +12,36 @@ void hash_tets_adaptive(const CollisionScene& scene, CollisionState& state) {
   auto inv_cell = [](const TetGridBlock& b) { return power_of_two(-b.level); };
   if (state.capacity.level_rule == LevelRule::extent) {
     detail::hash_tets_with_rule(
-        scene, state, [](const double* lo, const double* hi) { return extent_tet_block(lo, hi); }, level_code,
+        scene, state, [](const double* lo, const double* hi) __attribute__((always_inline)) { return extent_tet_block(lo, hi); }, level_code,
         inv_cell);
   } else {
     detail::hash_tets_with_rule(
-        scene, state, [](const double* lo, const double* hi) { return adaptive_tet_block(lo, hi); }, level_code,
+        scene, state, [](const double* lo, const double* hi) __attribute__((always_inline)) { return adaptive_tet_block(lo, hi); }, level_code,
         inv_cell);
   }
 }
+
+namespace {
+// The next entry of the bucket range [i, end) with the cell key `key` whose quantized box holds
+// the point (complemented point word `complement`; end if none); entries of other cells met on
+// the way are counted in `other_cells`. A separate function so that the scan, which sees most
+// candidates, runs with everything in registers.
+inline uint32_t next_box_hit(const QuantizedCellTable::Entry* entries, uint32_t i, uint32_t end, uint64_t key,
+                             uint64_t complement, int64_t& other_cells) {
+  const QuantizedCellTable::Entry* e = entries + i;
+  const QuantizedCellTable::Entry* const last = entries + end;
+  int64_t other = 0;
+  for (; e != last; ++e) {
+    if (e->key != key) {
+      ++other;
+      continue;
+    }
+    if (box_word_contains_complement(e->box, complement)) break;
+  }
+  other_cells += other;
+  return static_cast<uint32_t>(e - entries);
+}
+}  // namespace
 
 void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptive) {
   const QuantizedCellTable& table = state.table;
@@ -73,21 +95,16 @@ void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptiv
         const uint32_t bucket = cell_bucket(code[l], cx, cy, cz, bits);
         // The point's word in its own cell: an entry of this key was quantized in the same
         // cell, so the word test is the quantized box test (cell_hash.h).
-        const uint64_t word = point_word(quantize_in_cell(tx, static_cast<double>(fx)),
-                                         quantize_in_cell(ty, static_cast<double>(fy)),
-                                         quantize_in_cell(tz, static_cast<double>(fz)));
+        const uint64_t word = point_word_complement(point_word(quantize_in_cell(tx, static_cast<double>(fx)),
+                                                               quantize_in_cell(ty, static_cast<double>(fy)),
+                                                               quantize_in_cell(tz, static_cast<double>(fz))));
         ++lookups;
         const uint32_t begin = offsets[bucket], end = offsets[bucket + 1];
         int64_t other_cells = 0;  // entries of other cells sharing the bucket (rare)
-        for (uint32_t i = begin; i < end; ++i) {
-          const QuantizedCellTable::Entry& entry = entries[i];
-          if (entry.key != key) {
-            ++other_cells;
-            continue;
-          }
-          // The quantized box test: three integer operations; most candidates fail it.
-          if (!box_word_contains(entry.box, word)) continue;
-          const CollisionState::HashedTet& h = hashed[entry.item];
+        // The quantized box test: three integer operations; most candidates fail it.
+        for (uint32_t i = next_box_hit(entries, begin, end, key, word, other_cells); i < end;
+             i = next_box_hit(entries, i + 1, end, key, word, other_cells)) {
+          const CollisionState::HashedTet& h = hashed[entries[i].item];
           if (h.object == object && detail::skip_same_object(scene, v, h.tet)) continue;
           detail::test_candidate_nodes(h.nodes, x, v, h.tet, sink);
         }

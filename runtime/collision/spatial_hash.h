@@ -92,6 +92,51 @@ __attribute__((always_inline)) inline TetGridBlock adaptive_tet_block(const doub
   // computes its cell, so hashing and lookup always agree.
   const int finest = clamp_level(l0 - 3);
   const double inv = power_of_two(-finest);
+  // The usual case first, in registers: levels l0-3..l0+1 unclamped and every |x * inv| below
+  // the cell-coordinate limit, so floor_to_cell would clamp nothing and plain floors give the
+  // same cells (one magnitude test instead of six clamps).
+  {
+    double magnitude = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      magnitude = -lo[k] > magnitude ? -lo[k] : magnitude;
+      magnitude = hi[k] > magnitude ? hi[k] : magnitude;
+    }
+    if (finest == l0 - 3 && l0 + 1 <= kMaxLevel && magnitude * inv < static_cast<double>(kMaxCellCoordinate)) {
+      auto floor_unclamped = [](double t) {
+        const int64_t i = static_cast<int64_t>(t);  // truncates toward zero; |t| < 2^40
+        return i - static_cast<int64_t>(t < static_cast<double>(i));
+      };
+      int64_t f_lo[3], f_hi[3];
+      for (int k = 0; k < 3; ++k) {
+        f_lo[k] = floor_unclamped(lo[k] * inv);
+        f_hi[k] = floor_unclamped(hi[k] * inv);
+      }
+      auto cells_at = [&](int s) {
+        return ((f_hi[0] >> s) - (f_lo[0] >> s) + 1) * ((f_hi[1] >> s) - (f_lo[1] >> s) + 1) *
+               ((f_hi[2] >> s) - (f_lo[2] >> s) + 1);
+      };
+      // cells_at never grows with s (each cell's parent covers it), so the first s with fewer
+      // than eight cells is found by testing s = 3 (level l0, the usual answer) first and then
+      // only the finer shifts that can still be it: the same level as a scan from s = 0. If
+      // neither s = 3 nor s = 4 gives fewer than eight: l0 when it gives exactly 8, else l0 + 1
+      // (at most 2 cells per axis there), as in the general path below.
+      int s = 4;
+      if (cells_at(3) < 8) {
+        s = 3;
+        while (s > 0 && cells_at(s - 1) < 8) --s;
+      } else if (!(cells_at(4) < 8) && cells_at(3) <= 8) {
+        s = 3;
+      }
+      TetGridBlock b;
+      b.level = finest + s;
+      for (int k = 0; k < 3; ++k) {
+        b.lowest[k] = f_lo[k] >> s;
+        b.count[k] = (f_hi[k] >> s) - b.lowest[k] + 1;
+      }
+      b.cells = b.count[0] * b.count[1] * b.count[2];
+      return b;
+    }
+  }
   int64_t c_lo[3], c_hi[3];
   bool clamped = false;
   for (int k = 0; k < 3; ++k) {

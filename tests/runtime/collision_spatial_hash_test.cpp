@@ -18,6 +18,7 @@
 
 #include "common/error.h"
 #include "runtime/collision/collision_world.h"
+#include "runtime/collision/detect_common.h"
 #include "runtime/collision/point_in_tet.h"
 #include "runtime/collision/spatial_hash.h"
 #include "tools/collision_scenes.h"
@@ -476,16 +477,13 @@ TEST(CollisionSpatialHash, MixedSizesSceneHashesCoarseTetsAtTheContact) {
   struct Count {
     int64_t coarse = 0, coarse_cells = 0, fine = 0;
   };
+  auto is_coarse = [&](const CollisionState& st, int32_t item) {
+    return extent[static_cast<size_t>(st.hashed[static_cast<size_t>(item)].tet)] > 2.0 * smallest;
+  };
   auto count = [&](const CollisionState& st, Count& c) {
-    for (int32_t i = 0; i < st.nhashed; ++i) {
-      const CollisionState::TetBlock& b = st.blocks[static_cast<size_t>(i)];
-      if (extent[static_cast<size_t>(st.hashed[static_cast<size_t>(i)].tet)] > 2.0 * smallest) {
-        ++c.coarse;
-        c.coarse_cells += int64_t(b.count[0]) * b.count[1] * b.count[2];
-      } else {
-        ++c.fine;
-      }
-    }
+    for (int32_t i = 0; i < st.nhashed; ++i) ++(is_coarse(st, i) ? c.coarse : c.fine);
+    // The cells of the coarse tets: their entries in the table (one per cell).
+    for (int32_t e = 0; e < st.table.size(); ++e) c.coarse_cells += is_coarse(st, st.table.entries()[e].item);
   };
   Count a, u;
   std::vector<MatrixX3d> x;
@@ -543,6 +541,9 @@ TEST(CollisionSpatialHash, QuantizedBoxTestIsConservative) {
     }
     if (!in_block) continue;
     const bool pass = box_word_contains(box_word, point_word(q[0], q[1], q[2]));
+    // The lookup's form of the test (complemented point word) gives the same answer.
+    ASSERT_EQ(box_word_contains_complement(box_word, point_word_complement(point_word(q[0], q[1], q[2]))), pass)
+        << "trial " << trial;
     if (inside) {
       ASSERT_TRUE(pass) << "trial " << trial;
     }
@@ -613,18 +614,19 @@ TEST(CollisionSpatialHash, ClustersPartitionTheMeshAndBoundTheirTets) {
   }
 }
 
-// A tiny fine grid (the region's cell grows until it fits) and one bucket per many entries
-// (long buckets with entries of other cells) stay exact.
+// A tiny fine grid (the region's cell grows until it fits; 27 cells = one cell and its margin
+// per axis) and one bucket per many entries (long buckets with entries of other cells) stay
+// exact.
 TEST(CollisionSpatialHash, ExactWithTinyGridAndCrowdedBuckets) {
   const Scene scene = collision_scenes::make_named_scene("tubes-crossing");
   const CollisionScene cs = collision_scenes::make_scene(scene);
   CollisionCapacity tiny;
-  tiny.max_grid_cells = 8;
+  tiny.max_grid_cells = 27;
   tiny.entries_per_bucket = 64;
   CollisionState st = make_collision_state(cs, collision_scenes::rest_pointers(scene), tiny);
   CollisionState brute = make_collision_state(cs, collision_scenes::rest_pointers(scene));
   std::vector<MatrixX3d> x;
-  int with_contact = 0;
+  int with_contact = 0, with_region = 0;
   for (int f = 0; f < scene.frames; ++f) {
     scene.pose(f, x);
     const auto p = pointers(x);
@@ -632,11 +634,29 @@ TEST(CollisionSpatialHash, ExactWithTinyGridAndCrowdedBuckets) {
     with_contact += brute.ncontact > 0;
     for (Method m : {Method::adaptive_hash, Method::uniform_hash}) {
       detect(cs, st, p.data(), m);
-      EXPECT_LE(st.stats.roi_cell_mm > 0 ? st.fine_dims[0] * st.fine_dims[1] * st.fine_dims[2] : 0, 8);
+      with_region += st.stats.roi_cell_mm > 0;
+      EXPECT_LE(st.stats.roi_cell_mm > 0 ? st.fine_dims[0] * st.fine_dims[1] * st.fine_dims[2] : 0, 27);
       EXPECT_EQ(contact_set(st), contact_set(brute)) << method_name(m) << " frame " << f;
     }
   }
   EXPECT_GT(with_contact, 0);
+  EXPECT_GT(with_region, 0);  // the region of interest was used, on its one-cell grid
+}
+
+// The per-tet culling's lane-wise min / max of packed node cells (SSE2 where available)
+// equals the portable version, on random 15-bit lanes with the validity flag lane.
+TEST(CollisionSpatialHash, PackedNodeMinMaxMatchesPortable) {
+  std::srand(11);
+  auto lane = [] { return static_cast<uint64_t>(std::rand() % 32768); };
+  auto node = [&] { return lane() | lane() << 16 | lane() << 32 | static_cast<uint64_t>(std::rand() % 2) << 48; };
+  for (int trial = 0; trial < 100000; ++trial) {
+    const uint64_t a = node(), b = node(), c = node(), d = node();
+    uint64_t lo = 0, hi = 0, lo_ref = 0, hi_ref = 0;
+    detail::packed_min_max(a, b, c, d, lo, hi);
+    detail::packed_min_max_portable(a, b, c, d, lo_ref, hi_ref);
+    ASSERT_EQ(lo, lo_ref) << trial;
+    ASSERT_EQ(hi, hi_ref) << trial;
+  }
 }
 
 TEST(CollisionSpatialHash, BadSceneInputIsRejected) {
