@@ -5,7 +5,7 @@
 // patch, runtime/local_patch.h), which is what the patch approximates.
 //
 //   vessel-bench haptic [--json FILE] [--dt S] [--budget-us US] [--data DIR] [--aorta PACKAGE] [--no-aorta]
-//                       [--warm-start]
+//                       [--warm-start] [--patch-capacity F] [--patch-resync F]
 //
 // Runs, each alone over the whole probe (timing), then the two MM-Model runs side by side
 // (error, untimed):
@@ -143,10 +143,18 @@ double mm_error(const Model& model, const Model& reference, double dt, Run& mm) 
   return largest;
 }
 
+// Overrides of the defaults, for experiments (negative = the default).
+struct Overrides {
+  bool warm_start = false;
+  double patch_capacity = -1, patch_resync = -1;
+};
+
 VesselReport run_vessel(const std::string& vessel, const Package& package, double dt, double budget_us,
-                        bool warm_start) {
+                        const Overrides& overrides) {
   runtime::ModelOptions options = scenes::scene_model_options();
-  options.cg_warm_start = warm_start;
+  options.cg_warm_start = overrides.warm_start;
+  if (overrides.patch_capacity >= 0) options.mm.local_patch.max_awake_fraction = overrides.patch_capacity;
+  if (overrides.patch_resync >= 0) options.mm.local_patch.resync_load_fraction = overrides.patch_resync;
   options.build_volume_ms = false;  // not part of this report (2-10 ms per update)
   const Model model = runtime::build_model(package, options, vessel);
   runtime::ModelOptions full = options;
@@ -209,7 +217,8 @@ int run_haptic(int argc, char** argv) {
   CLI::App app{"vessel-bench haptic: the runtime under a trainer's probe (press, tremor, slide, push, release)"};
   std::string json_path, aorta_package, data_dir = VESSEL_BENCH_SHARED_DATA_DIR;
   double dt = 1e-3, budget_us = 1000.0;
-  bool no_aorta = false, warm_start = false;
+  bool no_aorta = false;
+  Overrides overrides;
   app.add_option("--json", json_path, "write the figures as JSON");
   app.add_option("--dt", dt, "time step of an update, s")->check(CLI::Range(1e-5, 0.1));
   app.add_option("--budget-us", budget_us, "real-time budget per update, us (default 1000: a 1 kHz haptic loop)")
@@ -217,7 +226,13 @@ int run_haptic(int argc, char** argv) {
   app.add_option("--data", data_dir, "folder holding vmtk/aorta-surface.stl");
   app.add_option("--aorta", aorta_package, "use this aorta package instead of prepping the STL");
   app.add_flag("--no-aorta", no_aorta, "only the artificial vessel");
-  app.add_flag("--warm-start", warm_start, "implicit Euler: start CG from the previous step's solution");
+  app.add_flag("--warm-start", overrides.warm_start, "implicit Euler: start CG from the previous step's solution");
+  app.add_option("--patch-capacity", overrides.patch_capacity,
+                 "MM local patch: largest awake fraction before the full step (default: MMOptions)")
+      ->check(CLI::Range(0.0, 1.0));
+  app.add_option("--patch-resync", overrides.patch_resync,
+                 "MM local patch: load change that wakes every node, fraction (default: MMOptions)")
+      ->check(CLI::NonNegativeNumber);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -226,7 +241,7 @@ int run_haptic(int argc, char** argv) {
   try {
     std::vector<VesselReport> reports;
     std::fprintf(stderr, "artificial vessel...\n");
-    reports.push_back(run_vessel("artificial", scenes::artificial_vessel_package(), dt, budget_us, warm_start));
+    reports.push_back(run_vessel("artificial", scenes::artificial_vessel_package(), dt, budget_us, overrides));
     std::string aorta_note = "ok";
     if (!no_aorta) {
       std::optional<Package> aorta;
@@ -245,7 +260,7 @@ int run_haptic(int argc, char** argv) {
       }
       if (aorta) {
         aorta->material = scenes::scene_material();  // the same constants as the artificial vessel
-        reports.push_back(run_vessel("aorta", *aorta, dt, budget_us, warm_start));
+        reports.push_back(run_vessel("aorta", *aorta, dt, budget_us, overrides));
       }
     } else {
       aorta_note = "skipped: --no-aorta";
