@@ -409,29 +409,6 @@ bool jacobian_is_stale(const CenterlineModel& model, const CenterlineState& stat
   return false;
 }
 
-// y = K w over the nodes' block rows (symmetric block profile product), K = solver_stiffness.
-void stiffness_product(const CenterlineState& state, const double* w, double* y) {
-  const double* k = state.solver_stiffness.data();
-  const int32_t* first = state.slot_first.data();
-  const int32_t* start = state.slot_start.data();
-  for (int32_t q = 0; q < 3 * state.nslot; ++q) y[q] = 0.0;
-  for (int32_t r = 0; r < state.nslot; ++r) {
-    const double* b = k + 9 * start[r];
-    const double w0 = w[3 * r], w1 = w[3 * r + 1], w2 = w[3 * r + 2];
-    for (int32_t c = first[r]; c < r; ++c, b += 9) {
-      y[3 * r] += b[0] * w[3 * c] + b[1] * w[3 * c + 1] + b[2] * w[3 * c + 2];
-      y[3 * r + 1] += b[3] * w[3 * c] + b[4] * w[3 * c + 1] + b[5] * w[3 * c + 2];
-      y[3 * r + 2] += b[6] * w[3 * c] + b[7] * w[3 * c + 1] + b[8] * w[3 * c + 2];
-      y[3 * c] += b[0] * w0 + b[3] * w1 + b[6] * w2;
-      y[3 * c + 1] += b[1] * w0 + b[4] * w1 + b[7] * w2;
-      y[3 * c + 2] += b[2] * w0 + b[5] * w1 + b[8] * w2;
-    }
-    y[3 * r] += b[0] * w0 + b[1] * w1 + b[2] * w2;
-    y[3 * r + 1] += b[3] * w0 + b[4] * w1 + b[5] * w2;
-    y[3 * r + 2] += b[6] * w0 + b[7] * w1 + b[8] * w2;
-  }
-}
-
 }  // namespace
 
 void advance_centerline_implicit(const CenterlineModel& model, CenterlineState& state, double h) {
@@ -471,27 +448,24 @@ void advance_centerline_implicit(const CenterlineModel& model, CenterlineState& 
 
   // Forces at x_n, then the right-hand side:
   //   backward Euler: (M (1 + h d) + h² K) v+ = M v + h f
-  //   BDF2:           (M (1 + h' d) + h'² K) v+ = M v̂ + h' (f − K (x − x₋)/3),  v̂ = (4 v − v₋)/3
-  // (K linearises f about x_n: f(x+) ≈ f − K (x+ − x_n), x+ − x_n = (x − x₋)/3 + h' v+).
+  //   BDF2:           (M (1 + h' d) + h'² K) v+ = M v̂ + h' (f − K w),  v̂ = (4 v − v₋)/3, w = (x − x₋)/3
+  // (K linearises f about x_n: f(x+) ≈ f − K (x+ − x_n), x+ − x_n = w + h' v+). With
+  // A = M (1 + h' d) + h'² K, the matrix factorized, h' K w = (A − M (1 + h' d)) w / h', so
+  //   v+ = A⁻¹ (M v̂ + h' f + M (1 + h' d) w / h') − w / h'
+  // the same step without the product K w (exact algebra; the result differs by round-off).
   centerline_forces(model, state);
   const double* f = state.force.data();
   double* rhs = state.solver_rhs.data();
-  double* kw = state.stiffness_times_velocity.data();  // scratch, per block row
-  if (bdf2) {
-    for (int32_t i = 0; i < nnode; ++i) {
-      const int32_t si = slot[i];
-      if (si < 0) continue;
-      for (int k = 0; k < 3; ++k) rhs[3 * si + k] = (x[3 * i + k] - xp[3 * i + k]) / 3.0;
-    }
-    stiffness_product(state, rhs, kw);
-  }
+  const double inv_hp = 1.0 / hp;
   for (int32_t i = 0; i < nnode; ++i) {
     const int32_t si = slot[i];
     if (si < 0) continue;
     const double m = 1.0 / state.node_inv_mass[i];
+    const double md = m * (1.0 + hp * model.damping_per_s);  // the diagonal of A's mass part
     for (int k = 0; k < 3; ++k) {
       const int32_t q = 3 * i + k;
-      rhs[3 * si + k] = bdf2 ? m * (4.0 * v[q] - vp[q]) / 3.0 + hp * (f[q] - kw[3 * si + k]) : m * v[q] + h * f[q];
+      rhs[3 * si + k] = bdf2 ? m * (4.0 * v[q] - vp[q]) / 3.0 + hp * f[q] + md * ((x[q] - xp[q]) / 3.0) * inv_hp
+                             : m * v[q] + h * f[q];
     }
   }
   kernels::block_profile_ldlt_solve(state.nslot, state.slot_first.data(), state.slot_start.data(),
@@ -501,10 +475,11 @@ void advance_centerline_implicit(const CenterlineModel& model, CenterlineState& 
     if (si < 0) continue;
     for (int k = 0; k < 3; ++k) {
       const int32_t q = 3 * i + k;
-      const double x_base = bdf2 ? (4.0 * x[q] - xp[q]) / 3.0 : x[q];
+      const double w = (x[q] - xp[q]) / 3.0;
+      const double x_base = bdf2 ? x[q] + w : x[q];
       xp[q] = x[q];
       vp[q] = v[q];
-      v[q] = rhs[3 * si + k];
+      v[q] = bdf2 ? rhs[3 * si + k] - w * inv_hp : rhs[3 * si + k];
       x[q] = x_base + hp * v[q];
     }
   }

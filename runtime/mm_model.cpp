@@ -341,6 +341,10 @@ CenterlineModel build_centerline_model(const Package& package, const MMOptions& 
   m.spoke_r_sin_beta0.resize(nspoke);
   m.spoke_inv_room0.resize(nspoke);
   m.vertex_spoke.resize(nvert);
+  // Axis g's spokes are [axis_spoke_offsets[g], axis_spoke_offsets[g + 1]) (sorted by axis above).
+  m.axis_spoke_offsets = VectorXi::Zero(m.naxis + 1);
+  for (int32_t s = 0; s < nspoke; ++s) ++m.axis_spoke_offsets[spoke_axis_pkg[s] + 1];
+  for (int32_t g = 0; g < m.naxis; ++g) m.axis_spoke_offsets[g + 1] += m.axis_spoke_offsets[g];
   MatrixX3d rest_rebuilt(nvert, 3);
   std::vector<double> spoke_phi(nspoke);
   double mean_radius = m.radius.mean();
@@ -559,10 +563,12 @@ CenterlineState make_centerline_state(const CenterlineModel& model) {
   s.axis_k.setZero(model.naxis, 3);
   s.axis_rotation.setZero(model.naxis, 9);
   s.surface_base.setZero(model.nvert, 3);
-  s.spoke_coef_tn.setZero(model.nspoke);
-  s.spoke_coef_tb.setZero(model.nspoke);
-  s.spoke_coef_t.setZero(model.nspoke);
+  s.spoke_end_x.setZero(model.nspoke);
+  s.spoke_end_y.setZero(model.nspoke);
+  s.spoke_end_z.setZero(model.nspoke);
+  s.spoke_small_change.setZero(model.nspoke);
   s.spoke_respaced.assign(model.nspoke, 0);
+  s.line_scan.setZero(7, model.nline > 0 ? model.line_offsets[model.nline] : 0);
   s.node_slot.setConstant(nnode, -1);
   s.slot_first.setZero(nnode);
   s.slot_start.setZero(nnode + 1);

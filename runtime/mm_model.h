@@ -189,6 +189,7 @@ struct CenterlineModel {
   int32_t nspoke = 0;
   VectorXi spoke_vertex;   // surface node C (nspoke)
   VectorXi spoke_axis;     // axis of the spoke (nspoke)
+  VectorXi axis_spoke_offsets;  // axis g's spokes: [offsets[g], offsets[g + 1]) (naxis + 1)
   MatrixX3d spoke_basic;   // eq. (2) coefficients r(cos θ, sin θ cos az, sin θ sin az) (nspoke x 3)
   VectorXd spoke_r;        // |BC| at rest, mm (nspoke)
   VectorXd spoke_cos_phi;  // azimuth of the spoke around the rest tangent frame (nspoke)
@@ -276,8 +277,18 @@ struct CenterlineState {
   MatrixX9dMM axis_rotation;  // rotation since rest of the frame the mechanism uses, row-major (naxis x 9)
 
   MatrixX3d surface_base;   // reconstruction of the surface from the centerline, mm (nvert x 3)
-  VectorXd spoke_coef_tn, spoke_coef_tb, spoke_coef_t;  // scratch: advanced spoke in its axis frame, mm (nspoke each)
+  // Scratch of the advanced reconstruction, spoke order: the spoke's end C by the small-change
+  // formula, mm, and 1.0 where that formula holds (|delta| < 0.1, |beta| <= pi/2), else 0.0
+  // (the end then comes from the full kernel). Doubles, so that the loop vectorises. (nspoke each)
+  VectorXd spoke_end_x, spoke_end_y, spoke_end_z, spoke_small_change;
   std::vector<uint8_t> spoke_respaced;  // 1 if the last reconstruction re-spaced this spoke (nspoke)
+  // Scratch of the crossing scan, one column per entry j of the flat surface-line arrays
+  // (line_offsets[nline] <= nspoke columns): rows 0-2 the hub B of the entry, rows 3-5 its
+  // spoke's end C (copies of position and surface_base, contiguous so that the pair test
+  // vectorises), row 6 = 1.0 when the pair (j, j + 1) may cross (it passes the cheap necessary
+  // test of kernels::spokes_cross with a round-off margin), else 0.0: only those pairs get the
+  // full test. mm (7 x line_offsets[nline])
+  Eigen::Matrix<double, 7, Eigen::Dynamic, Eigen::RowMajor> line_scan;
 
   // Switching.
   bool global_mode = false;  // the last step's force was above the threshold

@@ -7,6 +7,16 @@
 #include "runtime/deformable_centerline.h"
 #include "runtime/kernels/spoke_reconstruction.h"
 
+// The two flat loops below (spoke ends, crossing candidates) also get an AVX2 clone, chosen at
+// load time (GCC/Clang function multi-versioning, x86-64 ELF only): 4 doubles per instruction
+// instead of SSE2's 2. No FMA in that clone (the target is avx2 alone), so both clones perform
+// the same IEEE operations and give the same bits on every machine.
+#if defined(__x86_64__) && defined(__ELF__) && (defined(__GNUC__) || defined(__clang__))
+#define VESSEL_AVX2_CLONE __attribute__((target_clones("avx2", "default")))
+#else
+#define VESSEL_AVX2_CLONE
+#endif
+
 namespace vessel::runtime {
 
 namespace {
@@ -18,6 +28,46 @@ inline Vec3 row3(const M& m, Eigen::Index i) { return Vec3(m(i, 0), m(i, 1), m(i
 
 inline void set_row(MatrixX3d& m, Eigen::Index i, const Vec3& v) {
   m(i, 0) = v[0]; m(i, 1) = v[1]; m(i, 2) = v[2];
+}
+
+// One axis's frame for the advanced reconstruction: hub B, tangent frame (t, tn, tb) and the bend
+// (kn, kb, bend = pi − theta_i) of kernels::angular_room.
+struct AxisFrame {
+  double hub[3], t[3], tn[3], tb[3];
+  double kn, kb, bend;
+};
+
+// kernels::spoke_advanced_small_change for a run of n spokes of one axis, written as one loop
+// over flat arrays (restrict: nothing aliases) so that it vectorises: the same operations in the
+// same order as the kernel applied to B + coef_n tn + coef_b tb + coef_t t, so the result is
+// the same to the last bit. small[i] = 1.0 where the formula holds (|delta| < 0.1 and
+// |beta0 ratio| <= pi/2), else 0.0 (the caller then uses the full kernel).
+VESSEL_AVX2_CLONE void advanced_small_change_run(int32_t n, const AxisFrame& f, const double* __restrict cos_phi,
+                               const double* __restrict sin_phi, const double* __restrict inv_room0,
+                               const double* __restrict beta0, const double* __restrict rc0,
+                               const double* __restrict rs0, double* __restrict end_x, double* __restrict end_y,
+                               double* __restrict end_z, double* __restrict small) {
+  constexpr double i6 = 1.0 / 6, i20 = 1.0 / 20, i42 = 1.0 / 42, i12 = 1.0 / 12, i30 = 1.0 / 30;
+  const double kn = f.kn, kb = f.kb, bend = f.bend;
+  const double bx = f.hub[0], by = f.hub[1], bz = f.hub[2];
+  const double tx = f.t[0], ty = f.t[1], tz = f.t[2];
+  const double nx = f.tn[0], ny = f.tn[1], nz = f.tn[2];
+  const double mx = f.tb[0], my = f.tb[1], mz = f.tb[2];
+  for (int32_t i = 0; i < n; ++i) {
+    const double ratio = (kernels::kSpokePi - bend * (cos_phi[i] * kn + sin_phi[i] * kb)) * inv_room0[i];
+    const double delta = beta0[i] * (ratio - 1.0);
+    const double d2 = delta * delta;
+    const double sd = delta * (1.0 - d2 * i6 * (1.0 - d2 * i20 * (1.0 - d2 * i42)));
+    const double cd = 1.0 - 0.5 * d2 * (1.0 - d2 * i12 * (1.0 - d2 * i30));
+    const double radial = rc0[i] * cd - rs0[i] * sd;
+    const double cn = radial * cos_phi[i];
+    const double cb = radial * sin_phi[i];
+    const double ct = rs0[i] * cd + rc0[i] * sd;
+    end_x[i] = bx + cn * nx + cb * mx + ct * tx;
+    end_y[i] = by + cn * ny + cb * my + ct * ty;
+    end_z[i] = bz + cn * nz + cb * mz + ct * tz;
+    small[i] = (std::abs(delta) < 0.1 ? 1.0 : 0.0) * (std::abs(beta0[i] * ratio) <= 0.5 * kernels::kSpokePi ? 1.0 : 0.0);
+  }
 }
 
 inline Vec3 unit_or(const Vec3& v, const Vec3& fallback) {
@@ -87,59 +137,53 @@ void reconstruct_surface(const CenterlineModel& model, CenterlineState& state, R
     state.last_respaced = 0;
     return;
   }
-  // Spokes are sorted by axis: the axis data is loaded once per run of spokes. Two passes per
-  // run, each a plain loop over contiguous arrays that the compiler vectorises: (1) the spoke's
-  // coordinates (tn, tb, t) in its axis frame, by the small-change rotation (valid for
-  // |delta| < 0.1, the common case); (2) the rare spokes outside it again with the full
-  // kernels::spoke_advanced; then the frame is applied and the node written.
-  double* coef_n = state.spoke_coef_tn.data();
-  double* coef_b = state.spoke_coef_tb.data();
-  double* coef_t = state.spoke_coef_t.data();
+  // Spokes are sorted by axis: the axis data is loaded once per run of spokes. Pass 1 per run is
+  // one loop over contiguous arrays that the compiler vectorises (advanced_small_change_run):
+  // the spoke's coordinates (tn, tb, t) in its axis frame by the small-change rotation (valid
+  // for |delta| < 0.1, the common case), then its end C = hub + frame x coordinates, and a flag
+  // where the formula holds. Pass 2 scatters the ends to the surface nodes and computes the rare
+  // flagged spokes again with the full kernels::spoke_advanced.
   const double* cos_phi = model.spoke_cos_phi.data();
   const double* sin_phi = model.spoke_sin_phi.data();
   const double* inv_room0 = model.spoke_inv_room0.data();
   const double* beta0 = model.spoke_beta0.data();
   const double* rc0 = model.spoke_r_cos_beta0.data();
   const double* rs0 = model.spoke_r_sin_beta0.data();
-  constexpr double i6 = 1.0 / 6, i20 = 1.0 / 20, i42 = 1.0 / 42, i12 = 1.0 / 12, i30 = 1.0 / 30;
-  int32_t s = 0;
-  while (s < model.nspoke) {
-    const int32_t g = model.spoke_axis[s];
-    int32_t end = s;
-    while (end < model.nspoke && model.spoke_axis[end] == g) ++end;
-    const Vec3 hub = row3(state.position, model.axis_atoms(g, 0));
+  double* end_x = state.spoke_end_x.data();
+  double* end_y = state.spoke_end_y.data();
+  double* end_z = state.spoke_end_z.data();
+  double* small = state.spoke_small_change.data();
+  for (int32_t g = 0; g < model.naxis; ++g) {
+    const int32_t s = model.axis_spoke_offsets[g], end = model.axis_spoke_offsets[g + 1];
+    const int32_t hub_atom = model.axis_atoms(g, 0);
+    AxisFrame frame;
+    for (int c = 0; c < 3; ++c) {
+      frame.hub[c] = state.position(hub_atom, c);
+      frame.t[c] = state.axis_t(g, c);
+      frame.tn[c] = state.axis_tn(g, c);
+    }
+    const Vec3 tb = Vec3(frame.t[0], frame.t[1], frame.t[2]).cross(Vec3(frame.tn[0], frame.tn[1], frame.tn[2]));
+    for (int c = 0; c < 3; ++c) frame.tb[c] = tb[c];
+    frame.kn = state.axis_k(g, 0);
+    frame.kb = state.axis_k(g, 1);
+    frame.bend = state.axis_k(g, 2);
+    advanced_small_change_run(end - s, frame, cos_phi + s, sin_phi + s, inv_room0 + s, beta0 + s, rc0 + s, rs0 + s,
+                              end_x + s, end_y + s, end_z + s, small + s);
+  }
+  for (int32_t i = 0; i < model.nspoke; ++i) {
+    const int32_t v = model.spoke_vertex[i];
+    if (small[i] != 0.0) {
+      state.surface_base(v, 0) = end_x[i];
+      state.surface_base(v, 1) = end_y[i];
+      state.surface_base(v, 2) = end_z[i];
+      continue;
+    }
+    const int32_t g = model.spoke_axis[i];
     const Vec3 t = row3(state.axis_t, g), tn = row3(state.axis_tn, g);
-    const Vec3 tb = t.cross(tn);
-    const double kn = state.axis_k(g, 0), kb = state.axis_k(g, 1), bend = state.axis_k(g, 2);
-    int32_t outside = 0;  // any spoke of the run outside the small-change formula's range
-    for (int32_t i = s; i < end; ++i) {
-      const double ratio = (kernels::kSpokePi - bend * (cos_phi[i] * kn + sin_phi[i] * kb)) * inv_room0[i];
-      const double delta = beta0[i] * (ratio - 1.0);
-      const double d2 = delta * delta;
-      const double sd = delta * (1.0 - d2 * i6 * (1.0 - d2 * i20 * (1.0 - d2 * i42)));
-      const double cd = 1.0 - 0.5 * d2 * (1.0 - d2 * i12 * (1.0 - d2 * i30));
-      const double radial = rc0[i] * cd - rs0[i] * sd;
-      coef_n[i] = radial * cos_phi[i];
-      coef_b[i] = radial * sin_phi[i];
-      coef_t[i] = rs0[i] * cd + rc0[i] * sd;
-      outside |= int32_t(!(std::abs(delta) < 0.1)) | int32_t(std::abs(beta0[i] * ratio) > 0.5 * kernels::kSpokePi);
-    }
-    if (outside) {
-      for (int32_t i = s; i < end; ++i) {
-        const double ratio = (kernels::kSpokePi - bend * (cos_phi[i] * kn + sin_phi[i] * kb)) * inv_room0[i];
-        const double delta = beta0[i] * (ratio - 1.0);
-        if (std::abs(delta) < 0.1 && std::abs(beta0[i] * ratio) <= 0.5 * kernels::kSpokePi) continue;
-        const Vec3 c = kernels::spoke_advanced(Vec3::Zero(), Vec3::UnitZ(), Vec3::UnitX(), Vec3::UnitY(),
-                                               model.spoke_r[i], cos_phi[i], sin_phi[i], beta0[i], inv_room0[i],
-                                               kn, kb, bend);
-        coef_n[i] = c[0];
-        coef_b[i] = c[1];
-        coef_t[i] = c[2];
-      }
-    }
-    for (int32_t i = s; i < end; ++i)
-      set_row(state.surface_base, model.spoke_vertex[i], hub + coef_n[i] * tn + coef_b[i] * tb + coef_t[i] * t);
-    s = end;
+    const Vec3 c = kernels::spoke_advanced(Vec3::Zero(), Vec3::UnitZ(), Vec3::UnitX(), Vec3::UnitY(), model.spoke_r[i],
+                                           cos_phi[i], sin_phi[i], beta0[i], inv_room0[i], state.axis_k(g, 0),
+                                           state.axis_k(g, 1), state.axis_k(g, 2));
+    set_row(state.surface_base, v, row3(state.position, model.axis_atoms(g, 0)) + c[0] * tn + c[1] * t.cross(tn) + c[2] * t);
   }
   if (respace) {
     respace_crossed_spokes(model, state);
@@ -176,22 +220,86 @@ int32_t count_spoke_crossings(const CenterlineModel& model, const Eigen::Ref<con
   return count;
 }
 
+namespace {
+
+// Copies the hubs and spoke ends of the line entries [from, to) into state.line_scan.
+void gather_line_entries(const CenterlineModel& model, CenterlineState& state, int32_t from, int32_t to) {
+  const double* x = state.position.data();  // row-major (n x 3)
+  const double* c = state.surface_base.data();
+  const int32_t* hub = model.line_hub.data();
+  const int32_t* vertex = model.line_vertex.data();
+  double* scan = state.line_scan.data();
+  const Eigen::Index n = state.line_scan.cols();
+  for (int32_t j = from; j < to; ++j) {
+    const double* b = x + 3 * hub[j];
+    const double* e = c + 3 * vertex[j];
+    for (int k = 0; k < 3; ++k) {
+      scan[k * n + j] = b[k];
+      scan[(3 + k) * n + j] = e[k];
+    }
+  }
+}
+
+// Marks the pairs (j, j + 1), j in [0, n), that may cross: different hubs and (C2 − C1)·(B2 − B1)
+// below a round-off margin (flag 1.0, else 0.0). kernels::spokes_cross rejects every pair whose
+// product is >= 0; the differences here are the kernel's bit for bit and only the order of the
+// three-term sum may differ, by at most ~2 ulp of |p0| + |p1| + |p2|, far below the margin (1e-12
+// of that sum), so every pair the kernel can accept is marked and a scan over the marked pairs
+// finds exactly the crossings of the full scan. One loop over contiguous arrays (vectorised).
+VESSEL_AVX2_CLONE void mark_crossing_candidates(
+    int32_t n, const double* __restrict bx, const double* __restrict by, const double* __restrict bz,
+    const double* __restrict cx, const double* __restrict cy, const double* __restrict cz,
+    const int32_t* __restrict hub, double* __restrict candidate) {
+  for (int32_t j = 0; j < n; ++j) {
+    const double p0 = (cx[j + 1] - cx[j]) * (bx[j + 1] - bx[j]);
+    const double p1 = (cy[j + 1] - cy[j]) * (by[j + 1] - by[j]);
+    const double p2 = (cz[j + 1] - cz[j]) * (bz[j + 1] - bz[j]);
+    const double margin = 1e-12 * (std::abs(p0) + std::abs(p1) + std::abs(p2));
+    // NaN: a candidate, the kernel decides.
+    candidate[j] = (hub[j] != hub[j + 1] ? 1.0 : 0.0) * (p0 + p1 + p2 >= margin ? 0.0 : 1.0);
+  }
+}
+
+// The same for the pairs [from, to) of the line arrays, from state.line_scan.
+void mark_crossing_candidates(const CenterlineModel& model, CenterlineState& state, int32_t from, int32_t to) {
+  if (from >= to) return;
+  double* scan = state.line_scan.data();
+  const Eigen::Index n = state.line_scan.cols();
+  mark_crossing_candidates(to - from, scan + from, scan + n + from, scan + 2 * n + from, scan + 3 * n + from,
+                           scan + 4 * n + from, scan + 5 * n + from, model.line_hub.data() + from, scan + 6 * n + from);
+}
+
+}  // namespace
+
 int32_t respace_crossed_spokes(const CenterlineModel& model, CenterlineState& state) {
   std::fill(state.spoke_respaced.begin(), state.spoke_respaced.end(), uint8_t(0));
   int32_t first_scan_crossings = 0, respaced = 0, left = 0;
   const MatrixX3d& atoms = state.position;
   MatrixX3d& surface = state.surface_base;
+  // One pass over every consecutive pair of a line marks the few that may cross; the scans below
+  // test only those (and re-mark the pairs a re-spacing changed), so they find what the full scan
+  // finds.
+  const int32_t nentry = model.nline > 0 ? model.line_offsets[model.nline] : 0;
+  gather_line_entries(model, state, 0, nentry);
+  if (nentry > 1) mark_crossing_candidates(model, state, 0, nentry - 1);  // the last pair of a line is never used
+  const Eigen::Index scan_cols = state.line_scan.cols();
+  const double* candidate = state.line_scan.data() + 6 * scan_cols;
   for (int32_t l = 0; l < model.nline; ++l) {
     const int32_t begin = model.line_offsets[l], end = model.line_offsets[l + 1];
     const int32_t* q = model.line_spokes.data() + begin;
     const int32_t len = end - begin;
+    const double* cand = candidate + begin;
+    // A line without a marked pair has no crossing: nothing to scan (most lines).
+    bool any = false;
+    for (int32_t k = 0; k + 1 < len; ++k) any |= cand[k] != 0.0;
+    if (!any) continue;
     bool ever_changed = false;
     int32_t line_crossings = 0;
     for (int pass = 0; pass < 8; ++pass) {
       bool changed = false;
       int32_t k = 0;
       while (k + 1 < len) {
-        if (!pair_crosses(model, atoms, surface, begin + k, begin + k + 1)) { ++k; continue; }
+        if (cand[k] == 0.0 || !pair_crosses(model, atoms, surface, begin + k, begin + k + 1)) { ++k; continue; }
         if (pass == 0) ++line_crossings;
         // V1 = q[k0]: the first spoke of the crossing pair; on a retry (the chord from V1 still
         // crosses) V1 backs off by one more spoke per pass. Its crossing partner q[k+1] is
@@ -211,6 +319,8 @@ int32_t respace_crossed_spokes(const CenterlineModel& model, CenterlineState& st
           set_row(surface, model.line_vertex[begin + i], c1 + f * (c2 - c1));
           if (!state.spoke_respaced[q[i]]) { state.spoke_respaced[q[i]] = 1; ++respaced; }
         }
+        gather_line_entries(model, state, begin + k0 + 1, begin + m);  // the moved ends
+        mark_crossing_candidates(model, state, begin + k0, begin + m);  // the pairs they belong to
         changed = true;
         k = m;
       }
@@ -223,7 +333,7 @@ int32_t respace_crossed_spokes(const CenterlineModel& model, CenterlineState& st
       continue;
     }
     for (int32_t i = 0; i + 1 < len; ++i)
-      if (pair_crosses(model, atoms, surface, begin + i, begin + i + 1)) ++left;
+      if (cand[i] != 0.0 && pair_crosses(model, atoms, surface, begin + i, begin + i + 1)) ++left;
   }
   state.last_crossings = first_scan_crossings;
   state.last_respaced = respaced;

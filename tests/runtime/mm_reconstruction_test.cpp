@@ -66,6 +66,32 @@ TEST(MMReconstruction, BendOf120DegreesAtOneAtom) {
   }
 }
 
+TEST(MMReconstruction, FilteredCrossingScanAgreesWithTheFullScan) {
+  // respace_crossed_spokes tests only the pairs that pass a cheap necessary condition (with a
+  // round-off margin); what it reports as left must be what the full pair scan counts, on bends
+  // from gentle to extreme (some leave crossings even after re-spacing).
+  int with_crossings = 0;
+  for (int rings : {1, 2, 3}) {
+    mm_test::RingOptions ro;
+    ro.ring_points = 24;
+    ro.rings_per_segment = rings;
+    const Package pkg = mm_test::make_fixture_package(mm_test::straight_centerline(21, 2.5, 4.0), ro);
+    const CenterlineModel m = build_centerline_model(pkg);
+    CenterlineState s = make_centerline_state(m);
+    for (double turn : {0.15, 0.5, M_PI / 3, 1.5, 2.2, 2.8}) {
+      bend_at(m, s, 10, turn);
+      reconstruct_surface(m, s, Reconstruction::advanced, false);
+      const int before = count_spoke_crossings(m, s.position, s.surface_base);
+      with_crossings += before > 0;
+      const int left = respace_crossed_spokes(m, s);
+      EXPECT_EQ(left, count_spoke_crossings(m, s.position, s.surface_base)) << "rings " << rings << " turn " << turn;
+      EXPECT_LE(s.last_crossings, before);
+      EXPECT_EQ(s.last_crossings > 0, before > 0) << "rings " << rings << " turn " << turn;
+    }
+  }
+  EXPECT_GT(with_crossings, 3);  // the filter was exercised on surfaces that have crossings
+}
+
 TEST(MMReconstruction, GentleBendsNeedNoRespacing) {
   mm_test::RingOptions ro;
   ro.ring_points = 24;
