@@ -12,6 +12,7 @@ if(VESSEL_BUILD_BENCHMARKS)
     fcl_reference.cpp
     bench_soak.cpp
     bench_haptic.cpp
+    bench_aorta.cpp
   )
   get_filename_component(VESSEL_BENCH_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
   target_compile_definitions(vessel-bench PRIVATE VESSEL_BENCH_SHARED_DATA_DIR="${VESSEL_BENCH_SHARED_DATA_DIR}")

@@ -15,7 +15,6 @@
 // Times are wall-clock per runtime::step() call, with thread CPU time beside the median.
 #include <chrono>
 #include <cstdio>
-#include <filesystem>
 #include <optional>
 #include <string>
 #include <vector>
@@ -27,12 +26,9 @@
 #include "common/error.h"
 #include "runtime/scenes.h"
 #include "runtime/step.h"
+#include "tools/bench_aorta.h"
 #include "tools/bench_registry.h"
 #include "tools/bench_util.h"
-
-#ifdef VESSEL_BENCH_HAVE_PREP
-#include "prep/run_prep.h"
-#endif
 
 namespace vessel::bench {
 namespace {
@@ -244,24 +240,9 @@ int run_haptic(int argc, char** argv) {
     reports.push_back(run_vessel("artificial", scenes::artificial_vessel_package(), dt, budget_us, overrides));
     std::string aorta_note = "ok";
     if (!no_aorta) {
-      std::optional<Package> aorta;
-      const std::string stl = data_dir + "/vmtk/aorta-surface.stl";
-      if (!aorta_package.empty()) {
-        aorta = read_package(aorta_package);
-      } else if (std::filesystem::exists(stl)) {
-#ifdef VESSEL_BENCH_HAVE_PREP
-        std::fprintf(stderr, "aorta: prepping %s with the default prep options...\n", stl.c_str());
-        aorta = prep::run_prep(stl, prep::PrepOptions{}).package;
-#else
-        aorta_note = "skipped: built without prep (VESSEL_BUILD_PREP=OFF); pass --aorta PACKAGE";
-#endif
-      } else {
-        aorta_note = "skipped: " + stl + " not found";
-      }
-      if (aorta) {
-        aorta->material = scenes::scene_material();  // the same constants as the artificial vessel
-        reports.push_back(run_vessel("aorta", *aorta, dt, budget_us, overrides));
-      }
+      const AortaSource aorta = load_aorta(aorta_package, data_dir, "aorta");
+      if (aorta.package) reports.push_back(run_vessel("aorta", *aorta.package, dt, budget_us, overrides));
+      if (!aorta.skipped.empty()) aorta_note = "skipped: " + aorta.skipped;
     } else {
       aorta_note = "skipped: --no-aorta";
     }

@@ -6,7 +6,6 @@
 // growth and time-per-step drift; exits 1 when a NaN, a guard reset or an RSS growth appeared.
 #include <algorithm>
 #include <cstdio>
-#include <filesystem>
 #include <optional>
 #include <string>
 
@@ -17,11 +16,9 @@
 #include "common/package.h"
 #include "runtime/scenes.h"
 #include "tests/reliability/soak_run.h"
+#include "tools/bench_aorta.h"
 #include "tools/bench_registry.h"
 #include "tools/bench_util.h"
-#ifdef VESSEL_BENCH_HAVE_PREP
-#include "prep/run_prep.h"
-#endif
 
 namespace vessel::bench {
 namespace {
@@ -46,20 +43,9 @@ int run_soak(int argc, char** argv) {
     std::optional<Package> package;
     std::string name = vessel;
     if (vessel == "auto" || vessel == "aorta") {
-      if (!aorta_package.empty()) {
-        package = read_package(aorta_package);
-      } else {
-        const std::string stl = data_dir + "/vmtk/aorta-surface.stl";
-#ifdef VESSEL_BENCH_HAVE_PREP
-        if (std::filesystem::exists(stl)) {
-          std::fprintf(stderr, "soak: prepping %s with the default prep options...\n", stl.c_str());
-          package = prep::run_prep(stl, prep::PrepOptions{}).package;
-        }
-#endif
-      }
+      package = load_aorta(aorta_package, data_dir, "soak").package;
       if (package) {
         name = "aorta";
-        package->material = runtime::scenes::scene_material();
       } else if (vessel == "aorta") {
         std::fprintf(stderr, "soak: no aorta (pass --aorta PACKAGE, or --data with vmtk/aorta-surface.stl and a prep build)\n");
         return 2;

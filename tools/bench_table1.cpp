@@ -20,7 +20,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
-#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -32,12 +31,9 @@
 #include "runtime/integrator.h"
 #include "runtime/scenes.h"
 #include "runtime/step.h"
+#include "tools/bench_aorta.h"
 #include "tools/bench_registry.h"
 #include "tools/bench_util.h"
-
-#ifdef VESSEL_BENCH_HAVE_PREP
-#include "prep/run_prep.h"
-#endif
 
 namespace vessel::bench {
 namespace {
@@ -311,24 +307,10 @@ int run_table1(int argc, char** argv) {
 
     std::string aorta_note;
     if (!no_aorta) {
-      std::optional<Package> aorta;
-      if (!aorta_package.empty()) {
-        aorta = read_package(aorta_package, runtime::sections_needed(options) | section_bit(SectionKind::tet_mesh));
-      } else {
-        const std::string stl = data_dir + "/vmtk/aorta-surface.stl";
-        if (!std::filesystem::exists(stl)) {
-          aorta_note = "skipped: " + stl + " not found";
-        } else {
-#ifdef VESSEL_BENCH_HAVE_PREP
-          std::fprintf(stderr, "aorta: prepping %s with the default prep options...\n", stl.c_str());
-          aorta = prep::run_prep(stl, prep::PrepOptions{}).package;
-#else
-          aorta_note = "skipped: built without prep (VESSEL_BUILD_PREP=OFF); pass --aorta PACKAGE";
-#endif
-        }
-      }
+      AortaSource source = load_aorta(aorta_package, data_dir, "aorta");
+      std::optional<Package>& aorta = source.package;
+      if (!source.skipped.empty()) aorta_note = "skipped: " + source.skipped;
       if (aorta) {
-        aorta->material = runtime::scenes::scene_material();  // the same constants as the artificial vessel
         const Model aorta_model = runtime::build_model(*aorta, options, "aorta");
         const int tets = aorta->tet_mesh ? int(aorta->tet_mesh->tets.rows()) : 0;
         const int nodes = aorta->tet_mesh ? int(aorta->tet_mesh->nodes.rows()) : 0;
