@@ -101,25 +101,26 @@ bool gather_forces(const Model& model, MassSpringState& st, const Inputs& inputs
 // Global mode's fade of the local displacement (MMOptions::global_local_fade_s): the local part
 // is moved toward rest, not integrated; once within the sleep distance it is snapped to rest and
 // sleeps.
+// Call only while the local part is awake.
 void fade_local_displacement(const MassSpringSystem& sys, MassSpringState& st, const ModelOptions& options,
                              double fade_s, double dt) {
-  if (st.asleep) return;
   const double keep = std::exp(-dt / fade_s);
   const double d2 = options.sleep_distance_mm * options.sleep_distance_mm;
   double* x = st.position.data();
   const double* x0 = sys.rest_position.data();
-  bool settled = true;
+  bool settled = true, finite = true;
   for (int32_t k = 0; k < 3 * sys.nnode; k += 3) {
     double e2 = 0.0;
     for (int c = 0; c < 3; ++c) {
       x[k + c] = x0[k + c] + keep * (x[k + c] - x0[k + c]);
       e2 += (x[k + c] - x0[k + c]) * (x[k + c] - x0[k + c]);
     }
-    settled = settled && e2 <= d2;  // NaN: not settled (the fade keeps NaN; snapped below)
+    settled = settled && e2 <= d2;
+    finite = finite && std::isfinite(e2);
   }
   st.velocity.setZero();
   st.dv.setZero();
-  if (settled || !std::isfinite(keep) || !st.position.allFinite()) {
+  if (settled || !finite) {  // a non-finite node would never fade: back to rest, like the guard
     st.position = sys.rest_position;
     st.asleep = true;
   }
@@ -155,8 +156,10 @@ void step_mm(const Model& model, State& state, const Inputs& inputs, double dt) 
       local_forced = local_forced || f.force_mN.squaredNorm() > 0.0;
     }
   if (global && mm.options.global_local_fade_s > 0.0) {
-    fade_local_displacement(local, state.mm_local, model.options, mm.options.global_local_fade_s, dt);
-    reset_local_patch_state(state.mm_patch);  // nothing awake: local mode starts from a resync
+    if (!state.mm_local.asleep) {
+      fade_local_displacement(local, state.mm_local, model.options, mm.options.global_local_fade_s, dt);
+      reset_local_patch_state(state.mm_patch);  // nothing awake: local mode starts from a resync
+    }
   } else if (mm.options.local_patch.enabled) {
     // The local patch (runtime/local_patch.h): only the moving part of the surface is stepped.
     run_local_patch(model, local, model.surface_ms->patch, mm.options.local_patch, state.mm_local, state.mm_patch,

@@ -159,7 +159,7 @@ __attribute__((always_inline)) inline TetGridBlock adaptive_tet_block(const doub
   };
   const int coarsest = clamp_level(l0 + 1);
   if (!clamped) {
-    // The common case, in registers: the first shift s giving fewer than eight cells.
+    // No index clamped: the first shift s of the finest candidate giving fewer than eight cells.
     auto cells_at = [&](int s) {
       return ((c_hi[0] >> s) - (c_lo[0] >> s) + 1) * ((c_hi[1] >> s) - (c_lo[1] >> s) + 1) *
              ((c_hi[2] >> s) - (c_lo[2] >> s) + 1);
@@ -174,21 +174,11 @@ __attribute__((always_inline)) inline TetGridBlock adaptive_tet_block(const doub
       b.cells = b.count[0] * b.count[1] * b.count[2];
       return b;
     };
-    if (coarsest - finest == 4) {
-      // The usual range (levels not clamped): the answer is mostly s = 3 (level l0), else s = 4.
-      // cells_at never grows with s (each cell's parent covers it), so the first s with fewer
-      // than eight cells is found by testing s = 3 first and then only the finer shifts that
-      // can still be it: two tests instead of four for most tets, the same level as a scan.
-      if (cells_at(3) < 8) {
-        int s = 3;
-        while (s > 0 && cells_at(s - 1) < 8) --s;
-        return block_at_shift(s);
-      }
-      if (cells_at(4) < 8) return block_at_shift(4);
-    } else {
-      for (int s = 0; s <= coarsest - finest; ++s)
-        if (cells_at(s) < 8) return block_at_shift(s);
-    }
+    // Reached only when the fast path above could not run (levels clamped at kMin/kMaxLevel, or
+    // a coordinate too large for plain floors): the plain scan, which the fast path's ordered
+    // tests reproduce.
+    for (int s = 0; s <= coarsest - finest; ++s)
+      if (cells_at(s) < 8) return block_at_shift(s);
   } else {
     for (int level = finest; level <= coarsest; ++level) {
       const TetGridBlock b = block_at(level);
