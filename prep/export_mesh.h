@@ -11,8 +11,8 @@ namespace vessel::prep {
 // Writes `mesh` (vertices #V by 3 in mm, triangles #F by 3) to `path` in the format its
 // extension names, through assimp's Exporter: .stl (binary), .ply (binary), .obj, .gltf and
 // .glb (glTF 2), .dae, .x3d, .3mf, .fbx, ... (export_mesh_extensions() lists them; assimp 5.2
-// has no OFF writer). Positions
-// are written as assimp's 32-bit floats. No normals, colours or materials beyond assimp's
+// has no OFF writer). import_mesh reads back only .stl, .ply, .obj, .gltf and .glb of these (the
+// others are for viewers; import_mesh.h says why). Positions are written as assimp's 32-bit floats. No normals, colours or materials beyond assimp's
 // default material.
 //
 // Atomic: assimp writes into a fresh folder beside the target, and its files (the main file

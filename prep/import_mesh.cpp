@@ -326,13 +326,13 @@ void check_claimed_counts(const std::string& path, const std::string& extension,
 
 // The importer that assimp 5.2's Importer::ReadFile picks for `path`, by its rule: the one
 // importer whose extension list holds the file's extension; if several do (.gltf: glTF 1 and
-// glTF 2), the first whose signature check accepts the content; if none does, or the extension
-// is unknown, the first importer of all whose signature check accepts the content. That last
-// fallback reads a file named .gltf whose content is PLY with the PLY reader, past the checks
-// keyed to the name (a PLY header without end_header named .gltf hung assimp, found by
-// fuzzing). So the reader is chosen here, the content checks follow the reader, and a file
-// that the readers of its own extension do not recognise is refused. Returns -1 when no reader
-// accepts the file.
+// glTF 2), the first whose signature check accepts the content; if none does, the first importer
+// of all whose signature check accepts the content. That last fallback reads a file named .gltf
+// whose content is PLY with the PLY reader, past the checks keyed to the name (a PLY header
+// without end_header named .gltf hung assimp, found by fuzzing). So the reader is chosen here
+// among the readers of the file's extension only, the content checks follow the reader, and a
+// file that none of them recognises is refused. Returns -1 when no reader accepts the file;
+// `extension_readers` then names the readers that were asked.
 int choose_importer(Assimp::Importer& importer, const std::string& path, std::string* extension_readers) {
   const std::string name = lowercase(path);
   std::vector<int> by_extension;
@@ -351,15 +351,10 @@ int choose_importer(Assimp::Importer& importer, const std::string& path, std::st
   Assimp::IOSystem* io = importer.GetIOHandler();
   for (int i : by_extension)
     if (importer.GetImporter(static_cast<size_t>(i))->CanRead(path, io, true)) return i;
-  if (!by_extension.empty()) {
-    for (int i : by_extension) {
-      const aiImporterDesc* desc = importer.GetImporterInfo(static_cast<size_t>(i));
-      *extension_readers += (extension_readers->empty() ? "" : ", ") + std::string(desc && desc->mName ? desc->mName : "?");
-    }
-    return -1;
+  for (int i : by_extension) {
+    const aiImporterDesc* desc = importer.GetImporterInfo(static_cast<size_t>(i));
+    *extension_readers += (extension_readers->empty() ? "" : ", ") + std::string(desc && desc->mName ? desc->mName : "?");
   }
-  for (size_t i = 0; i < importer.GetImporterCount(); ++i)
-    if (importer.GetImporter(i)->CanRead(path, io, true)) return static_cast<int>(i);
   return -1;
 }
 
@@ -417,6 +412,13 @@ void gather(const aiScene& scene, const aiNode& node, const aiMatrix4x4& parent,
 
 }  // namespace
 
+bool is_supported_mesh_extension(const std::string& extension) {
+  static const std::set<std::string> kSupported = {".stl", ".obj", ".ply", ".off", ".gltf", ".glb"};
+  return kSupported.count(lowercase(extension)) > 0;
+}
+
+std::string supported_mesh_formats() { return "STL, OBJ, PLY, OFF and glTF 2 (.stl .obj .ply .off .gltf .glb)"; }
+
 SurfaceMesh import_mesh(const std::string& path, ImportReport* report_out) {
   std::error_code error;
   const fs::file_status status = fs::status(path, error);
@@ -431,15 +433,20 @@ SurfaceMesh import_mesh(const std::string& path, ImportReport* report_out) {
   }
 
   const std::string extension = lowercase(fs::path(path).extension().string());
+  if (!is_supported_mesh_extension(extension))
+    throw InputError(path, "",
+                     (extension.empty() ? std::string("no file extension") : "unsupported format '" + extension + "'") +
+                         ": vessel-prep reads " + supported_mesh_formats() +
+                         " (the formats its input checks and fuzzing cover; assimp's other readers trust corrupt "
+                         "files); convert the mesh to one of them, e.g. with assimp's 'assimp export'");
   Assimp::Importer importer;
   std::string extension_readers;
   const int reader = choose_importer(importer, path, &extension_readers);
   if (reader < 0 && !extension_readers.empty())
     throw InputError(path, "", "the content is not what the " + extension + " extension says: no reader of " +
                                    extension + " recognises it (" + extension_readers + ")");
-  if (reader < 0)
-    throw InputError(path, "", "cannot read it as a mesh (assimp: no reader recognises the " +
-                                   (extension.empty() ? std::string("file") : extension + " file") + ")");
+  if (reader < 0)  // an assimp built without the reader of a supported format
+    throw InputError(path, "", "cannot read it as a mesh (this assimp has no reader for " + extension + " files)");
   check_claimed_counts(path, checked_format(importer, reader), size);
 
   // No post-processing at first: assimp's validation calls a scene without meshes invalid,

@@ -22,8 +22,11 @@ struct ImportReport {
   std::vector<std::string> warnings;   // one line each, e.g. "dropped 4 line primitives"
 };
 
-// Reads a surface mesh through assimp: STL (binary and ASCII), OBJ, PLY, OFF, glTF 2 (.gltf and
-// .glb) and every other format assimp 5.2 reads. Units are taken as millimetres, as written.
+// Reads a surface mesh through assimp: STL (binary and ASCII), OBJ, PLY, OFF and glTF 2 (.gltf
+// and .glb), chosen by the file's extension. Units are taken as millimetres, as written.
+// Other extensions are refused, although assimp 5.2 has readers for them: those readers trust
+// what they read (assimp's issue tracker has crashes on corrupt 3DS, COLLADA, X, FBX... files),
+// and only these formats have input checks here and are exercised by tests/fuzz/mesh_fuzz.cpp.
 //
 // What it does, and why:
 // - Normals, texture coordinates and materials are ignored. Corners are welded by exact
@@ -38,7 +41,8 @@ struct ImportReport {
 // Output: vertices (#V by 3, mm) and triangles (#F by 3, with the file's orientation).
 //
 // Throws vessel::InputError naming `path` when the file is missing, is not a regular file, is
-// empty, is not a format assimp can read (assimp's message is included), holds no triangles,
+// empty, has another extension than those above, is not a mesh its reader can read (assimp's
+// message is included), holds no triangles,
 // has a NaN or infinite coordinate, or has a header that claims more elements than the file
 // has bytes for (checked for PLY, OFF and binary STL before assimp allocates anything). The
 // reader is chosen here by assimp's own rule, and the content checks are those of that reader,
@@ -48,5 +52,11 @@ struct ImportReport {
 // its body is walked before assimp reads it, because assimp 5.2's readers trust what they
 // read (the fuzzing findings in tests/README.md).
 SurfaceMesh import_mesh(const std::string& path, ImportReport* report = nullptr);
+
+// True for the extensions import_mesh reads (".stl", ".obj", ".ply", ".off", ".gltf", ".glb",
+// any case, with the dot).
+bool is_supported_mesh_extension(const std::string& extension);
+// "STL, OBJ, PLY, OFF and glTF 2 (.stl .obj .ply .off .gltf .glb)", for messages and help texts.
+std::string supported_mesh_formats();
 
 }  // namespace vessel::prep

@@ -11,7 +11,7 @@
 #include "prep/run_prep.h"
 
 int main(int argc, char** argv) {
-  CLI::App app{"vessel-prep: turn a vessel surface mesh (STL, OBJ, PLY, OFF, glTF, ...) or a tetrahedral mesh "
+  CLI::App app{"vessel-prep: turn a vessel surface mesh (STL, OBJ, PLY, OFF, glTF 2: .stl .obj .ply .off .gltf .glb) or a tetrahedral mesh "
                "(.vtu, .msh) into a vessel-sim package. Units: mm."};
   std::string input, output, report_path;
   bool quiet = false;

@@ -37,7 +37,8 @@ TEST_P(ExportFormat, RoundTripsATube) {
     EXPECT_EQ(e.path().stem().string(), "tube") << e.path();
 }
 
-INSTANTIATE_TEST_SUITE_P(Formats, ExportFormat, ::testing::Values("stl", "ply", "obj", "gltf", "glb", "dae"));
+// The formats import_mesh reads back (it refuses the others, e.g. .dae: import_mesh.h).
+INSTANTIATE_TEST_SUITE_P(Formats, ExportFormat, ::testing::Values("stl", "ply", "obj", "gltf", "glb"));
 
 TEST(ExportMesh, ListsExtensions) {
   const std::vector<std::string> e = export_mesh_extensions();

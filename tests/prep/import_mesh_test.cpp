@@ -9,6 +9,7 @@
 
 #include "common/error.h"
 #include "prep/analyze_mesh.h"
+#include "prep/export_mesh.h"
 #include "prep/weld_vertices.h"
 #include "tests/prep/mesh_fixtures.h"
 
@@ -170,10 +171,27 @@ TEST(ImportMesh, RefusesAnEmptyFile) {
   expect_input_error([&] { import_mesh(dir.file("empty.stl")); }, {"empty.stl", "file is empty"});
 }
 
-TEST(ImportMesh, RefusesAnUnsupportedFormatWithAssimpsMessage) {
+TEST(ImportMesh, RefusesAnUnsupportedFormatNamingTheSupportedOnes) {
   TempDir dir;
   write_text(dir.file("notes.xyz123"), "hello, this is not a mesh\n");
-  expect_input_error([&] { import_mesh(dir.file("notes.xyz123")); }, {"notes.xyz123", "cannot read it as a mesh (assimp: "});
+  expect_input_error([&] { import_mesh(dir.file("notes.xyz123")); },
+                     {"notes.xyz123", "unsupported format '.xyz123'", ".stl .obj .ply .off .gltf .glb"});
+  // A real mesh in a format assimp reads but that has no checks here (and is not fuzzed) is
+  // refused before assimp reads it: COLLADA written by export_mesh.
+  export_mesh(dir.file("box.dae"), box());
+  {
+    std::ifstream in(dir.file("box.dae"));
+    const std::string xml((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    ASSERT_NE(xml.find("<COLLADA"), std::string::npos);
+  }
+  expect_input_error([&] { import_mesh(dir.file("box.dae")); }, {"box.dae", "unsupported format '.dae'"});
+  write_binary_stl(dir.file("box"), box());
+  expect_input_error([&] { import_mesh(dir.file("box")); }, {"box", "no file extension", "STL, OBJ, PLY"});
+  // The extension's case does not matter.
+  write_binary_stl(dir.file("BOX.STL"), box());
+  EXPECT_EQ(import_mesh(dir.file("BOX.STL")).triangles.rows(), 12);
+  EXPECT_TRUE(is_supported_mesh_extension(".GLB"));
+  EXPECT_FALSE(is_supported_mesh_extension(".3ds"));
 }
 
 TEST(ImportMesh, RefusesGarbageNamedStl) {
@@ -253,9 +271,8 @@ TEST(ImportMesh, ChecksFollowTheReaderNotTheName) {
   write_text(dir.file("disguised.gltf"), ply_header);
   expect_input_error([&] { import_mesh(dir.file("disguised.gltf")); },
                      {"disguised.gltf", "the content is not what the .gltf extension says", "glTF"});
-  write_text(dir.file("no_extension"), ply_header);
-  expect_input_error([&] { import_mesh(dir.file("no_extension")); },
-                     {"no_extension", "claims 1000000000 vertex elements"});
+  write_text(dir.file("disguised.stl"), ply_header);  // STL's reader takes any text as ASCII STL
+  expect_input_error([&] { import_mesh(dir.file("disguised.stl")); }, {"disguised.stl"});
   // A glTF of lines is not a surface (assimp's line-loop path crashed on a corrupt buffer).
   write_gltf(dir.file("lines.gltf"), box());
   {

@@ -246,7 +246,7 @@ TEST(VesselPrepTool, RefusesEveryBadInputOfIssue3AndLeavesNoOutput) {
       {"empty.stl", "", {"empty"}},
       {"notes.obj", "", {"no triangles"}},
       {"missing.stl", "", {"missing.stl"}},
-      {"points.xyz", "", {"cannot read it as a mesh"}},
+      {"points.xyz", "", {"unsupported format '.xyz'"}},
       {"sphere.obj", "", {"no tube-like structure"}},
       {"plate.obj", "", {"no tube-like structure", "flat"}},
       {"folded.obj", "", {"intersects itself"}},
