@@ -82,7 +82,6 @@ using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
 
 inline Vec3 node(const double* x, int32_t i) { return Vec3(x[3 * i], x[3 * i + 1], x[3 * i + 2]); }
-inline void add3(double* f, int32_t i, const Vec3& v) { f[3 * i] += v[0]; f[3 * i + 1] += v[1]; f[3 * i + 2] += v[2]; }
 inline Mat3 cross_matrix(const Vec3& v) {
   Mat3 m;
   m << 0, -v[2], v[1], v[2], 0, -v[0], -v[1], v[0], 0;
@@ -109,28 +108,20 @@ inline void add_block(double* blocks, int32_t code, const double* b, double scal
   }
 }
 
-// A spring of eq. (1) between nodes i and j: force into f, K (v_i − v_j) into kv, h² K into its
-// three blocks (ii, jj, ij; K symmetric so no transposition is needed).
-inline void spring_element(const double* x, const double* v, double* f, double* kv, double* blocks,
-                           const int32_t* code, double h2, int32_t i, int32_t j, double k, double l0) {
+// h² K of a spring of eq. (1) between nodes i and j into its three blocks (ii, jj, ij; K
+// symmetric so no transposition is needed).
+inline void spring_element(const double* x, double* blocks, const int32_t* code, double h2, int32_t i, int32_t j,
+                           double k, double l0) {
   const double d0 = x[3 * i] - x[3 * j], d1 = x[3 * i + 1] - x[3 * j + 1], d2 = x[3 * i + 2] - x[3 * j + 2];
   const double length = std::sqrt(d0 * d0 + d1 * d1 + d2 * d2);
   if (!(length > kernels::kDegenerateLengthMm)) return;
   const double inv = 1.0 / length;
   const double n[3] = {d0 * inv, d1 * inv, d2 * inv};
-  const double c = -k * (length - l0) * inv;
-  f[3 * i] += c * d0, f[3 * i + 1] += c * d1, f[3 * i + 2] += c * d2;
-  f[3 * j] -= c * d0, f[3 * j + 1] -= c * d1, f[3 * j + 2] -= c * d2;
   const double alpha = std::max(0.0, 1.0 - l0 * inv);  // transverse term, tension only
   const double axial = k * (1.0 - alpha), transverse = k * alpha;
   // K = axial n nᵀ + transverse I.
-  const double dv[3] = {v[3 * i] - v[3 * j], v[3 * i + 1] - v[3 * j + 1], v[3 * i + 2] - v[3 * j + 2]};
-  const double ndv = axial * (n[0] * dv[0] + n[1] * dv[1] + n[2] * dv[2]);
   double b[9];
   for (int r = 0; r < 3; ++r) {
-    const double w = ndv * n[r] + transverse * dv[r];
-    kv[3 * i + r] += w;
-    kv[3 * j + r] -= w;
     for (int q = 0; q < 3; ++q) b[3 * r + q] = h2 * axial * n[r] * n[q];
     b[4 * r] += h2 * transverse;
   }
@@ -139,13 +130,9 @@ inline void spring_element(const double* x, const double* v, double* f, double* 
   if (code[2] >= 0) { double* o = blocks + (code[2] >> 1); for (int q = 0; q < 9; ++q) o[q] -= b[q]; }
 }
 
-// An angular spring on (a, b, c) with the 3x9 Jacobian J = [Ja Jb Jc] of its residual and
-// Gauss–Newton stiffness k JᵀJ: k Jᵀ(J v) into kv, h² k JᵀJ into its six blocks (aa, bb, cc, ba,
-// ca, cb).
-inline void gauss_newton_element(const double* v, double* kv, double* blocks, const int32_t* code, double h2,
-                                 const int32_t (&n)[3], const Mat3 (&jac)[3], double k) {
-  const Vec3 jv = jac[0] * node(v, n[0]) + jac[1] * node(v, n[1]) + jac[2] * node(v, n[2]);
-  for (int p = 0; p < 3; ++p) add3(kv, n[p], k * (jac[p].transpose() * jv));
+// An angular spring on (a, b, c) with the 3x9 Jacobian J = [Ja Jb Jc] of its residual:
+// Gauss–Newton stiffness h² k JᵀJ into its six blocks (aa, bb, cc, ba, ca, cb).
+inline void gauss_newton_element(double* blocks, const int32_t* code, double h2, const Mat3 (&jac)[3], double k) {
   constexpr int kPairs[6][2] = {{0, 0}, {1, 1}, {2, 2}, {1, 0}, {2, 0}, {2, 1}};
   for (int e = 0; e < 6; ++e) {
     if (code[e] < 0) continue;
@@ -154,12 +141,11 @@ inline void gauss_newton_element(const double* v, double* kv, double* blocks, co
   }
 }
 
-// Directional angular spring (kernels::directional_angular_force): its force, and
-// J = ∂kb/∂x: with J1 = ∂kb/∂e1 = −(2/D)[e2]× − kb ∂D/∂e1ᵀ/D and J2 = ∂kb/∂e2 = (2/D)[e1]× −
-// kb ∂D/∂e2ᵀ/D, Ja = −J1, Jb = J1 − J2, Jc = J2.
-inline void directional_element(const double* x, const double* v, double* f, double* kv, double* blocks,
-                                const int32_t* code, double h2, int32_t a, int32_t b, int32_t c, double k,
-                                const Vec3& target) {
+// Directional angular spring (kernels::directional_angular_force): J = ∂kb/∂x, with
+// J1 = ∂kb/∂e1 = −(2/D)[e2]× − kb ∂D/∂e1ᵀ/D and J2 = ∂kb/∂e2 = (2/D)[e1]× − kb ∂D/∂e2ᵀ/D,
+// Ja = −J1, Jb = J1 − J2, Jc = J2 (independent of the target, so of the force's residual).
+inline void directional_element(const double* x, double* blocks, const int32_t* code, double h2, int32_t a,
+                                int32_t b, int32_t c, double k) {
   const Vec3 e1 = node(x, b) - node(x, a), e2 = node(x, c) - node(x, b);
   const double l1 = e1.norm(), l2 = e2.norm();
   if (!(l1 > kernels::kAngularDegenerateArmMm) || !(l2 > kernels::kAngularDegenerateArmMm)) return;
@@ -168,26 +154,18 @@ inline void directional_element(const double* x, const double* v, double* f, dou
   const bool floored = raw < kernels::kFoldFloor * l1 * l2;
   const double den = floored ? kernels::kFoldFloor * l1 * l2 : raw;
   const Vec3 kb = (2.0 / den) * cr;
-  const Vec3 r = kb - target;
-  const double kr = kb.dot(r);
   const Vec3 dd1 = floored ? Vec3(kernels::kFoldFloor * l2 / l1 * e1) : Vec3(l2 / l1 * e1 + e2);
   const Vec3 dd2 = floored ? Vec3(kernels::kFoldFloor * l1 / l2 * e2) : Vec3(l1 / l2 * e2 + e1);
-  const Vec3 g1 = (k / den) * (2.0 * e2.cross(r) - dd1 * kr);
-  const Vec3 g2 = (-k / den) * (2.0 * e1.cross(r) + dd2 * kr);
-  add3(f, a, g1);
-  add3(f, b, g2 - g1);
-  add3(f, c, -g2);
   const Mat3 j1 = (-2.0 / den) * cross_matrix(e2) - (1.0 / den) * kb * dd1.transpose();
   const Mat3 j2 = (2.0 / den) * cross_matrix(e1) - (1.0 / den) * kb * dd2.transpose();
-  const int32_t nodes[3] = {a, b, c};
   const Mat3 jac[3] = {-j1, j1 - j2, j2};
-  gauss_newton_element(v, kv, blocks, code, h2, nodes, jac, k);
+  gauss_newton_element(blocks, code, h2, jac, k);
 }
 
-// Cosine angular spring (kernels::cosine_angular_force): force and the rank-one Gauss–Newton
-// stiffness (k/s0²) ∇cos ∇cosᵀ.
-inline void cosine_element(const double* x, const double* v, double* f, double* kv, double* blocks,
-                           const int32_t* code, double h2, int32_t a, int32_t b, int32_t c, double k, double phi0) {
+// Cosine angular spring (kernels::cosine_angular_force): the rank-one Gauss–Newton stiffness
+// (k/s0²) ∇cos ∇cosᵀ.
+inline void cosine_element(const double* x, double* blocks, const int32_t* code, double h2, int32_t a, int32_t b,
+                           int32_t c, double k, double phi0) {
   const Vec3 pa = node(x, a) - node(x, b), pc = node(x, c) - node(x, b);
   const double la = pa.norm(), lc = pc.norm();
   if (!(la > kernels::kAngularDegenerateArmMm) || !(lc > kernels::kAngularDegenerateArmMm)) return;
@@ -196,17 +174,12 @@ inline void cosine_element(const double* x, const double* v, double* f, double* 
   const double s0 = std::max(std::sin(phi0) * std::sin(phi0), 0.01);
   const double ks = k / s0;
   const Vec3 ga = (uc - cosphi * ua) / la, gc = (ua - cosphi * uc) / lc, gb = -ga - gc;
-  const double m = -ks * (cosphi - std::cos(phi0));
-  add3(f, a, m * ga);
-  add3(f, b, m * gb);
-  add3(f, c, m * gc);
   // Rank one: J has the single row ∇cos, stored as the first row of each 3x3 block.
-  const int32_t nodes[3] = {a, b, c};
   Mat3 jac[3] = {Mat3::Zero(), Mat3::Zero(), Mat3::Zero()};
   jac[0].row(0) = ga.transpose();
   jac[1].row(0) = gb.transpose();
   jac[2].row(0) = gc.transpose();
-  gauss_newton_element(v, kv, blocks, code, h2, nodes, jac, ks);
+  gauss_newton_element(blocks, code, h2, jac, ks);
 }
 
 // Block codes of every element (CenterlineState::element_block) for the current pattern.
@@ -308,39 +281,31 @@ namespace {
 // K (the stiffness approximation, without mass or h) into state.solver_stiffness, at the
 // current positions.
 void assemble_stiffness(const CenterlineModel& model, CenterlineState& state) {
-  const int32_t nnode = state.dal_active ? model.natom + model.nvirtual_capacity : model.natom;
   double* blocks = state.solver_stiffness.data();
   const int32_t nvalues = 9 * state.slot_start[state.nslot];
   for (int32_t k = 0; k < nvalues; ++k) blocks[k] = 0.0;
-  // The element functions also add forces and K v: into scratch, discarded (centerline_forces
-  // computes the step's forces).
-  double* f = state.force.data();
-  double* kv = state.stiffness_times_velocity.data();
-  for (int32_t k = 0; k < 3 * nnode; ++k) f[k] = kv[k] = 0.0;
   const double* x = state.position.data();
-  const double* v = state.velocity.data();
   const int32_t* code = state.element_block.data();
   const int32_t* angular_code = code + 3 * model.nspring;
   const int32_t* dal_code = angular_code + 6 * model.nangular;
   const int32_t* diag_code = dal_code + 3 * model.ndal_spring_capacity;
   const int32_t* ends = model.spring_atoms.data();  // row-major (nspring x 2)
   for (int32_t s = 0; s < model.nspring; ++s)
-    spring_element(x, v, f, kv, blocks, code + 3 * s, 1.0, ends[2 * s], ends[2 * s + 1], model.spring_stiffness[s],
+    spring_element(x, blocks, code + 3 * s, 1.0, ends[2 * s], ends[2 * s + 1], model.spring_stiffness[s],
                    model.spring_rest_length[s]);
   for (int32_t g = 0; g < model.nangular; ++g) {
     const int32_t a = model.angular_atoms(g, 0), b = model.angular_atoms(g, 1), c = model.angular_atoms(g, 2);
     if (model.angular_directional[g])
-      directional_element(x, v, f, kv, blocks, angular_code + 6 * g, 1.0, a, b, c, model.angular_stiffness[g],
-                          Vec3(state.angular_target(g, 0), state.angular_target(g, 1), state.angular_target(g, 2)));
+      directional_element(x, blocks, angular_code + 6 * g, 1.0, a, b, c, model.angular_stiffness[g]);
     else
-      cosine_element(x, v, f, kv, blocks, angular_code + 6 * g, 1.0, a, b, c, model.angular_stiffness[g],
+      cosine_element(x, blocks, angular_code + 6 * g, 1.0, a, b, c, model.angular_stiffness[g],
                      model.angular_rest_angle[g]);
   }
   if (state.dal_active) {
     const int32_t* dal = state.dal_spring_nodes.data();  // row-major (capacity x 2)
     for (int32_t s = 0; s < state.ndal_spring; ++s)
-      spring_element(x, v, f, kv, blocks, dal_code + 3 * s, 1.0, dal[2 * s], dal[2 * s + 1],
-                     model.dal_spring_stiffness, state.dal_rest_length[s]);
+      spring_element(x, blocks, dal_code + 3 * s, 1.0, dal[2 * s], dal[2 * s + 1], model.dal_spring_stiffness,
+                     state.dal_rest_length[s]);
   }
   for (int32_t a = 0; a < model.natom; ++a) {
     if (diag_code[a] < 0) continue;
@@ -383,28 +348,49 @@ void factorize(const CenterlineModel& model, CenterlineState& state, double hp) 
 // `strain` for the vessel's springs at 1 ms, much less for very stiff springs or large steps
 // (measured: tests/runtime/mm_centerline_test.cpp StiffnessRatioOf1e4BetweenSprings kept
 // ringing with the plain strain rule).
-bool jacobian_is_stale(const CenterlineModel& model, const CenterlineState& state, double strain, double hp) {
-  const double* x = state.position.data();
-  const double* xf = state.factor_position.data();
+//
+// The tolerances depend only on the springs, the node masses and h', so they are computed once
+// per pattern and h' (update_refresh_tolerances) and the test per step is a squared distance
+// against a stored square (the same numbers as computing them each step).
+void update_refresh_tolerances(const CenterlineModel& model, CenterlineState& state, double strain, double hp) {
   const double* im = state.node_inv_mass.data();
   const double h2 = hp * hp;
-  auto moved = [&](int32_t i, int32_t j, double l0, double k) {
+  auto tolerance2 = [&](int32_t i, int32_t j, double l0, double k) {
+    const double stiffness = k * h2 * std::max(im[i], im[j]);
+    const double tolerance = strain * l0 * (stiffness > 1.0 ? 1.0 / stiffness : 1.0);
+    return tolerance * tolerance;
+  };
+  double* tol2 = state.refresh_tolerance2.data();
+  const int32_t* ends = model.spring_atoms.data();
+  for (int32_t s = 0; s < model.nspring; ++s)
+    tol2[s] = tolerance2(ends[2 * s], ends[2 * s + 1], model.spring_rest_length[s], model.spring_stiffness[s]);
+  if (state.dal_active) {
+    const int32_t* dal = state.dal_spring_nodes.data();
+    for (int32_t s = 0; s < state.ndal_spring; ++s)
+      tol2[model.nspring + s] = tolerance2(dal[2 * s], dal[2 * s + 1], state.dal_rest_length[s], model.dal_spring_stiffness);
+  }
+  state.refresh_tolerance_h = hp;
+}
+
+bool jacobian_is_stale(const CenterlineModel& model, const CenterlineState& state) {
+  const double* x = state.position.data();
+  const double* xf = state.factor_position.data();
+  const double* tol2 = state.refresh_tolerance2.data();
+  auto moved = [&](int32_t i, int32_t j, double tolerance2) {
     double d2 = 0;
     for (int q = 0; q < 3; ++q) {
       const double d = (x[3 * i + q] - x[3 * j + q]) - (xf[3 * i + q] - xf[3 * j + q]);
       d2 += d * d;
     }
-    const double stiffness = k * h2 * std::max(im[i], im[j]);
-    const double tolerance = strain * l0 * (stiffness > 1.0 ? 1.0 / stiffness : 1.0);
-    return !(d2 <= tolerance * tolerance);  // NaN counts as moved
+    return !(d2 <= tolerance2);  // NaN counts as moved
   };
   const int32_t* ends = model.spring_atoms.data();
   for (int32_t s = 0; s < model.nspring; ++s)
-    if (moved(ends[2 * s], ends[2 * s + 1], model.spring_rest_length[s], model.spring_stiffness[s])) return true;
+    if (moved(ends[2 * s], ends[2 * s + 1], tol2[s])) return true;
   if (state.dal_active) {
     const int32_t* dal = state.dal_spring_nodes.data();
     for (int32_t s = 0; s < state.ndal_spring; ++s)
-      if (moved(dal[2 * s], dal[2 * s + 1], state.dal_rest_length[s], model.dal_spring_stiffness)) return true;
+      if (moved(dal[2 * s], dal[2 * s + 1], tol2[model.nspring + s])) return true;
   }
   return false;
 }
@@ -417,9 +403,14 @@ void advance_centerline_implicit(const CenterlineModel& model, CenterlineState& 
                                 state.ndal_spring, state.node_slot.data(), state.slot_first.data(),
                                 state.slot_start.data());
     locate_element_blocks(model, state);
+    // Node masses of the step's mass terms (the same 1/m each step; inf for a node that is no
+    // unknown, never read).
+    for (int32_t i = 0; i < model.natom + model.nvirtual_capacity; ++i)
+      state.node_mass[i] = 1.0 / state.node_inv_mass[i];
     state.solver_pattern_dirty = false;
     state.factor_valid = false;
     state.history_valid = false;
+    state.refresh_tolerance_h = 0.0;  // the masses or the DAL springs changed
   }
   const int32_t nnode = state.dal_active ? model.natom + model.nvirtual_capacity : model.natom;
   const int32_t* slot = state.node_slot.data();
@@ -433,13 +424,16 @@ void advance_centerline_implicit(const CenterlineModel& model, CenterlineState& 
   bool bdf2 = model.options.centerline_bdf2 && state.history_valid && std::abs(state.previous_h - h) <= 1e-9 * h;
   if (bdf2) {
     const double* xs = state.stepped_position.data();
-    for (int32_t q = 0; q < 3 * nnode && bdf2; ++q) bdf2 = x[q] == xs[q];
+    bool same = true;
+    for (int32_t q = 0; q < 3 * nnode; ++q) same &= x[q] == xs[q];  // no early exit: vectorises
+    bdf2 = same;
   }
   const double hp = bdf2 ? 2.0 * h / 3.0 : h;  // BDF2: x+ = (4 x − x₋)/3 + (2h/3) v+
 
   // Lagged Jacobian (MMOptions::jacobian_refresh_strain).
   const double strain = model.options.jacobian_refresh_strain;
-  if (!state.factor_valid || !(strain > 0) || jacobian_is_stale(model, state, strain, hp)) {
+  if (strain > 0 && state.refresh_tolerance_h != hp) update_refresh_tolerances(model, state, strain, hp);
+  if (!state.factor_valid || !(strain > 0) || jacobian_is_stale(model, state)) {
     assemble_stiffness(model, state);
     factorize(model, state, hp);
   } else if (state.factor_h != hp) {
@@ -457,15 +451,21 @@ void advance_centerline_implicit(const CenterlineModel& model, CenterlineState& 
   const double* f = state.force.data();
   double* rhs = state.solver_rhs.data();
   const double inv_hp = 1.0 / hp;
+  const double* mass = state.node_mass.data();
+  double* shift = state.bdf2_shift.data();  // w, kept for the update below
   for (int32_t i = 0; i < nnode; ++i) {
     const int32_t si = slot[i];
     if (si < 0) continue;
-    const double m = 1.0 / state.node_inv_mass[i];
+    const double m = mass[i];
     const double md = m * (1.0 + hp * model.damping_per_s);  // the diagonal of A's mass part
     for (int k = 0; k < 3; ++k) {
       const int32_t q = 3 * i + k;
-      rhs[3 * si + k] = bdf2 ? m * (4.0 * v[q] - vp[q]) / 3.0 + hp * f[q] + md * ((x[q] - xp[q]) / 3.0) * inv_hp
-                             : m * v[q] + h * f[q];
+      if (bdf2) {
+        shift[q] = (x[q] - xp[q]) / 3.0;
+        rhs[3 * si + k] = m * (4.0 * v[q] - vp[q]) / 3.0 + hp * f[q] + md * shift[q] * inv_hp;
+      } else {
+        rhs[3 * si + k] = m * v[q] + h * f[q];
+      }
     }
   }
   kernels::block_profile_ldlt_solve(state.nslot, state.slot_first.data(), state.slot_start.data(),
@@ -475,7 +475,7 @@ void advance_centerline_implicit(const CenterlineModel& model, CenterlineState& 
     if (si < 0) continue;
     for (int k = 0; k < 3; ++k) {
       const int32_t q = 3 * i + k;
-      const double w = (x[q] - xp[q]) / 3.0;
+      const double w = bdf2 ? shift[q] : 0.0;
       const double x_base = bdf2 ? x[q] + w : x[q];
       xp[q] = x[q];
       vp[q] = v[q];

@@ -41,7 +41,8 @@ namespace {
 // Adds the force of spring (i, j) of stiffness k and rest length l0 to both nodes (eq. (1)
 // without the damper: the centerline's damping is the mass-proportional d_i, applied by the
 // integrator). Flat rows of the row-major (n x 3) arrays; kernels::spring_force's rule for
-// coincident nodes (no force).
+// coincident nodes (no force). (Measured: a structure-of-arrays version with packed sqrt and
+// division was slower, 2.1 against 1.9 µs for the artificial vessel's forces.)
 inline void add_spring_force(const double* x, double* f, int32_t i, int32_t j, double k, double l0) {
   const double d0 = x[3 * i] - x[3 * j], d1 = x[3 * i + 1] - x[3 * j + 1], d2 = x[3 * i + 2] - x[3 * j + 2];
   const double length = std::sqrt(d0 * d0 + d1 * d1 + d2 * d2);
@@ -91,14 +92,6 @@ void centerline_forces(const CenterlineModel& model, CenterlineState& state) {
     const int32_t* dal = state.dal_spring_nodes.data();  // row-major (capacity x 2)
     for (int32_t s = 0; s < state.ndal_spring; ++s)
       add_spring_force(x, f, dal[2 * s], dal[2 * s + 1], model.dal_spring_stiffness, state.dal_rest_length[s]);
-  }
-}
-
-void update_angular_angles(const CenterlineModel& model, CenterlineState& state) {
-  for (int32_t g = 0; g < model.nangular; ++g) {
-    const Vec3 p = row(state.position, model.angular_atoms(g, 0)) - row(state.position, model.angular_atoms(g, 1));
-    const Vec3 q = row(state.position, model.angular_atoms(g, 2)) - row(state.position, model.angular_atoms(g, 1));
-    state.angular_phi[g] = std::atan2(p.cross(q).norm(), p.dot(q));
   }
 }
 
@@ -168,12 +161,26 @@ namespace {
 void guard_centerline(const CenterlineModel& model, CenterlineState& state) {
   const int32_t nlive = live_nodes(model, state);
   const double limit2 = model.blowup_distance_mm * model.blowup_distance_mm;
-  bool bad = false;
-  for (int32_t i = 0; i < nlive && !bad; ++i) {
-    const Vec3 x = row(state.position, i), v = row(state.velocity, i);
-    if (!all_finite(x) || !all_finite(v)) bad = true;
-    else if (i < model.natom && (x - row(model.rest_position, i)).squaredNorm() > limit2) bad = true;
+  // x·0 is ±0 for a finite x and NaN otherwise, so a sum of such products is 0 exactly when every
+  // term is finite: one branch-free pass (four independent sums) instead of a test per value.
+  const double* x = state.position.data();
+  const double* v = state.velocity.data();
+  const int32_t n = 3 * nlive;
+  double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+  int32_t q = 0;
+  for (; q + 1 < n; q += 2) {
+    s0 += x[q] * 0.0;
+    s1 += x[q + 1] * 0.0;
+    s2 += v[q] * 0.0;
+    s3 += v[q + 1] * 0.0;
   }
+  for (; q < n; ++q) {
+    s0 += x[q] * 0.0;
+    s2 += v[q] * 0.0;
+  }
+  bool bad = !((s0 + s1) + (s2 + s3) == 0.0);
+  for (int32_t i = 0; i < model.natom && !bad; ++i)
+    if ((row(state.position, i) - row(model.rest_position, i)).squaredNorm() > limit2) bad = true;
   if (!bad) return;
   ++state.guard_resets;
   release_dal(model, state);
@@ -227,7 +234,6 @@ int32_t advance_centerline(const CenterlineModel& model, CenterlineState& state,
   update_angular_targets(model, state);
   if (model.options.centerline_integrator == CenterlineIntegrator::implicit_euler) {
     advance_centerline_implicit(model, state, dt);
-    update_angular_angles(model, state);
     state.substeps += 1;
     state.last_substeps = 1;
     guard_centerline(model, state);
@@ -267,7 +273,6 @@ int32_t advance_centerline(const CenterlineModel& model, CenterlineState& state,
     if (nsub >= model.options.max_substeps) break;
   }
   if (clamped) ++state.clamped_steps;
-  update_angular_angles(model, state);
   state.substeps += nsub;
   state.last_substeps = nsub;
   guard_centerline(model, state);

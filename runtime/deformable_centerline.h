@@ -32,10 +32,6 @@ namespace vessel::runtime {
 // springs, state.external) into state.force, mN.
 void centerline_forces(const CenterlineModel& model, CenterlineState& state);
 
-// The included angle of every angular spring at the current positions into state.angular_phi
-// (advance_centerline does this once per call, not per substep), rad.
-void update_angular_angles(const CenterlineModel& model, CenterlineState& state);
-
 // The stable explicit substep at the current configuration, s (safety factor applied).
 double centerline_stable_substep(const CenterlineModel& model, const CenterlineState& state);
 

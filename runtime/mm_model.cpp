@@ -511,9 +511,11 @@ CenterlineModel build_centerline_model(const Package& package, const MMOptions& 
     m.line_spokes = Eigen::Map<VectorXi>(flat.data(), Eigen::Index(flat.size()));
     m.line_hub.resize(m.line_spokes.size());
     m.line_vertex.resize(m.line_spokes.size());
+    m.spoke_line_entry.setConstant(nspoke, -1);
     for (Eigen::Index i = 0; i < m.line_spokes.size(); ++i) {
       m.line_hub[i] = m.axis_atoms(m.spoke_axis[m.line_spokes[i]], 0);
       m.line_vertex[i] = m.spoke_vertex[m.line_spokes[i]];
+      m.spoke_line_entry[m.line_spokes[i]] = int32_t(i);
     }
   }
 
@@ -548,7 +550,6 @@ CenterlineState make_centerline_state(const CenterlineModel& model) {
   s.force.setZero(nnode, 3);
   s.node_inv_mass.setZero(nnode);
   s.external.setZero(model.natom, 3);
-  s.angular_phi.setZero(model.nangular);
   s.angular_target = model.angular_rest_binormal;
   s.dal_spring_nodes.setZero(model.ndal_spring_capacity, 2);
   s.dal_rest_length.setZero(model.ndal_spring_capacity);
@@ -574,8 +575,10 @@ CenterlineState make_centerline_state(const CenterlineModel& model) {
   s.slot_start.setZero(nnode + 1);
   s.solver_envelope.setZero(std::max(model.envelope_capacity, 1));
   s.solver_rhs.setZero(3 * nnode);
-  s.stiffness_times_velocity.setZero(nnode, 3);
   s.solver_stiffness.setZero(std::max(model.envelope_capacity, 1));
+  s.node_mass.setZero(nnode);
+  s.refresh_tolerance2.setZero(model.nspring + model.ndal_spring_capacity);
+  s.bdf2_shift.setZero(nnode, 3);
   s.factor_position.setZero(nnode, 3);
   s.previous_position.setZero(nnode, 3);
   s.previous_velocity.setZero(nnode, 3);
@@ -595,7 +598,6 @@ void reset_centerline_state(const CenterlineModel& model, CenterlineState& state
     state.node_inv_mass[a] = model.inv_mass[a];
   }
   for (int32_t g = 0; g < model.nangular; ++g) {
-    state.angular_phi[g] = model.angular_rest_angle[g];
     state.angular_target.row(g) = model.angular_rest_binormal.row(g);
   }
   state.global_mode = false;
@@ -634,7 +636,11 @@ void mm_compose_surface(const CenterlineModel& model, const CenterlineState& sta
   if (surface_positions.rows() != model.nvert) return;
   const bool has_local = local_rest_positions.rows() == model.nvert;
   if (!has_local) {
-    surface_positions = state.surface_base;
+    if (surface_positions.outerStride() == 3)  // contiguous rows, like surface_base: one flat copy
+      Eigen::Map<Eigen::VectorXd>(surface_positions.data(), 3 * model.nvert) =
+          Eigen::Map<const Eigen::VectorXd>(state.surface_base.data(), 3 * model.nvert);
+    else
+      surface_positions = state.surface_base;
     return;
   }
   for (int32_t s = 0; s < model.nspoke; ++s) {

@@ -205,6 +205,7 @@ struct CenterlineModel {
   VectorXi line_spokes;   // spoke indices ordered along the centerline (nspoke)
   VectorXi line_hub;      // hub atom of each entry of line_spokes (same length)
   VectorXi line_vertex;   // surface node of each entry of line_spokes (same length)
+  VectorXi spoke_line_entry;  // the entry of line_spokes holding spoke s, -1 if on no line (nspoke)
 
   // ---- the simulation surface ----
   int32_t nvert = 0;
@@ -223,7 +224,6 @@ struct CenterlineState {
   MatrixX3d force;     // total force of the last substep, mN (same)
   VectorXd node_inv_mass;  // 1/kg; 0 for a virtual atom not in use (same rows)
   MatrixX3d external;  // global force distributed to each atom this step, mN (natom x 3)
-  VectorXd angular_phi;  // angle of each angular spring at the end of the last advance, rad (nangular)
   MatrixX3d angular_target;  // kb* = Q_b kb0, the hub-frame-turned rest binormal, set per step (nangular x 3)
 
   // Dynamic assistant lines (live part of a fixed-capacity pool).
@@ -244,7 +244,6 @@ struct CenterlineState {
   VectorXi slot_start;       // first block of each block row in solver_envelope (natom + nvirtual_capacity + 1)
   VectorXd solver_envelope;  // the matrix M (1 + h d) + h² K in 3x3 blocks, then its LDLᵀ factor (envelope_capacity)
   VectorXd solver_rhs;       // right-hand side, then Δv, per block row, mm/s (3 (natom + nvirtual_capacity))
-  MatrixX3d stiffness_times_velocity;  // scratch: K v per node, mN/s (natom + nvirtual_capacity) x 3
   // Where each element's 3x3 blocks go in solver_envelope, set with the pattern: (9 block
   // index) << 1 | transposed, -1 when a node is not an unknown. Centerline spring s: 3 s + (ii,
   // jj, ij); angular spring g: 3 nspring + 6 g + (aa, bb, cc, ba, ca, cb); DAL spring s:
@@ -253,6 +252,12 @@ struct CenterlineState {
   // (3 nspring + 6 nangular + 3 ndal_spring_capacity + natom + nvirtual_capacity)
   VectorXi element_block;
   VectorXd solver_stiffness;  // K at the last assembly, same profile (envelope_capacity)
+  VectorXd node_mass;         // 1/node_inv_mass of each node, set with the pattern, kg (natom + nvirtual_capacity)
+  // Squared refresh tolerance of each centerline spring, then each DAL spring, at h' =
+  // refresh_tolerance_h (0: to be computed), mm² (nspring + ndal_spring_capacity)
+  VectorXd refresh_tolerance2;
+  double refresh_tolerance_h = 0;
+  MatrixX3d bdf2_shift;       // scratch: w = (x − x₋)/3 of the step, mm (natom + nvirtual_capacity) x 3
   MatrixX3d factor_position;  // node positions K was assembled at, mm (natom + nvirtual_capacity) x 3
   double factor_h = 0;        // h' of the factor M (1 + h' d) + h'² K (h, or 2h/3 for BDF2), s
   bool factor_valid = false;  // solver_envelope holds the factor of K at factor_position and factor_h

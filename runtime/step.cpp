@@ -144,7 +144,11 @@ void step_mm(const Model& model, State& state, const Inputs& inputs, double dt) 
   // Switching (paper section 2.2): above the threshold the force moves the centerline (inside
   // mm_step); below it the surface mass-spring takes it, in rest space, as a local displacement.
   const bool global = mm_is_global(mm, forces);
-  state.mm_local.external.setZero();
+  // The local part's external forces are read only when it is stepped: not in global mode with
+  // the fade (MMOptions::global_local_fade_s), which moves it without forces (saves clearing
+  // 3 nvert values every global update).
+  const bool fade_local = global && mm.options.global_local_fade_s > 0.0;
+  if (!fade_local) state.mm_local.external.setZero();
   bool local_forced = false;
   std::array<int32_t, kMaxPointForces> loaded{};  // the locally loaded nodes (for the local patch)
   int32_t nloaded = 0;
@@ -155,7 +159,7 @@ void step_mm(const Model& model, State& state, const Inputs& inputs, double dt) 
       if (f.force_mN.squaredNorm() > 0.0) loaded[size_t(nloaded++)] = f.vertex;
       local_forced = local_forced || f.force_mN.squaredNorm() > 0.0;
     }
-  if (global && mm.options.global_local_fade_s > 0.0) {
+  if (fade_local) {
     if (!state.mm_local.asleep) {
       fade_local_displacement(local, state.mm_local, model.options, mm.options.global_local_fade_s, dt);
       reset_local_patch_state(state.mm_patch);  // nothing awake: local mode starts from a resync

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 
 #include "common/spoke_geometry.h"
 #include "runtime/deformable_centerline.h"
@@ -70,6 +72,10 @@ VESSEL_AVX2_CLONE void advanced_small_change_run(int32_t n, const AxisFrame& f, 
   }
 }
 
+// respace_crossed_spokes on a state.line_scan already filled with every line entry's hub and end
+// (reconstruct_surface fills it while it writes the ends).
+int32_t respace_gathered_lines(const CenterlineModel& model, CenterlineState& state);
+
 inline Vec3 unit_or(const Vec3& v, const Vec3& fallback) {
   const double n = v.norm();
   return n > 1e-12 ? Vec3(v / n) : fallback;
@@ -90,7 +96,9 @@ void update_spoke_axes(const CenterlineModel& model, CenterlineState& state, Rec
     const Vec3 d = hd >= 0 ? row3(state.position, hd) : spoke::mirrored_neighbour(b, a);
     const Quat qa = quat_row(state.atom_rotation, hb);
     const Vec3 u0 = row3(model.axis_rest_u, g);
-    const Vec3 u = unit_or(a - b, qa * u0);
+    const Vec3 ab = a - b;
+    const double ab_length = ab.norm();
+    const Vec3 u = ab_length > 1e-12 ? Vec3(ab / ab_length) : Vec3(qa * u0);  // unit_or, the fallback only when needed
     set_row(state.axis_u, g, u);
     Quat qg;
     if (mechanism == Reconstruction::basic) {
@@ -142,7 +150,9 @@ void reconstruct_surface(const CenterlineModel& model, CenterlineState& state, R
   // the spoke's coordinates (tn, tb, t) in its axis frame by the small-change rotation (valid
   // for |delta| < 0.1, the common case), then its end C = hub + frame x coordinates, and a flag
   // where the formula holds. Pass 2 scatters the ends to the surface nodes and computes the rare
-  // flagged spokes again with the full kernels::spoke_advanced.
+  // flagged spokes again with the full kernels::spoke_advanced. (Measured: writing the ends
+  // straight into the surface rows, for axes with consecutive nodes, took more instructions and
+  // no less time: the interleaved stores do not vectorise.)
   const double* cos_phi = model.spoke_cos_phi.data();
   const double* sin_phi = model.spoke_sin_phi.data();
   const double* inv_room0 = model.spoke_inv_room0.data();
@@ -170,23 +180,42 @@ void reconstruct_surface(const CenterlineModel& model, CenterlineState& state, R
     advanced_small_change_run(end - s, frame, cos_phi + s, sin_phi + s, inv_room0 + s, beta0 + s, rc0 + s, rs0 + s,
                               end_x + s, end_y + s, end_z + s, small + s);
   }
-  for (int32_t i = 0; i < model.nspoke; ++i) {
-    const int32_t v = model.spoke_vertex[i];
-    if (small[i] != 0.0) {
-      state.surface_base(v, 0) = end_x[i];
-      state.surface_base(v, 1) = end_y[i];
-      state.surface_base(v, 2) = end_z[i];
-      continue;
+  // Pass 2, axis by axis: the ends into surface_base and, when the crossing scan follows, with
+  // their hubs into the scan's columns (state.line_scan, the line entry of each spoke: the same
+  // values gather_line_entries would copy, written while they are at hand).
+  {
+    double* __restrict base = state.surface_base.data();  // row-major (nvert x 3)
+    double* __restrict scan = state.line_scan.data();
+    const Eigen::Index ncol = state.line_scan.cols();
+    const int32_t* __restrict entry = model.spoke_line_entry.data();
+    const int32_t* __restrict vertex = model.spoke_vertex.data();
+    const int32_t* __restrict axis_offsets = model.axis_spoke_offsets.data();
+    const double* __restrict x = state.position.data();  // row-major (n x 3)
+    for (int32_t g = 0; g < model.naxis; ++g) {
+      const int32_t hub_atom = model.axis_atoms(g, 0);
+      const double hx = x[3 * hub_atom], hy = x[3 * hub_atom + 1], hz = x[3 * hub_atom + 2];
+      const int32_t last = axis_offsets[g + 1];
+      for (int32_t i = axis_offsets[g]; i < last; ++i) {
+        double cx = end_x[i], cy = end_y[i], cz = end_z[i];
+        if (small[i] == 0.0) {
+          const Vec3 t = row3(state.axis_t, g), tn = row3(state.axis_tn, g);
+          const Vec3 c = kernels::spoke_advanced(Vec3::Zero(), Vec3::UnitZ(), Vec3::UnitX(), Vec3::UnitY(),
+                                                 model.spoke_r[i], cos_phi[i], sin_phi[i], beta0[i], inv_room0[i],
+                                                 state.axis_k(g, 0), state.axis_k(g, 1), state.axis_k(g, 2));
+          const Vec3 p = Vec3(hx, hy, hz) + c[0] * tn + c[1] * t.cross(tn) + c[2] * t;
+          cx = p[0], cy = p[1], cz = p[2];
+        }
+        double* out = base + 3 * vertex[i];
+        out[0] = cx, out[1] = cy, out[2] = cz;
+        const int32_t j = entry[i];
+        if (!respace || j < 0) continue;
+        scan[j] = hx, scan[ncol + j] = hy, scan[2 * ncol + j] = hz;
+        scan[3 * ncol + j] = cx, scan[4 * ncol + j] = cy, scan[5 * ncol + j] = cz;
+      }
     }
-    const int32_t g = model.spoke_axis[i];
-    const Vec3 t = row3(state.axis_t, g), tn = row3(state.axis_tn, g);
-    const Vec3 c = kernels::spoke_advanced(Vec3::Zero(), Vec3::UnitZ(), Vec3::UnitX(), Vec3::UnitY(), model.spoke_r[i],
-                                           cos_phi[i], sin_phi[i], beta0[i], inv_room0[i], state.axis_k(g, 0),
-                                           state.axis_k(g, 1), state.axis_k(g, 2));
-    set_row(state.surface_base, v, row3(state.position, model.axis_atoms(g, 0)) + c[0] * tn + c[1] * t.cross(tn) + c[2] * t);
   }
   if (respace) {
-    respace_crossed_spokes(model, state);
+    respace_gathered_lines(model, state);
   } else {
     state.last_crossings = 0;
     state.last_respaced = 0;
@@ -260,18 +289,53 @@ VESSEL_AVX2_CLONE void mark_crossing_candidates(
   }
 }
 
-// The same for the pairs [from, to) of the line arrays, from state.line_scan.
+// The same for the pairs [from, to) of the line arrays, from state.line_scan. A short range (the
+// few pairs around a re-spaced run) is marked inline: the same expression, and the test is a
+// conservative pre-filter in any case (the margin covers any difference of evaluation).
 void mark_crossing_candidates(const CenterlineModel& model, CenterlineState& state, int32_t from, int32_t to) {
   if (from >= to) return;
   double* scan = state.line_scan.data();
   const Eigen::Index n = state.line_scan.cols();
-  mark_crossing_candidates(to - from, scan + from, scan + n + from, scan + 2 * n + from, scan + 3 * n + from,
-                           scan + 4 * n + from, scan + 5 * n + from, model.line_hub.data() + from, scan + 6 * n + from);
+  const double *bx = scan, *by = scan + n, *bz = scan + 2 * n, *cx = scan + 3 * n, *cy = scan + 4 * n, *cz = scan + 5 * n;
+  double* candidate = scan + 6 * n;
+  const int32_t* hub = model.line_hub.data();
+  if (to - from > 16) {
+    mark_crossing_candidates(to - from, bx + from, by + from, bz + from, cx + from, cy + from, cz + from, hub + from,
+                             candidate + from);
+    return;
+  }
+  for (int32_t j = from; j < to; ++j) {
+    const double p0 = (cx[j + 1] - cx[j]) * (bx[j + 1] - bx[j]);
+    const double p1 = (cy[j + 1] - cy[j]) * (by[j + 1] - by[j]);
+    const double p2 = (cz[j + 1] - cz[j]) * (bz[j + 1] - bz[j]);
+    const double margin = 1e-12 * (std::abs(p0) + std::abs(p1) + std::abs(p2));
+    candidate[j] = (hub[j] != hub[j + 1] ? 1.0 : 0.0) * (p0 + p1 + p2 >= margin ? 0.0 : 1.0);
+  }
+}
+
+// Is any of the n flags (1.0 or +0.0: products of 1.0 and 0.0, never NaN) non-zero? An OR of
+// their bits, which vectorises (a floating-point reduction would not, without reassociation).
+inline bool any_candidate(const double* flags, int32_t n) {
+  uint64_t bits = 0;
+  for (int32_t k = 0; k < n; ++k) {
+    uint64_t b;
+    std::memcpy(&b, flags + k, sizeof b);
+    bits |= b;
+  }
+  return bits != 0;
 }
 
 }  // namespace
 
 int32_t respace_crossed_spokes(const CenterlineModel& model, CenterlineState& state) {
+  const int32_t nentry = model.nline > 0 ? model.line_offsets[model.nline] : 0;
+  gather_line_entries(model, state, 0, nentry);
+  return respace_gathered_lines(model, state);
+}
+
+namespace {
+
+int32_t respace_gathered_lines(const CenterlineModel& model, CenterlineState& state) {
   std::fill(state.spoke_respaced.begin(), state.spoke_respaced.end(), uint8_t(0));
   int32_t first_scan_crossings = 0, respaced = 0, left = 0;
   const MatrixX3d& atoms = state.position;
@@ -280,7 +344,6 @@ int32_t respace_crossed_spokes(const CenterlineModel& model, CenterlineState& st
   // test only those (and re-mark the pairs a re-spacing changed), so they find what the full scan
   // finds.
   const int32_t nentry = model.nline > 0 ? model.line_offsets[model.nline] : 0;
-  gather_line_entries(model, state, 0, nentry);
   if (nentry > 1) mark_crossing_candidates(model, state, 0, nentry - 1);  // the last pair of a line is never used
   const Eigen::Index scan_cols = state.line_scan.cols();
   const double* candidate = state.line_scan.data() + 6 * scan_cols;
@@ -290,9 +353,7 @@ int32_t respace_crossed_spokes(const CenterlineModel& model, CenterlineState& st
     const int32_t len = end - begin;
     const double* cand = candidate + begin;
     // A line without a marked pair has no crossing: nothing to scan (most lines).
-    bool any = false;
-    for (int32_t k = 0; k + 1 < len; ++k) any |= cand[k] != 0.0;
-    if (!any) continue;
+    if (len < 2 || !any_candidate(cand, len - 1)) continue;
     bool ever_changed = false;
     int32_t line_crossings = 0;
     for (int pass = 0; pass < 8; ++pass) {
@@ -339,5 +400,7 @@ int32_t respace_crossed_spokes(const CenterlineModel& model, CenterlineState& st
   state.last_respaced = respaced;
   return left;
 }
+
+}  // namespace
 
 }  // namespace vessel::runtime
