@@ -8,6 +8,7 @@
 
 #include "runtime/kernels/bending.h"
 #include "runtime/kernels/implicit_assembly.h"
+#include "runtime/kernels/implicit_passes.h"
 #include "runtime/kernels/spring.h"
 #include "runtime/kernels/tet_volume.h"
 
@@ -47,14 +48,20 @@ void apply_preconditioner(const MatrixX9dRow& precond, const MatrixX3d& r, Matri
 }
 
 // out = A p with A = (1 + h alpha) M + h² K_anchor + Σ spring blocks + Σ term blocks, from the
-// linearisation stored by forces_and_linearization(). Held rows are zeroed.
-void apply_system(const MassSpringSystem& sys, const MassSpringState& st, double h,
-                  const MatrixX3d& p, MatrixX3d& out) {
+// linearisation stored by forces_and_linearization(). Held rows are zeroed. Returns p·out (summed
+// row by row like dot_all, in the pass that zeroes the held rows). With `update_direction`, p is
+// first set to z + beta p (the conjugate-gradient direction update), row by row in the first
+// pass: one pass over the nodes fewer.
+double apply_system(const MassSpringSystem& sys, const MassSpringState& st, double h, MatrixX3d& p, MatrixX3d& out,
+                    bool update_direction = false, const MatrixX3d* z = nullptr, double beta = 0.0) {
   const double mass_factor = 1.0 + h * sys.mass_damping;
   const double h2 = h * h;
-  const double* pp = p.data();
+  double* pp = p.data();
   double* po = out.data();
+  const double* pz = z ? z->data() : nullptr;
   for (Eigen::Index i = 0; i < sys.nnode; ++i) {
+    if (update_direction)
+      for (int c = 0; c < 3; ++c) pp[3 * i + c] = pz[3 * i + c] + beta * pp[3 * i + c];
     const double diag = mass_factor * sys.mass[i] + h2 * sys.anchor_stiffness[i];
     po[3 * i] = diag * pp[3 * i];
     po[3 * i + 1] = diag * pp[3 * i + 1];
@@ -71,68 +78,51 @@ void apply_system(const MassSpringSystem& sys, const MassSpringState& st, double
   const double* grad = st.term_gradient.data();
   const double* coef = st.term_coef.data();
   for (int32_t t = 0; t < nterm; ++t) kernels::apply_term_block(nodes + 4 * t, grad + 12 * t, coef[t], pp, po);
-  zero_held(st.held, out);
+  double pap = 0.0;
+  for (Eigen::Index i = 0; i < sys.nnode; ++i) {
+    double* o = po + 3 * i;
+    if (st.held[size_t(i)]) o[0] = o[1] = o[2] = 0.0;
+    pap += pp[3 * i] * o[0];
+    pap += pp[3 * i + 1] * o[1];
+    pap += pp[3 * i + 2] * o[2];
+  }
+  return pap;
+}
+
+// One pass of the CG update: dv += alpha d, r −= alpha A d, z = P r; returns r·z and r·r (each
+// summed like dot_all).
+void cg_update(const MassSpringSystem& sys, MassSpringState& st, double alpha, double& rz, double& rr) {
+  double* dv = st.dv.data();
+  double* r = st.residual.data();
+  double* z = st.z.data();
+  const double* d = st.direction.data();
+  const double* ap = st.product.data();
+  const double* pc = st.precond.data();
+  double s_rz = 0.0, s_rr = 0.0;
+  for (int32_t i = 0; i < sys.nnode; ++i) {
+    for (int c = 0; c < 3; ++c) {
+      dv[3 * i + c] += alpha * d[3 * i + c];
+      r[3 * i + c] -= alpha * ap[3 * i + c];
+    }
+    kernels::apply_diagonal_block(i, pc, r, z);
+    for (int c = 0; c < 3; ++c) s_rz += r[3 * i + c] * z[3 * i + c];
+    for (int c = 0; c < 3; ++c) s_rr += r[3 * i + c] * r[3 * i + c];
+  }
+  rz = s_rz;
+  rr = s_rr;
 }
 
 // Forces at (x, v) into st.force. When h > 0 also the implicit-Euler linearisation, the
 // right-hand side rhs = h f − h² K v (K = −∂f/∂x, clamped as in kernels/spring.h) and the
-// inverted diagonal blocks of the system matrix (st.precond).
+// inverted diagonal blocks of the system matrix (st.precond). Four-node terms (tet volume, hinge
+// bending): f_a = −c g_a with c = dE/dq (q the volume or the dihedral angle) plus the damper
+// beta s (g·v); for the implicit step the Gauss–Newton block s g gᵀ with s = d²E/dq² (damping
+// adds beta s g gᵀ / h).
 void forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, double h) {
-  const bool implicit = h > 0.0;
-  const double h2 = h * h;
-  const double alpha = sys.mass_damping;
-  const double* x = st.position.data();
-  const double* v = st.velocity.data();
-  const double* x0 = sys.rest_position.data();
-  const double* ext = st.external.data();
-  double* f = st.force.data();
-  double* kv = st.product.data();    // K v accumulates here (a CG buffer, free at this point)
-  double* diag = st.precond.data();  // diagonal blocks, inverted at the end
-
-  for (int32_t i = 0; i < sys.nnode; ++i)
-    kernels::assemble_node(i, sys.mass[i], sys.anchor_stiffness[i], alpha, ext, x, x0, v, h, h2, implicit, f, kv, diag);
-
-  const int32_t* ends = sys.spring_node.data();
-  double* dir = st.spring_direction.data();
-  for (int32_t s = 0; s < sys.nspring; ++s)
-    kernels::assemble_spring(ends[2 * s], ends[2 * s + 1], sys.spring_stiffness[s], sys.spring_damping[s],
-                             sys.spring_rest_length[s], x, v, h, h2, implicit, dir + 3 * s, st.spring_coef_nn[s],
-                             st.spring_coef_id[s], f, kv, diag);
-
-  // Four-node terms (tet volume, hinge bending): f_a = −c g_a with c = dE/dq (q the volume or
-  // the dihedral angle) plus the damper beta s (g·v); for the implicit step the Gauss–Newton
-  // block s g gᵀ with s = d²E/dq² (damping adds beta s g gᵀ / h).
-  const int32_t* nodes = sys.term_node.data();
-  double* grad = st.term_gradient.data();
-  double* coef_out = st.term_coef.data();
-  auto accumulate_term = [&](int32_t t, const double* g, double force_factor, double stiffness) {
-    const double coef = kernels::assemble_four_node_term(nodes + 4 * t, g, force_factor, stiffness, sys.term_damping, v,
-                                                         h, h2, implicit, f, kv, diag);
-    if (implicit) coef_out[t] = coef;
-  };
-  for (int32_t t = 0; t < sys.ntet; ++t) {
-    double* g = grad + 12 * t;
-    const double volume = kernels::tet_volume_gradient_flat(x, nodes + 4 * t, g);
-    const double strain = volume / sys.tet_rest_volume[t] - 1.0;
-    accumulate_term(t, g, sys.tet_force_coef[t] * strain, sys.tet_hessian_coef[t]);
-  }
-  for (int32_t hh = 0; hh < sys.nhinge; ++hh) {
-    const int32_t t = sys.ntet + hh;
-    const int32_t* tv = nodes + 4 * t;
-    double* g = grad + 12 * t;
-    double sin_diff, cos_diff;
-    kernels::evaluate_hinge(x + 3 * tv[0], x + 3 * tv[1], x + 3 * tv[2], x + 3 * tv[3], sys.hinge_rest_cos[hh],
-                            sys.hinge_rest_sin[hh], g, sin_diff, cos_diff);
-    const double k = sys.hinge_stiffness[hh];
-    accumulate_term(t, g, k * sin_diff, k);
-  }
-
-  if (!implicit) return;
-  double* rhs = st.rhs.data();
-  const Eigen::Index n3 = 3 * Eigen::Index(sys.nnode);
-  for (Eigen::Index k = 0; k < n3; ++k) rhs[k] = h * f[k] - h2 * kv[k];
-  // Invert the diagonal blocks: symmetric positive definite (mass plus PSD terms).
-  for (Eigen::Index i = 0; i < sys.nnode; ++i) kernels::invert_spd_block(diag + 9 * i);
+  if (!kernels::gather_force_evaluation(sys)) return kernels::scatter_force_evaluation(sys, st, h);
+  kernels::spring_force_pass(sys, st, h, nullptr, sys.nspring);
+  kernels::term_force_pass(sys, st, h, nullptr, sys.nterm());
+  kernels::node_force_pass(sys, st, h, nullptr, sys.nnode);
 }
 
 // Filtered preconditioned conjugate gradients on A dv = rhs (held rows fixed at 0), from the
@@ -161,8 +151,7 @@ int solve_cg(const MassSpringSystem& sys, MassSpringState& st, double h,
   bool warm = false;
   if (settings.warm_start) {
     zero_held(st.held, st.dv);
-    apply_system(sys, st, h, st.dv, st.product);
-    const double q = 0.5 * dot_all(st.dv, st.product) - dot_all(st.rhs, st.dv);
+    const double q = 0.5 * apply_system(sys, st, h, st.dv, st.product) - dot_all(st.rhs, st.dv);
     warm = std::isfinite(q) && q < 0.0;
   }
   if (warm) {
@@ -173,21 +162,19 @@ int solve_cg(const MassSpringSystem& sys, MassSpringState& st, double h,
     st.residual = st.rhs;  // dv = 0: the residual is the right-hand side, z = P rhs already
   }
   st.direction = st.z;
-  double rz = dot_all(st.residual, st.z);
+  double rz = warm ? dot_all(st.residual, st.z) : b_norm;  // from zero: r = rhs, so r·z is b_norm
   double rr = dot_all(st.residual, st.residual);
   const double rel_stop = settings.cg_tolerance * settings.cg_tolerance * b_norm;
   int iteration = 0;
+  double beta = 0.0;  // the direction update z + beta d is done inside the next product
   while (iteration < settings.cg_max_iterations && rz > rel_stop && rr > abs_stop) {
-    apply_system(sys, st, h, st.direction, st.product);
-    const double pap = dot_all(st.direction, st.product);
+    const double pap = apply_system(sys, st, h, st.direction, st.product, iteration > 0, &st.z, beta);
     if (!(pap > 0.0)) break;  // cannot happen for SPD A; guards against round-off and NaN
     const double alpha = rz / pap;
-    st.dv += alpha * st.direction;
-    st.residual -= alpha * st.product;
-    apply_preconditioner(st.precond, st.residual, st.z);
-    const double rz_new = dot_all(st.residual, st.z);
-    rr = dot_all(st.residual, st.residual);
-    st.direction = st.z + (rz_new / rz) * st.direction;
+    double rz_new, rr_new;
+    cg_update(sys, st, alpha, rz_new, rr_new);
+    rr = rr_new;
+    beta = rz_new / rz;
     rz = rz_new;
     ++iteration;
   }
@@ -281,6 +268,11 @@ void make_mass_spring_state(const MassSpringSystem& sys, MassSpringState& st) {
   st.term_gradient.setZero(sys.nterm(), 12);
   st.term_coef.setZero(sys.nterm());
   st.precond.setZero(n, 9);
+  st.spring_force.setZero(sys.nspring);
+  st.spring_kv.setZero(sys.nspring, 3);
+  st.spring_block.setZero(sys.nspring, 6);
+  st.term_force.setZero(sys.nterm());
+  st.term_kv.setZero(sys.nterm());
   reset_mass_spring_state(sys, st);
 }
 
@@ -293,6 +285,10 @@ void reset_mass_spring_state(const MassSpringSystem& sys, MassSpringState& st) {
 
 void advance_mass_spring(const MassSpringSystem& sys, MassSpringState& st,
                          const IntegratorSettings& settings, double dt, StepStats& stats) {
+  if (!has_node_incidence(sys)) {  // a hand-made system without build_node_incidence(): not stepped
+    ++stats.rejected_steps;
+    return;
+  }
   const int substeps = std::max(1, settings.substeps);
   const double h = dt / substeps;
   for (int k = 0; k < substeps; ++k) {
@@ -305,6 +301,7 @@ void advance_mass_spring(const MassSpringSystem& sys, MassSpringState& st,
 }
 
 void compute_mass_spring_forces(const MassSpringSystem& sys, MassSpringState& st) {
+  if (!has_node_incidence(sys)) return;
   forces_and_linearization(sys, st, 0.0);
 }
 

@@ -19,7 +19,9 @@
 //   raised CG iterations from 10.5 to 16.8 per update, so it is rebuilt every step. The matrix is
 //   never assembled: A·p is applied spring by spring from the per-step linearisation stored in
 //   MassSpringState (5 doubles per spring), which is cheaper than a CSR product at this size
-//   and needs no sparse structure. Backward Euler is unconditionally stable for springs and
+//   and needs no sparse structure. The force evaluation runs as element passes and a per-node
+//   gather (kernels/implicit_passes.h; the scatter for systems too large for the cache), and each
+//   CG iteration as the product plus one fused pass; the same bits either way. Backward Euler is unconditionally stable for springs and
 //   damps the high frequencies the explicit scheme blows up on; the price is numerical damping
 //   of the fastest modes, which a surgical trainer does not miss.
 // - Semi-implicit (symplectic) Euler: v' = v + h M⁻¹ f(x, v), x' = x + h v'. One force

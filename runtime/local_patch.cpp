@@ -10,6 +10,7 @@
 #include "runtime/integrator.h"
 #include "runtime/kernels/bending.h"
 #include "runtime/kernels/implicit_assembly.h"
+#include "runtime/kernels/implicit_passes.h"
 #include "runtime/kernels/spring.h"
 #include "runtime/model.h"
 #include "runtime/state.h"
@@ -170,68 +171,14 @@ void precondition_awake(const LocalPatchState& p, const MassSpringState& st, con
 }
 
 // Forces on the awake nodes, the implicit linearisation of the active elements, the right-hand
-// side and the inverted diagonal blocks (integrator.cpp forces_and_linearization, h > 0).
+// side and the inverted diagonal blocks (integrator.cpp forces_and_linearization, h > 0): the
+// element passes over the active elements, the node gather over the awake nodes (every element
+// of an awake node is active). The held rows are not written (never read).
 void patch_forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, const LocalPatchState& p,
                                     double h) {
-  const double h2 = h * h;
-  const double alpha = sys.mass_damping;
-  const double* x = st.position.data();
-  const double* v = st.velocity.data();
-  const double* x0 = sys.rest_position.data();
-  const double* ext = st.external.data();
-  double* f = st.force.data();
-  double* kv = st.product.data();
-  double* diag = st.precond.data();
-  for (int32_t k = 0; k < p.nawake; ++k) {
-    const int32_t i = p.awake_nodes[k];
-    kernels::assemble_node(i, sys.mass[i], sys.anchor_stiffness[i], alpha, ext, x, x0, v, h, h2, true, f, kv, diag);
-  }
-  // Held rows that active elements write into: scratch, never read.
-  for (int32_t k = 0; k < p.nfrontier; ++k) {
-    const int32_t i = p.frontier_nodes[k];
-    zero3(f + 3 * i), zero3(kv + 3 * i);
-    std::fill(diag + 9 * i, diag + 9 * i + 9, 0.0);
-  }
-
-  const int32_t* ends = sys.spring_node.data();
-  double* dir = st.spring_direction.data();
-  for (int32_t a = 0; a < p.nactive_spring; ++a) {
-    const int32_t s = p.active_springs[a];
-    kernels::assemble_spring(ends[2 * s], ends[2 * s + 1], sys.spring_stiffness[s], sys.spring_damping[s],
-                             sys.spring_rest_length[s], x, v, h, h2, true, dir + 3 * s, st.spring_coef_nn[s],
-                             st.spring_coef_id[s], f, kv, diag);
-  }
-
-  const int32_t* nodes = sys.term_node.data();
-  double* grad = st.term_gradient.data();
-  double* coef_out = st.term_coef.data();
-  for (int32_t a = 0; a < p.nactive_term; ++a) {
-    const int32_t t = p.active_terms[a];
-    const int32_t* tv = nodes + 4 * t;
-    double* g = grad + 12 * t;
-    double force_factor, stiffness;
-    if (t < sys.ntet) {
-      const double volume = kernels::tet_volume_gradient_flat(x, tv, g);
-      force_factor = sys.tet_force_coef[t] * (volume / sys.tet_rest_volume[t] - 1.0);
-      stiffness = sys.tet_hessian_coef[t];
-    } else {
-      const int32_t hh = t - sys.ntet;
-      double sin_diff, cos_diff;
-      kernels::evaluate_hinge(x + 3 * tv[0], x + 3 * tv[1], x + 3 * tv[2], x + 3 * tv[3], sys.hinge_rest_cos[hh],
-                              sys.hinge_rest_sin[hh], g, sin_diff, cos_diff);
-      stiffness = sys.hinge_stiffness[hh];
-      force_factor = stiffness * sin_diff;
-    }
-    coef_out[t] = kernels::assemble_four_node_term(tv, g, force_factor, stiffness, sys.term_damping, v, h, h2, true, f,
-                                                   kv, diag);
-  }
-
-  double* rhs = st.rhs.data();
-  for (int32_t k = 0; k < p.nawake; ++k) {
-    const int32_t i = p.awake_nodes[k];
-    for (int c = 0; c < 3; ++c) rhs[3 * i + c] = h * f[3 * i + c] - h2 * kv[3 * i + c];
-    kernels::invert_spd_block(diag + 9 * i);
-  }
+  kernels::spring_force_pass(sys, st, h, p.active_springs.data(), p.nactive_spring);
+  kernels::term_force_pass(sys, st, h, p.active_terms.data(), p.nactive_term);
+  kernels::node_force_pass(sys, st, h, p.awake_nodes.data(), p.nawake);
 }
 
 // out = A q on the awake rows (integrator.cpp apply_system); q is zero on the held rows.
@@ -303,13 +250,17 @@ int patch_solve_cg(const MassSpringSystem& sys, MassSpringState& st, const Local
     const double pap = dot_awake(p, st.direction, st.product);
     if (!(pap > 0.0)) break;
     const double alpha = rz / pap;
+    // One pass (integrator.cpp cg_update): dv += alpha d, r −= alpha A d, z = P r, r·z, r·r.
+    const double* pc = st.precond.data();
+    double rz_new = 0.0, rr_new = 0.0;
     for (int32_t k = 0; k < p.nawake; ++k) {
       const int32_t i = 3 * p.awake_nodes[k];
       for (int c = 0; c < 3; ++c) dv[i + c] += alpha * d[i + c], r[i + c] -= alpha * ap[i + c];
+      kernels::apply_diagonal_block(p.awake_nodes[k], pc, r, z);
+      for (int c = 0; c < 3; ++c) rz_new += r[i + c] * z[i + c];
+      for (int c = 0; c < 3; ++c) rr_new += r[i + c] * r[i + c];
     }
-    precondition_awake(p, st, st.residual, st.z);
-    const double rz_new = dot_awake(p, st.residual, st.z);
-    rr = dot_awake(p, st.residual, st.residual);
+    rr = rr_new;
     const double beta = rz_new / rz;
     for (int32_t k = 0; k < p.nawake; ++k) {
       const int32_t i = 3 * p.awake_nodes[k];
@@ -464,7 +415,8 @@ void advance_local_patch(const MassSpringSystem& sys, const LocalPatchTopology& 
                          MassSpringState& st, LocalPatchState& p, const int32_t* loaded, int32_t nloaded,
                          const IntegratorSettings& settings, double dt, StepStats& stats) {
   const bool sized = topo.nnode == sys.nnode && int32_t(p.awake.size()) == sys.nnode &&
-                     int32_t(p.spring_listed.size()) == sys.nspring && int32_t(p.term_listed.size()) == sys.nterm();
+                     int32_t(p.spring_listed.size()) == sys.nspring && int32_t(p.term_listed.size()) == sys.nterm() &&
+                     has_node_incidence(sys);
   if (!sized || settings.kind != Integrator::implicit_euler || settings.warm_start) {
     advance_mass_spring(sys, st, settings, dt, stats);
     ++p.full_steps;

@@ -116,6 +116,14 @@ struct MassSpringSystem {
 
   double mass_damping = 0.0;    // mass-proportional damping d_i = alpha m_i of eq. (1), 1/s
   double term_damping = 0.0;    // stiffness-proportional damping of the four-node terms, beta, s
+
+  // Derived by build_node_incidence() (runtime/kernels/implicit_passes.h), which the builders
+  // call: each node's springs and four-node terms, ascending, for the integrator's per-node
+  // gathers (CSR). An entry encodes the element and the node's place in it.
+  VectorXi node_spring_offsets;  // node i's springs: node_spring_entry[offsets[i]..offsets[i+1]) (nnode + 1)
+  VectorXi node_spring_entry;    // 2 s + e: spring s, node i its end e (0 or 1) (2 nspring)
+  VectorXi node_term_offsets;    // node i's four-node terms: node_term_entry[offsets[i]..offsets[i+1]) (nnode + 1)
+  VectorXi node_term_entry;      // 4 t + a: term t, node i its node a (0..3) (4 nterm)
 };
 
 // Surface mass-spring: nodes are the simulation-surface vertices (node i = vertex i), a spring

@@ -8,6 +8,7 @@ target_sources(vessel_runtime PRIVATE
   surface_mass_spring.cpp
   volume_mass_spring.cpp
   local_patch.cpp
+  kernels/implicit_passes.cpp
 )
 # mm-model
 target_sources(vessel_runtime PRIVATE

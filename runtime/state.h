@@ -16,6 +16,7 @@ namespace vessel::runtime {
 
 using MatrixX9dRow = Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor>;
 using MatrixX12d = Eigen::Matrix<double, Eigen::Dynamic, 12, Eigen::RowMajor>;
+using MatrixX6dRow = Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor>;
 
 // What step() counts. Never reset by step(); callers may zero it.
 struct StepStats {
@@ -46,6 +47,13 @@ struct MassSpringState {
   MatrixX12d term_gradient;    // ∂V/∂x or ∂θ/∂x of each four-node term's nodes (nterm x 12)
   VectorXd term_coef;          // h² s of each four-node term's block s g gᵀ (nterm)
   MatrixX9dRow precond;        // inverse of each node's 3x3 diagonal block, row-major (nnode x 9)
+  // Per-element results of the element passes, which the per-node gathers add up
+  // (runtime/kernels/implicit_passes.h).
+  VectorXd spring_force;       // fs: force along n on the spring's first node, mN (nspring)
+  MatrixX3d spring_kv;         // the spring's K v at its first node (minus at the second) (nspring x 3)
+  MatrixX6dRow spring_block;   // the distinct entries b00 b01 b02 b11 b12 b22 of its system block (nspring x 6)
+  VectorXd term_force;         // fc of each four-node term, f_a = −fc g_a (nterm)
+  VectorXd term_kv;            // s (g·v) of each four-node term, K v share s (g·v) g_a (nterm)
   MatrixX3d rhs, dv, residual, z, direction, product;  // CG vectors (nnode x 3 each)
 
   bool asleep = true;  // at rest with no force: not integrated (ModelOptions::sleep_*)

@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "common/error.h"
+#include "runtime/kernels/implicit_passes.h"
 #include "runtime/kernels/tet_volume.h"
 
 namespace vessel::runtime {
@@ -108,6 +109,7 @@ VolumeMassSpring build_volume_mass_spring(const TetMeshSection& mesh, int32_t nv
     sys.tet_force_coef.resize(0);
     sys.tet_hessian_coef.resize(0);
   }
+  build_node_incidence(sys);
   return out;
 }
 

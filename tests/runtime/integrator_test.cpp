@@ -6,6 +6,7 @@
 
 #include <cmath>
 
+#include "runtime/kernels/implicit_passes.h"
 #include "runtime/scenes.h"
 
 namespace vessel::runtime {
@@ -32,6 +33,7 @@ MassSpringSystem chain(int n, double k, double m, double damping_per_s = 0.0) {
   sys.spring_damping.setZero(n - 1);
   sys.term_node.resize(0, 4);
   sys.mass_damping = damping_per_s;
+  build_node_incidence(sys);
   return sys;
 }
 
@@ -210,6 +212,47 @@ TEST(Integrator, HeldNodesStayPut) {
   EXPECT_EQ(st.position(2, 1), 0.5);
   EXPECT_EQ(st.velocity.row(2).norm(), 0.0);
   EXPECT_GT(st.position(3, 1), 0.5);
+}
+
+TEST(Integrator, GatherAndScatterForceEvaluationsGiveTheSameBits) {
+  // kernels/implicit_passes.h: the per-node gather adds each node's elements in the order the
+  // scatter does, so forces, right-hand side and preconditioner are bit for bit the same, for
+  // the surface (springs, hinges) and the volume (springs, tet terms), in a deformed, moving state.
+  const Model model = build_model(scenes::small_tube_package(8, 8), scenes::scene_model_options());
+  for (const MassSpringSystem* sys : {&model.surface_ms->system, &model.volume_ms->system}) {
+    MassSpringState gathered;
+    make_mass_spring_state(*sys, gathered);
+    for (int32_t i = 0; i < sys->nnode; ++i) {
+      gathered.position.row(i) += 0.3 * Eigen::RowVector3d(std::sin(0.9 * i), std::cos(1.7 * i), std::sin(0.4 * i + 2));
+      gathered.velocity.row(i) = 20.0 * Eigen::RowVector3d(std::cos(1.3 * i), std::sin(0.7 * i), std::cos(0.2 * i));
+      gathered.external.row(i) = Eigen::RowVector3d(0.01 * i, -0.02, 0.005 * (i % 7));
+    }
+    MassSpringState scattered = gathered;
+    const double h = 1e-3;
+    kernels::spring_force_pass(*sys, gathered, h, nullptr, sys->nspring);
+    kernels::term_force_pass(*sys, gathered, h, nullptr, sys->nterm());
+    kernels::node_force_pass(*sys, gathered, h, nullptr, sys->nnode);
+    kernels::scatter_force_evaluation(*sys, scattered, h);
+    EXPECT_EQ(gathered.force, scattered.force) << "nnode " << sys->nnode;
+    EXPECT_EQ(gathered.rhs, scattered.rhs) << "nnode " << sys->nnode;
+    EXPECT_EQ(gathered.precond, scattered.precond) << "nnode " << sys->nnode;
+    EXPECT_GT(gathered.force.cwiseAbs().maxCoeff(), 0.0);
+  }
+}
+
+TEST(Integrator, SystemWithoutNodeIncidenceIsNotStepped) {
+  MassSpringSystem sys = chain(3, 10.0, 1e-6);
+  sys.node_spring_offsets.resize(0);  // as a hand-made system without build_node_incidence()
+  EXPECT_FALSE(has_node_incidence(sys));
+  MassSpringState st;
+  make_mass_spring_state(sys, st);
+  st.external(2, 0) = 1.0;
+  StepStats stats;
+  advance_mass_spring(sys, st, settings(Integrator::implicit_euler), 1e-3, stats);
+  EXPECT_EQ(stats.rejected_steps, 1);
+  EXPECT_EQ(st.position, sys.rest_position);
+  build_node_incidence(sys);
+  EXPECT_TRUE(has_node_incidence(sys));
 }
 
 }  // namespace
