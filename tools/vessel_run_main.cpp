@@ -113,11 +113,16 @@ int main(int argc, char** argv) {
   std::string package_path, json_path, models_text = "surface-ms,volume-ms,mm";
   double dt = 1e-3;
   int reference_substeps = 4;
+  int cg_max_iterations = 0;  // 0: the scene's default (ModelOptions::cg_max_iterations)
   app.add_option("PKG", package_path, "package file (.vpkg) written by vessel-prep")->required();
   app.add_option("--dt", dt, "time step of one update, s")->check(CLI::Range(1e-6, 0.1));
   app.add_option("--models", models_text, "comma-separated: surface-ms, volume-ms, mm");
   app.add_option("--reference-substeps", reference_substeps, "substeps per step of the reference run")
       ->check(CLI::Range(2, 1000));
+  app.add_option("--cg-max-iterations", cg_max_iterations,
+                 "cap on the implicit step's CG iterations for the run (not the reference): bounds the time per "
+                 "step, at the error the table shows (default: the scene's, 40)")
+      ->check(CLI::Range(1, 1000));
   app.add_option("--json", json_path, "write the figures as JSON");
   CLI11_PARSE(app, argc, argv);
 
@@ -138,6 +143,7 @@ int main(int argc, char** argv) {
 
     const Package package = read_package(package_path);
     ModelOptions options = scenes::scene_model_options();
+    if (cg_max_iterations > 0) options.cg_max_iterations = cg_max_iterations;
     const Model model = build_model(package, options, package_path);
     ModelOptions reference_options = options;
     reference_options.substeps = reference_substeps;
@@ -146,14 +152,16 @@ int main(int argc, char** argv) {
     reference_options.cg_max_iterations = 500;
     const Model reference = build_model(package, reference_options, package_path);
 
-    std::printf("## %s: %d surface points, %lld tets; dt %.3g s, %s, reference %d substeps\n\n", package_path.c_str(),
-                model.nvert, package.tet_mesh ? static_cast<long long>(package.tet_mesh->tets.rows()) : 0LL, dt,
-                integrator_name(options.integrator), reference_substeps);
+    std::printf("## %s: %d surface points, %lld tets; dt %.3g s, %s, at most %d CG iterations, reference %d substeps\n\n",
+                package_path.c_str(), model.nvert,
+                package.tet_mesh ? static_cast<long long>(package.tet_mesh->tets.rows()) : 0LL, dt,
+                integrator_name(options.integrator), options.cg_max_iterations, reference_substeps);
     std::printf("Scene press-release: GF(200) over 10 points (ramp 50 ms) 0.15 s, release 0.1 s, LF(10) (ramp 20 ms) 0.1 s, "
                 "release 0.1 s; both ends held.\n\n");
     std::printf("| model | median µs/step | p90 µs | steps | largest displacement mm | error vs reference mm (%% of it) | "
                 "at phase ends mm (%%) | CG it/step | guard resets |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     nlohmann::json out = {{"package", package_path}, {"dt_s", dt}, {"reference_substeps", reference_substeps},
+                          {"cg_max_iterations", options.cg_max_iterations},
                           {"units", {{"length", "mm"}, {"time", "s"}, {"force", "mN"}}}, {"models", nlohmann::json::array()}};
     bool all_finite = true;
     for (const ModelKind kind : kinds) {

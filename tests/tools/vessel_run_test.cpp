@@ -48,6 +48,30 @@ TEST(VesselRun, EveryModelRunsTheDefaultSceneAndReportsSpeedAndError) {
   fs::remove_all(dir);
 }
 
+TEST(VesselRun, CgCapBoundsTheIterationsOfTheRunNotOfTheReference) {
+  const fs::path dir = fs::temp_directory_path() / ("vessel_run_test_cap_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  write_package((dir / "tube.vpkg").string(), runtime::scenes::small_tube_package());
+  const std::string tube = (dir / "tube.vpkg").string();
+  ASSERT_EQ(run_tool(tube + " --models surface-ms --json " + (dir / "default.json").string(), dir), 0)
+      << test::read_all(dir / "err.txt");
+  ASSERT_EQ(run_tool(tube + " --models surface-ms --cg-max-iterations 2 --json " + (dir / "capped.json").string(), dir), 0)
+      << test::read_all(dir / "err.txt");
+  const auto standard = nlohmann::json::parse(test::read_all(dir / "default.json"));
+  const auto capped = nlohmann::json::parse(test::read_all(dir / "capped.json"));
+  EXPECT_EQ(standard.at("cg_max_iterations"), 40);
+  EXPECT_EQ(capped.at("cg_max_iterations"), 2);
+  const auto& a = standard.at("models").at(0);
+  const auto& b = capped.at("models").at(0);
+  EXPECT_GT(a.at("cg_iterations_per_step").get<double>(), 2.0);  // the scene needs more than 2
+  EXPECT_LE(b.at("cg_iterations_per_step").get<double>(), 2.0);
+  EXPECT_TRUE(b.at("finite").get<bool>());
+  // The same reference for both, so the capped run's error is measured against it too.
+  EXPECT_NE(a.at("error_mm").get<double>(), b.at("error_mm").get<double>());
+  EXPECT_NE(run_tool(tube + " --cg-max-iterations 0", dir), 0);  // out of range: refused
+  fs::remove_all(dir);
+}
+
 TEST(VesselRun, RefusesAMissingPackageNamingIt) {
   const fs::path dir = fs::temp_directory_path() / ("vessel_run_test_bad_" + std::to_string(::getpid()));
   fs::create_directories(dir);
