@@ -133,9 +133,10 @@ inline void gather_term_force(const double* ga, double fc, double sgv, double co
   b[6] += c2 * g0, b[7] += c2 * g1, b[8] += c2 * g2;
 }
 
-// ---- The same force evaluation as a scatter (each element adds into its nodes' rows), for large
-// systems (kernels/implicit_passes.h, "scatter or gather"); the same operations in the same
-// order per node, so the same bits.
+// ---- The same force evaluation as a scatter, for large systems (kernels/implicit_passes.h,
+// "scatter or gather"): each element's function above, its results added to its nodes' rows at
+// once by the gather functions above. Element order is each node's ascending order, so the sums
+// are those of the gather, bit for bit.
 
 // Node i (rows of the nnode x 3 arrays f, kv, x, x0, v, ext; diag nnode x 9) of mass m and anchor (return) stiffness ka, with mass damping alpha: its external,
 // anchor and damping force into f (row i), its anchor share of K v into kv and, when `implicit`,
@@ -143,15 +144,8 @@ inline void gather_term_force(const double* ga, double fc, double sgv, double co
 inline void assemble_node(int32_t i, double m, double ka, double alpha, const double* ext, const double* x,
                           const double* x0, const double* v, double h, double h2, bool implicit, double* f,
                           double* kv, double* diag) {
-  for (int c = 0; c < 3; ++c) {
-    const int32_t k = 3 * i + c;
-    f[k] = ext[k] - ka * (x[k] - x0[k]) - alpha * m * v[k];
-    kv[k] = ka * v[k];
-  }
-  if (!implicit) return;
-  double* d = diag + 9 * i;
-  const double dd = (1.0 + h * alpha) * m + h2 * ka;
-  d[0] = dd, d[1] = 0, d[2] = 0, d[3] = 0, d[4] = dd, d[5] = 0, d[6] = 0, d[7] = 0, d[8] = dd;
+  init_node(m, ka, alpha, ext + 3 * i, x + 3 * i, x0 + 3 * i, v + 3 * i, h, h2, implicit, f + 3 * i, kv + 3 * i,
+            diag + 9 * i);
 }
 
 // The spring (i, j) of stiffness k, damping d and rest length l0 at positions x and velocities v:
@@ -163,39 +157,10 @@ inline void assemble_node(int32_t i, double m, double ka, double alpha, const do
 inline void assemble_spring(int32_t i, int32_t j, double k, double damping, double l0, const double* x,
                             const double* v, double h, double h2, bool implicit, double* n, double& c1_out,
                             double& c2_out, double* f, double* kv, double* diag) {
-  const double d0 = x[3 * i] - x[3 * j], d1 = x[3 * i + 1] - x[3 * j + 1], d2 = x[3 * i + 2] - x[3 * j + 2];
-  const double length = std::sqrt(d0 * d0 + d1 * d1 + d2 * d2);
-  if (!(length > kDegenerateLengthMm)) {
-    n[0] = n[1] = n[2] = 0.0;
-    if (implicit) c1_out = c2_out = 0.0;
-    return;
-  }
-  const double inv = 1.0 / length;
-  n[0] = d0 * inv, n[1] = d1 * inv, n[2] = d2 * inv;
-  const double q0 = v[3 * i] - v[3 * j], q1 = v[3 * i + 1] - v[3 * j + 1], q2 = v[3 * i + 2] - v[3 * j + 2];
-  const double nq = n[0] * q0 + n[1] * q1 + n[2] * q2;
-  const double fs = -k * (length - l0) - damping * nq;
-  f[3 * i] += fs * n[0], f[3 * i + 1] += fs * n[1], f[3 * i + 2] += fs * n[2];
-  f[3 * j] -= fs * n[0], f[3 * j + 1] -= fs * n[1], f[3 * j + 2] -= fs * n[2];
-  if (!implicit) return;
-  const double kt = std::max(0.0, k * (1.0 - l0 * inv));
-  // K v of this spring: (k − kt) n (n·q) + kt q, q = vi − vj.
-  const double a = (k - kt) * nq;
-  const double y0 = a * n[0] + kt * q0, y1 = a * n[1] + kt * q1, y2 = a * n[2] + kt * q2;
-  kv[3 * i] += y0, kv[3 * i + 1] += y1, kv[3 * i + 2] += y2;
-  kv[3 * j] -= y0, kv[3 * j + 1] -= y1, kv[3 * j + 2] -= y2;
-  const double c1 = h * damping + h2 * (k - kt);
-  const double c2 = h2 * kt;
-  c1_out = c1;
-  c2_out = c2;
-  const double b00 = c1 * n[0] * n[0] + c2, b01 = c1 * n[0] * n[1], b02 = c1 * n[0] * n[2];
-  const double b11 = c1 * n[1] * n[1] + c2, b12 = c1 * n[1] * n[2], b22 = c1 * n[2] * n[2] + c2;
-  for (const int32_t node : {i, j}) {
-    double* b = diag + 9 * node;
-    b[0] += b00, b[1] += b01, b[2] += b02;
-    b[3] += b01, b[4] += b11, b[5] += b12;
-    b[6] += b02, b[7] += b12, b[8] += b22;
-  }
+  double fs = 0.0, y[3] = {}, block[6] = {};
+  spring_element(i, j, k, damping, l0, x, v, h, h2, implicit, n, fs, y, block, c1_out, c2_out);
+  gather_spring_force(1.0, n, fs, y, block, implicit, f + 3 * i, kv + 3 * i, diag + 9 * i);
+  gather_spring_force(-1.0, n, fs, y, block, implicit, f + 3 * j, kv + 3 * j, diag + 9 * j);
 }
 
 // A four-node term (tet volume, hinge bending) on nodes tv with gradient g (4 x 3) of its
@@ -205,29 +170,14 @@ inline void assemble_spring(int32_t i, int32_t j, double k, double damping, doub
 inline double assemble_four_node_term(const int32_t* tv, const double* g, double force_factor, double stiffness,
                                       double term_damping, const double* v, double h, double h2, bool implicit,
                                       double* f, double* kv, double* diag) {
-  // The gradient into locals and the node offsets hoisted: the stores below may alias nothing
-  // they read, but the compiler cannot know (it reloaded g after every store).
+  // The gradient into locals: the stores below may alias nothing they read, but the compiler
+  // cannot know (it reloaded g after every store).
   double gl[12];
   for (int k = 0; k < 12; ++k) gl[k] = g[k];
-  const int32_t i[4] = {3 * tv[0], 3 * tv[1], 3 * tv[2], 3 * tv[3]};
-  double gv = 0.0;
-  for (int a = 0; a < 4; ++a) gv += gl[3 * a] * v[i[a]] + gl[3 * a + 1] * v[i[a] + 1] + gl[3 * a + 2] * v[i[a] + 2];
-  const double fc = force_factor + term_damping * stiffness * gv;
-  const double coef = implicit ? (h2 + h * term_damping) * stiffness : 0.0;
-  const double sgv = stiffness * gv;
-  for (int a = 0; a < 4; ++a) {  // each node's rows are separate sums: node by node is the same bits
-    const double g0 = gl[3 * a], g1 = gl[3 * a + 1], g2 = gl[3 * a + 2];
-    double* fa = f + i[a];
-    fa[0] -= fc * g0, fa[1] -= fc * g1, fa[2] -= fc * g2;
-    if (!implicit) continue;
-    double* kva = kv + i[a];
-    kva[0] += sgv * g0, kva[1] += sgv * g1, kva[2] += sgv * g2;
-    double* b = diag + 3 * i[a];
-    const double c0 = coef * g0, c1 = coef * g1, c2 = coef * g2;
-    b[0] += c0 * g0, b[1] += c0 * g1, b[2] += c0 * g2;
-    b[3] += c1 * g0, b[4] += c1 * g1, b[5] += c1 * g2;
-    b[6] += c2 * g0, b[7] += c2 * g1, b[8] += c2 * g2;
-  }
+  double fc, sgv, coef;
+  term_element(tv, gl, force_factor, stiffness, term_damping, v, h, h2, implicit, fc, sgv, coef);
+  for (int a = 0; a < 4; ++a)  // each node's rows are separate sums: node by node is the same bits
+    gather_term_force(gl + 3 * a, fc, sgv, coef, implicit, f + 3 * tv[a], kv + 3 * tv[a], diag + 9 * tv[a]);
   return coef;
 }
 
