@@ -77,6 +77,25 @@ inline double box_extent(const double* lo, const double* hi) {
   return extent;
 }
 
+// Cells covered, and the block, at `shift` levels above the level whose (unclamped) cell indices
+// of the box's sides are f_lo, f_hi (3 each): a coarser level's index is an arithmetic right
+// shift of a finer one's, exactly (floor division by 2^shift).
+__attribute__((always_inline)) inline int64_t cells_at_shift(const int64_t* f_lo, const int64_t* f_hi, int shift) {
+  return ((f_hi[0] >> shift) - (f_lo[0] >> shift) + 1) * ((f_hi[1] >> shift) - (f_lo[1] >> shift) + 1) *
+         ((f_hi[2] >> shift) - (f_lo[2] >> shift) + 1);
+}
+__attribute__((always_inline)) inline TetGridBlock block_at_shift(const int64_t* f_lo, const int64_t* f_hi, int level,
+                                                                  int shift) {
+  TetGridBlock b;
+  b.level = level + shift;
+  for (int k = 0; k < 3; ++k) {
+    b.lowest[k] = f_lo[k] >> shift;
+    b.count[k] = (f_hi[k] >> shift) - b.lowest[k] + 1;
+  }
+  b.cells = b.count[0] * b.count[1] * b.count[2];
+  return b;
+}
+
 // The level rule above, for a box [lo, hi] (mm). Pure. A box of zero extent (all four nodes
 // equal) gets cells == 0: it contains nothing and is not hashed. Inline: it runs once per
 // hashed tet.
@@ -111,10 +130,7 @@ __attribute__((always_inline)) inline TetGridBlock adaptive_tet_block(const doub
         f_lo[k] = floor_unclamped(lo[k] * inv);
         f_hi[k] = floor_unclamped(hi[k] * inv);
       }
-      auto cells_at = [&](int s) {
-        return ((f_hi[0] >> s) - (f_lo[0] >> s) + 1) * ((f_hi[1] >> s) - (f_lo[1] >> s) + 1) *
-               ((f_hi[2] >> s) - (f_lo[2] >> s) + 1);
-      };
+      auto cells_at = [&](int s) { return cells_at_shift(f_lo, f_hi, s); };
       // cells_at never grows with s (each cell's parent covers it), so the first s with fewer
       // than eight cells is found by testing s = 3 (level l0, the usual answer) first and then
       // only the finer shifts that can still be it: the same level as a scan from s = 0. If
@@ -127,14 +143,7 @@ __attribute__((always_inline)) inline TetGridBlock adaptive_tet_block(const doub
       } else if (!(cells_at(4) < 8) && cells_at(3) <= 8) {
         s = 3;
       }
-      TetGridBlock b;
-      b.level = finest + s;
-      for (int k = 0; k < 3; ++k) {
-        b.lowest[k] = f_lo[k] >> s;
-        b.count[k] = (f_hi[k] >> s) - b.lowest[k] + 1;
-      }
-      b.cells = b.count[0] * b.count[1] * b.count[2];
-      return b;
+      return block_at_shift(f_lo, f_hi, finest, s);
     }
   }
   int64_t c_lo[3], c_hi[3];
@@ -146,39 +155,16 @@ __attribute__((always_inline)) inline TetGridBlock adaptive_tet_block(const doub
   }
   auto block_at = [&](int level) {
     if (clamped || level < finest) return tet_block_at_factor(lo, hi, power_of_two(-level), level);
-    TetGridBlock b;
-    b.level = level;
-    b.cells = 1;
-    const int s = level - finest;
-    for (int k = 0; k < 3; ++k) {
-      b.lowest[k] = c_lo[k] >> s;
-      b.count[k] = (c_hi[k] >> s) - b.lowest[k] + 1;
-      b.cells *= b.count[k];
-    }
-    return b;
+    return block_at_shift(c_lo, c_hi, finest, level - finest);
   };
   const int coarsest = clamp_level(l0 + 1);
   if (!clamped) {
     // No index clamped: the first shift s of the finest candidate giving fewer than eight cells.
-    auto cells_at = [&](int s) {
-      return ((c_hi[0] >> s) - (c_lo[0] >> s) + 1) * ((c_hi[1] >> s) - (c_lo[1] >> s) + 1) *
-             ((c_hi[2] >> s) - (c_lo[2] >> s) + 1);
-    };
-    auto block_at_shift = [&](int s) {
-      TetGridBlock b;
-      b.level = finest + s;
-      for (int k = 0; k < 3; ++k) {
-        b.lowest[k] = c_lo[k] >> s;
-        b.count[k] = (c_hi[k] >> s) - b.lowest[k] + 1;
-      }
-      b.cells = b.count[0] * b.count[1] * b.count[2];
-      return b;
-    };
     // Reached only when the fast path above could not run (levels clamped at kMin/kMaxLevel, or
     // a coordinate too large for plain floors): the plain scan, which the fast path's ordered
     // tests reproduce.
     for (int s = 0; s <= coarsest - finest; ++s)
-      if (cells_at(s) < 8) return block_at_shift(s);
+      if (cells_at_shift(c_lo, c_hi, s) < 8) return block_at_shift(c_lo, c_hi, finest, s);
   } else {
     for (int level = finest; level <= coarsest; ++level) {
       const TetGridBlock b = block_at(level);
