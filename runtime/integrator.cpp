@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "runtime/coarse_correction.h"
 #include "runtime/kernels/bending.h"
 #include "runtime/kernels/implicit_assembly.h"
 #include "runtime/kernels/implicit_passes.h"
@@ -90,8 +91,9 @@ double apply_system(const MassSpringSystem& sys, const MassSpringState& st, doub
 }
 
 // One pass of the CG update: dv += alpha d, r −= alpha A d, z = P r; returns r·z and r·r (each
-// summed like dot_all).
-void cg_update(const MassSpringSystem& sys, MassSpringState& st, double alpha, double& rz, double& rr) {
+// summed like dot_all). With the coarse correction, z = D⁻¹ r + P_c (P_cᵀ A P_c)⁻¹ P_cᵀ r needs the
+// whole of r first, so r·z is summed in a second pass (coarse_correction.h).
+void cg_update(const MassSpringSystem& sys, MassSpringState& st, double alpha, bool coarse, double& rz, double& rr) {
   double* dv = st.dv.data();
   double* r = st.residual.data();
   double* z = st.z.data();
@@ -110,6 +112,35 @@ void cg_update(const MassSpringSystem& sys, MassSpringState& st, double alpha, d
   }
   rz = s_rz;
   rr = s_rr;
+  if (coarse) {
+    solve_coarse_system(sys, st, st.residual);
+    rz = add_coarse_correction(sys, st, st.residual, st.z);
+  }
+}
+
+// z = P r with the whole preconditioner (block Jacobi, plus the coarse correction); returns r·z.
+double precondition(const MassSpringSystem& sys, MassSpringState& st, bool coarse, const MatrixX3d& r) {
+  apply_preconditioner(st.precond, r, st.z);
+  if (!coarse) return dot_all(r, st.z);
+  solve_coarse_system(sys, st, r);
+  return add_coarse_correction(sys, st, r, st.z);
+}
+
+// The coarse correction's factor is kept from step to step (any SPD preconditioner keeps CG
+// exact; a stale one only converges slower) and rebuilt when dt or the held nodes changed, or
+// when the last step needed more than settings.coarse_refresh_iterations iterations.
+void refresh_coarse_factor(const MassSpringSystem& sys, MassSpringState& st, double h,
+                           const IntegratorSettings& settings) {
+  int64_t held_count = 0, held_sum = 0;
+  for (int32_t i = 0; i < sys.nnode; ++i)
+    if (st.held[size_t(i)]) ++held_count, held_sum += i + 1;
+  const int64_t key = (held_count << 40) + held_sum;
+  if (st.coarse_h == h && st.coarse_held_key == key &&
+      st.coarse_last_iterations <= settings.coarse_refresh_iterations)
+    return;
+  factor_coarse_system(sys, st, h);
+  st.coarse_h = h;
+  st.coarse_held_key = key;
 }
 
 // Forces at (x, v) into st.force. When h > 0 also the implicit-Euler linearisation, the
@@ -130,10 +161,9 @@ void forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, 
 // cg_tolerance relative to the right-hand side, or when the residual force per free node (RMS)
 // falls below cg_force_tolerance_mN, whichever comes first. Returns the iterations used.
 int solve_cg(const MassSpringSystem& sys, MassSpringState& st, double h,
-             const IntegratorSettings& settings, StepStats& stats) {
+             const IntegratorSettings& settings, bool coarse, StepStats& stats) {
   zero_held(st.held, st.rhs);
-  apply_preconditioner(st.precond, st.rhs, st.z);
-  const double b_norm = dot_all(st.rhs, st.z);
+  const double b_norm = precondition(sys, st, coarse, st.rhs);
   if (!std::isfinite(b_norm) || b_norm <= 0.0) {  // nothing drives the system, or NaN input
     st.dv.setZero();
     stats.last_cg_residual = std::isfinite(b_norm) ? 0.0 : b_norm;
@@ -154,15 +184,15 @@ int solve_cg(const MassSpringSystem& sys, MassSpringState& st, double h,
     const double q = 0.5 * apply_system(sys, st, h, st.dv, st.product) - dot_all(st.rhs, st.dv);
     warm = std::isfinite(q) && q < 0.0;
   }
+  double rz = b_norm;  // from zero: r = rhs, so r·z is b_norm
   if (warm) {
     st.residual = st.rhs - st.product;
-    apply_preconditioner(st.precond, st.residual, st.z);
+    rz = precondition(sys, st, coarse, st.residual);
   } else {
     st.dv.setZero();
     st.residual = st.rhs;  // dv = 0: the residual is the right-hand side, z = P rhs already
   }
   st.direction = st.z;
-  double rz = warm ? dot_all(st.residual, st.z) : b_norm;  // from zero: r = rhs, so r·z is b_norm
   double rr = dot_all(st.residual, st.residual);
   const double rel_stop = settings.cg_tolerance * settings.cg_tolerance * b_norm;
   int iteration = 0;
@@ -172,7 +202,7 @@ int solve_cg(const MassSpringSystem& sys, MassSpringState& st, double h,
     if (!(pap > 0.0)) break;  // cannot happen for SPD A; guards against round-off and NaN
     const double alpha = rz / pap;
     double rz_new, rr_new;
-    cg_update(sys, st, alpha, rz_new, rr_new);
+    cg_update(sys, st, alpha, coarse, rz_new, rr_new);
     rr = rr_new;
     beta = rz_new / rz;
     rz = rz_new;
@@ -205,7 +235,10 @@ void guard_nodes(const MassSpringSystem& sys, MassSpringState& st, const Integra
 void implicit_euler_step(const MassSpringSystem& sys, MassSpringState& st, double h,
                          const IntegratorSettings& settings, StepStats& stats) {
   forces_and_linearization(sys, st, h);
-  const int iterations = solve_cg(sys, st, h, settings, stats);
+  const bool coarse = settings.coarse_correction && has_coarse_space(sys) && st.coarse_vector.rows() == sys.naggregate;
+  if (coarse) refresh_coarse_factor(sys, st, h, settings);
+  const int iterations = solve_cg(sys, st, h, settings, coarse, stats);
+  if (coarse) st.coarse_last_iterations = iterations;
   stats.last_cg_iterations = iterations;
   stats.cg_iterations += iterations;
   double* x = st.position.data();
@@ -251,6 +284,8 @@ IntegratorSettings integrator_settings(const ModelOptions& options) {
   s.cg_tolerance = options.cg_tolerance;
   s.cg_force_tolerance_mN = options.cg_force_tolerance_mN;
   s.warm_start = options.cg_warm_start;
+  s.coarse_correction = options.cg_coarse_correction;
+  s.coarse_refresh_iterations = options.cg_coarse_refresh_iterations;
   s.max_speed_mm_per_s = options.max_speed_mm_per_s;
   s.max_displacement_mm = options.max_displacement_mm;
   return s;
@@ -273,6 +308,7 @@ void make_mass_spring_state(const MassSpringSystem& sys, MassSpringState& st) {
   st.spring_block.setZero(sys.nspring, 6);
   st.term_force.setZero(sys.nterm());
   st.term_kv.setZero(sys.nterm());
+  make_coarse_state(sys, st);
   reset_mass_spring_state(sys, st);
 }
 
@@ -280,6 +316,8 @@ void reset_mass_spring_state(const MassSpringSystem& sys, MassSpringState& st) {
   st.position = sys.rest_position;
   for (MatrixX3d* m : {&st.velocity, &st.force, &st.external, &st.dv}) m->setZero();
   for (Eigen::Index i = 0; i < sys.nnode; ++i) st.held[size_t(i)] = sys.inv_mass[i] == 0.0;
+  st.coarse_h = 0.0;  // the coarse factor is rebuilt at the next step
+  st.coarse_last_iterations = 0;
   st.asleep = true;
 }
 
@@ -298,6 +336,15 @@ void advance_mass_spring(const MassSpringSystem& sys, MassSpringState& st,
       semi_implicit_euler_step(sys, st, h);
     guard_nodes(sys, st, settings, stats);
   }
+}
+
+double apply_implicit_system(const MassSpringSystem& sys, const MassSpringState& st, double h, MatrixX3d& p,
+                             MatrixX3d& out) {
+  return apply_system(sys, st, h, p, out);
+}
+
+void linearize_mass_spring(const MassSpringSystem& sys, MassSpringState& st, double h) {
+  if (has_node_incidence(sys)) forces_and_linearization(sys, st, h);
 }
 
 void compute_mass_spring_forces(const MassSpringSystem& sys, MassSpringState& st) {

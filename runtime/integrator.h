@@ -50,6 +50,8 @@ struct IntegratorSettings {
   double cg_tolerance = 1e-3;
   double cg_force_tolerance_mN = 1e-3;
   bool warm_start = false;
+  bool coarse_correction = true;      // two-level preconditioner (runtime/coarse_correction.h)
+  int coarse_refresh_iterations = 20;  // rebuild its factor after a step with more CG iterations
   double max_speed_mm_per_s = 1e5;
   double max_displacement_mm = 1e4;
 };
@@ -68,6 +70,16 @@ void advance_mass_spring(const MassSpringSystem& system, MassSpringState& state,
 // Total force on each node at the current positions and velocities, including state.external,
 // into state.force (mN). Used by the integrators and by tests.
 void compute_mass_spring_forces(const MassSpringSystem& system, MassSpringState& state);
+
+// out = A p, the implicit step's system matrix (M + h C + h² K of the last force evaluation with
+// this h, held rows zeroed) applied to p without assembling it; returns p·out. p is not changed.
+// For tests (the coarse correction's Galerkin product is checked against it).
+double apply_implicit_system(const MassSpringSystem& system, const MassSpringState& state, double h, MatrixX3d& p,
+                             MatrixX3d& out);
+
+// The force evaluation with the implicit step's linearisation for step h (what the step does
+// before its CG solve): st.force, st.rhs, the stored blocks and the block-Jacobi preconditioner.
+void linearize_mass_spring(const MassSpringSystem& system, MassSpringState& state, double h);
 
 struct MassSpringEnergy {
   double kinetic = 0;  // ½ Σ m v², mN·mm

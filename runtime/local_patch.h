@@ -23,8 +23,10 @@
 // The step is the same implicit Euler step as runtime/integrator.h (one Newton step, block-
 // Jacobi preconditioned CG, started from zero, with the same stopping rule) restricted to the
 // awake nodes: the springs and four-node terms that touch an awake node are evaluated, held
-// nodes enter as fixed. With every free node awake it gives the full step bit for bit
-// (tests/runtime/mm_local_patch_test.cpp). More awake nodes than the capacity (max_awake_fraction
+// nodes enter as fixed. The patch keeps block Jacobi alone: the full step's coarse correction
+// (runtime/coarse_correction.h) is for the whole tube's slow modes, which a settled patch with a
+// held boundary does not have. With every free node awake and the full step's coarse
+// correction off it gives the full step bit for bit (tests/runtime/mm_local_patch_test.cpp). More awake nodes than the capacity (max_awake_fraction
 // of the nodes, fixed when the state is made; 0 = always) → the full-surface step runs instead
 // (runtime/integrator.h) and every free node counts as awake for the next step. The semi-implicit
 // integrator and the warm start always run the full step.

@@ -40,6 +40,11 @@ struct ModelOptions {
   double cg_tolerance = 1e-3;      // implicit Euler: relative residual |r|/|b| (preconditioned norm)
   double cg_force_tolerance_mN = 1e-3;  // ... or absolute: RMS residual force per free node, mN
   bool cg_warm_start = false;      // implicit Euler: start CG from the previous step's Δv (measured: no gain, see integrator.h)
+  // implicit Euler: add a coarse correction on node aggregates to the block-Jacobi
+  // preconditioner (runtime/coarse_correction.h), refactored when the last step needed more than
+  // cg_coarse_refresh_iterations CG iterations (or dt or the held nodes changed).
+  bool cg_coarse_correction = true;
+  int cg_coarse_refresh_iterations = 20;
 
   // Stiffness-proportional (Rayleigh) damping: each spring's damper is d = beta k (mN·s/mm),
   // likewise for the bending hinges and tet volume terms.
@@ -124,6 +129,14 @@ struct MassSpringSystem {
   VectorXi node_spring_entry;    // 2 s + e: spring s, node i its end e (0 or 1) (2 nspring)
   VectorXi node_term_offsets;    // node i's four-node terms: node_term_entry[offsets[i]..offsets[i+1]) (nnode + 1)
   VectorXi node_term_entry;      // 4 t + a: term t, node i its node a (0..3) (4 nterm)
+
+  // Derived by build_coarse_space() (runtime/coarse_correction.h), which the builders call: the
+  // aggregates of the CG's two-level preconditioner, numbered so that the coarse matrix has a
+  // narrow block profile. naggregate = 0: block Jacobi only.
+  int32_t naggregate = 0;
+  VectorXi node_aggregate;        // aggregate of each node, −1 for a pinned node (nnode)
+  VectorXi coarse_profile_first;  // first block column of each coarse block row (naggregate)
+  VectorXi coarse_profile_start;  // coarse row r's blocks start at block start[r] (naggregate + 1)
 };
 
 // Surface mass-spring: nodes are the simulation-surface vertices (node i = vertex i), a spring

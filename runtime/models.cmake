@@ -5,6 +5,7 @@ target_sources(vessel_runtime PRIVATE
   state.cpp
   step.cpp
   integrator.cpp
+  coarse_correction.cpp
   surface_mass_spring.cpp
   volume_mass_spring.cpp
   local_patch.cpp

@@ -55,6 +55,14 @@ struct MassSpringState {
   VectorXd term_force;         // fc of each four-node term, f_a = −fc g_a (nterm)
   VectorXd term_kv;            // s (g·v) of each four-node term, K v share s (g·v) g_a (nterm)
   MatrixX3d rhs, dv, residual, z, direction, product;  // CG vectors (nnode x 3 each)
+  // The two-level preconditioner (runtime/coarse_correction.h): the coarse matrix Pᵀ A P over
+  // the aggregates, factored in place (block profile L D Lᵀ, MassSpringSystem::coarse_profile_*),
+  // and its right-hand side / solution.
+  VectorXd coarse_factor;         // 9 doubles per profile block (9 coarse_profile_start[naggregate])
+  MatrixX3d coarse_vector;        // (naggregate x 3)
+  double coarse_h = 0.0;          // the step h the factor was assembled for; 0 = no factor
+  int64_t coarse_held_key = -1;   // which nodes were held then (count and index sum)
+  int32_t coarse_last_iterations = 0;  // CG iterations of the last step with it
 
   bool asleep = true;  // at rest with no force: not integrated (ModelOptions::sleep_*)
 };

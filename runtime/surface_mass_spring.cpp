@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 
 #include "common/error.h"
+#include "runtime/coarse_correction.h"
 #include "runtime/kernels/bending.h"
 #include "runtime/kernels/implicit_passes.h"
 #include "runtime/local_patch.h"
@@ -142,6 +143,7 @@ SurfaceMassSpring build_surface_mass_spring(const MatrixX3d& vertices, const Mat
   sys.anchor_stiffness.setConstant(nvert, options.anchor_stiffness_mN_per_mm);
   sys.mass_damping = material.damping_per_s;
   build_node_incidence(sys);
+  build_coarse_space(sys);
   out.patch = build_local_patch_topology(sys);
   return out;
 }

@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "common/error.h"
+#include "runtime/coarse_correction.h"
 #include "runtime/kernels/implicit_passes.h"
 #include "runtime/kernels/tet_volume.h"
 
@@ -110,6 +111,7 @@ VolumeMassSpring build_volume_mass_spring(const TetMeshSection& mesh, int32_t nv
     sys.tet_hessian_coef.resize(0);
   }
   build_node_incidence(sys);
+  build_coarse_space(sys);
   return out;
 }
 

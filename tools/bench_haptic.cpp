@@ -5,7 +5,7 @@
 // patch, runtime/local_patch.h), which is what the patch approximates.
 //
 //   vessel-bench haptic [--json FILE] [--dt S] [--budget-us US] [--data DIR] [--aorta PACKAGE] [--no-aorta]
-//                       [--warm-start] [--patch-capacity F] [--patch-resync F]
+//                       [--warm-start] [--block-jacobi] [--patch-capacity F] [--patch-resync F]
 //
 // Runs, each alone over the whole probe (timing), then the two MM-Model runs side by side
 // (error, untimed):
@@ -141,7 +141,7 @@ double mm_error(const Model& model, const Model& reference, double dt, Run& mm) 
 
 // Overrides of the defaults, for experiments (negative = the default).
 struct Overrides {
-  bool warm_start = false;
+  bool warm_start = false, block_jacobi = false;
   double patch_capacity = -1, patch_resync = -1;
 };
 
@@ -149,6 +149,7 @@ VesselReport run_vessel(const std::string& vessel, const Package& package, doubl
                         const Overrides& overrides) {
   runtime::ModelOptions options = scenes::scene_model_options();
   options.cg_warm_start = overrides.warm_start;
+  options.cg_coarse_correction = !overrides.block_jacobi;
   if (overrides.patch_capacity >= 0) options.mm.local_patch.max_awake_fraction = overrides.patch_capacity;
   if (overrides.patch_resync >= 0) options.mm.local_patch.resync_load_fraction = overrides.patch_resync;
   options.build_volume_ms = false;  // not part of this report (2-10 ms per update)
@@ -223,6 +224,8 @@ int run_haptic(int argc, char** argv) {
   app.add_option("--aorta", aorta_package, "use this aorta package instead of prepping the STL");
   app.add_flag("--no-aorta", no_aorta, "only the artificial vessel");
   app.add_flag("--warm-start", overrides.warm_start, "implicit Euler: start CG from the previous step's solution");
+  app.add_flag("--block-jacobi", overrides.block_jacobi,
+               "implicit Euler: block-Jacobi CG preconditioner only, without the coarse correction");
   app.add_option("--patch-capacity", overrides.patch_capacity,
                  "MM local patch: largest awake fraction before the full step (default: MMOptions)")
       ->check(CLI::Range(0.0, 1.0));

@@ -4,6 +4,7 @@
 //   vessel-bench table1 [--json FILE] [--updates N] [--dt S] [--integrator NAME] [--data DIR]
 //                       [--no-aorta] [--aorta PACKAGE] [--model NAME] [--load NAME]
 //                       [--trace CSV] [--cg-tolerance R] [--cg-force-tolerance MN] [--warm-start] [--surface-patch]
+//                       [--block-jacobi]
 //   vessel-bench stable-dt [--json FILE] [--seconds S]
 // --model/--load time only those rows; --trace writes every timed update (wall and thread CPU
 // time, CG iterations, MM substeps), which shows where the p90 comes from; the --cg-* flags
@@ -277,7 +278,9 @@ int run_table1(int argc, char** argv) {
   app.add_option("--cg-tolerance", cg_tolerance, "implicit Euler: relative CG tolerance (default: the scenes')");
   app.add_option("--cg-force-tolerance", cg_force_tolerance, "implicit Euler: RMS residual force per node, mN (default: the scenes')");
   app.add_flag("--warm-start", warm_start, "implicit Euler: start CG from the previous step's solution instead of zero");
-  bool surface_patch = false;
+  bool surface_patch = false, block_jacobi = false;
+  app.add_flag("--block-jacobi", block_jacobi,
+               "implicit Euler: block-Jacobi CG preconditioner only, without the coarse correction (the default before session 7)");
   app.add_flag("--surface-patch", surface_patch,
                "surface-ms: step only the moving patch (ModelOptions::surface_local_patch; default: the full surface, the paper's baseline)");
   app.add_option("--model", row_filter().model, "only this model (surface-ms, volume-ms, mm)");
@@ -296,6 +299,7 @@ int run_table1(int argc, char** argv) {
     if (cg_tolerance >= 0) options.cg_tolerance = cg_tolerance;
     if (cg_force_tolerance >= 0) options.cg_force_tolerance_mN = cg_force_tolerance;
     if (warm_start) options.cg_warm_start = true;
+    if (block_jacobi) options.cg_coarse_correction = false;
     options.surface_local_patch.enabled = surface_patch;
     std::vector<VesselTable> tables;
 

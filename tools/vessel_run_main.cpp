@@ -114,6 +114,7 @@ int main(int argc, char** argv) {
   double dt = 1e-3;
   int reference_substeps = 4;
   int cg_max_iterations = 0;  // 0: the scene's default (ModelOptions::cg_max_iterations)
+  bool block_jacobi = false;
   app.add_option("PKG", package_path, "package file (.vpkg) written by vessel-prep")->required();
   app.add_option("--dt", dt, "time step of one update, s")->check(CLI::Range(1e-6, 0.1));
   app.add_option("--models", models_text, "comma-separated: surface-ms, volume-ms, mm");
@@ -123,6 +124,8 @@ int main(int argc, char** argv) {
                  "cap on the implicit step's CG iterations for the run (not the reference): bounds the time per "
                  "step, at the error the table shows (default: the scene's, 40)")
       ->check(CLI::Range(1, 1000));
+  app.add_flag("--block-jacobi", block_jacobi,
+               "CG preconditioner of the run (not the reference): block Jacobi only, without the coarse correction");
   app.add_option("--json", json_path, "write the figures as JSON");
   CLI11_PARSE(app, argc, argv);
 
@@ -144,8 +147,10 @@ int main(int argc, char** argv) {
     const Package package = read_package(package_path);
     ModelOptions options = scenes::scene_model_options();
     if (cg_max_iterations > 0) options.cg_max_iterations = cg_max_iterations;
+    if (block_jacobi) options.cg_coarse_correction = false;
     const Model model = build_model(package, options, package_path);
     ModelOptions reference_options = options;
+    reference_options.cg_coarse_correction = true;
     reference_options.substeps = reference_substeps;
     reference_options.cg_tolerance = 1e-6;
     reference_options.cg_force_tolerance_mN = 1e-6;
@@ -162,6 +167,7 @@ int main(int argc, char** argv) {
                 "at phase ends mm (%%) | CG it/step | guard resets |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     nlohmann::json out = {{"package", package_path}, {"dt_s", dt}, {"reference_substeps", reference_substeps},
                           {"cg_max_iterations", options.cg_max_iterations},
+                          {"cg_preconditioner", options.cg_coarse_correction ? "two-level" : "block-jacobi"},
                           {"units", {{"length", "mm"}, {"time", "s"}, {"force", "mN"}}}, {"models", nlohmann::json::array()}};
     bool all_finite = true;
     for (const ModelKind kind : kinds) {

@@ -56,10 +56,13 @@ struct Comparison {
   bool bitwise_equal = true;
 };
 
-// Runs the same poke with and without the patch; `patched` may change the patch options.
+// Runs the same poke with and without the patch; `patched` may change the patch options. The
+// patch's CG is preconditioned by block Jacobi alone; `jacobi_full_step` gives the full step
+// the same preconditioner (ModelOptions::cg_coarse_correction off), for the bit-exact checks.
 Comparison compare(const Package& package, const Poke& poke, int steps, const LocalPatchOptions& patched,
-                   State* patch_state_out = nullptr) {
+                   State* patch_state_out = nullptr, bool jacobi_full_step = false) {
   ModelOptions full_options = patch_options(false), patch = patch_options(true);
+  if (jacobi_full_step) full_options.cg_coarse_correction = patch.cg_coarse_correction = false;
   patch.mm.local_patch = patched;
   patch.mm.local_patch.enabled = true;
   const Model full_model = build_model(package, full_options), patch_model = build_model(package, patch);
@@ -94,7 +97,7 @@ TEST(MMLocalPatch, EveryNodeAwakeGivesTheFullStepBitForBit) {
   all.wake_distance_mm = 0.0;
   all.max_awake_fraction = 1.0;
   State patched;
-  const Comparison c = compare(scenes::small_tube_package(), {10.0, 20, 150}, 250, all, &patched);
+  const Comparison c = compare(scenes::small_tube_package(), {10.0, 20, 150}, 250, all, &patched, true);
   EXPECT_TRUE(c.bitwise_equal) << "largest difference " << c.surface_error << " mm";
   EXPECT_GT(c.peak_mm, 0.05);
   EXPECT_GT(patched.mm_patch.patch_steps, 0);

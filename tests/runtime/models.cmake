@@ -19,3 +19,4 @@ vessel_add_test(mm_artificial_test SOURCES mm_artificial_test.cpp LIBS vessel_sc
 vessel_add_test(mm_implicit_test SOURCES mm_implicit_test.cpp LIBS vessel_scenes)
 vessel_add_test(mm_local_patch_test SOURCES mm_local_patch_test.cpp LIBS vessel_scenes)
 vessel_add_test(solver_accuracy_test SOURCES solver_accuracy_test.cpp LIBS vessel_scenes)
+vessel_add_test(coarse_correction_test SOURCES coarse_correction_test.cpp LIBS vessel_scenes)
