@@ -11,7 +11,8 @@
 //   where K = −∂f/∂x and C = −∂f/∂v. Each spring's K block drops its compressive transverse
 //   part (kernels/spring.h) and each four-node term (tet volume, bending hinge) uses its
 //   Gauss–Newton block, so the system matrix is symmetric positive definite and is solved by
-//   preconditioned conjugate gradients (block-Jacobi preconditioner, started from Δv = 0).
+//   preconditioned conjugate gradients (block Jacobi plus a coarse correction on node aggregates,
+//   runtime/coarse_correction.h; started from Δv = 0).
 //   ModelOptions::cg_warm_start (vessel-bench table1 --warm-start) starts from the previous
 //   step's Δv instead; measured no better here (7.83e9 against 6.72e9 instructions for 400
 //   updates of GF(400) on the artificial vessel: Δv rings with the stiff modes from step to
