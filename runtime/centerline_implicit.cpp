@@ -29,6 +29,7 @@
 // f(x) are exact every step, so equilibria are exact. No allocation, no throw.
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <vector>
 
 #include "runtime/deformable_centerline.h"
@@ -424,9 +425,8 @@ void advance_centerline_implicit(const CenterlineModel& model, CenterlineState& 
   bool bdf2 = model.options.centerline_bdf2 && state.history_valid && std::abs(state.previous_h - h) <= 1e-9 * h;
   if (bdf2) {
     const double* xs = state.stepped_position.data();
-    bool same = true;
-    for (int32_t q = 0; q < 3 * nnode; ++q) same &= x[q] == xs[q];  // no early exit: vectorises
-    bdf2 = same;
+    // Bitwise (the positions were copied from x): memcmp is vectorised, the element loop was not.
+    bdf2 = std::memcmp(x, xs, sizeof(double) * size_t(3 * nnode)) == 0;
   }
   const double hp = bdf2 ? 2.0 * h / 3.0 : h;  // BDF2: x+ = (4 x − x₋)/3 + (2h/3) v+
 
@@ -453,17 +453,24 @@ void advance_centerline_implicit(const CenterlineModel& model, CenterlineState& 
   const double inv_hp = 1.0 / hp;
   const double* mass = state.node_mass.data();
   double* shift = state.bdf2_shift.data();  // w, kept for the update below
+  // Multiplications by 1/3 and by (1 + h' d)/h' instead of divisions (~650 divisions per update
+  // with a DAL: ~1 µs of divider throughput; the results change by round-off only).
+  constexpr double third = 1.0 / 3.0;
+  const double damping_over_hp = (1.0 + hp * model.damping_per_s) * inv_hp;  // md / (m h')
   for (int32_t i = 0; i < nnode; ++i) {
     const int32_t si = slot[i];
     if (si < 0) continue;
     const double m = mass[i];
-    const double md = m * (1.0 + hp * model.damping_per_s);  // the diagonal of A's mass part
-    for (int k = 0; k < 3; ++k) {
-      const int32_t q = 3 * i + k;
-      if (bdf2) {
-        shift[q] = (x[q] - xp[q]) / 3.0;
-        rhs[3 * si + k] = m * (4.0 * v[q] - vp[q]) / 3.0 + hp * f[q] + md * shift[q] * inv_hp;
-      } else {
+    if (bdf2) {
+      const double m_third = m * third, md_hp = m * damping_over_hp;  // M/3 and the diagonal of A's mass part / h'
+      for (int k = 0; k < 3; ++k) {
+        const int32_t q = 3 * i + k;
+        shift[q] = (x[q] - xp[q]) * third;
+        rhs[3 * si + k] = m_third * (4.0 * v[q] - vp[q]) + hp * f[q] + md_hp * shift[q];
+      }
+    } else {
+      for (int k = 0; k < 3; ++k) {
+        const int32_t q = 3 * i + k;
         rhs[3 * si + k] = m * v[q] + h * f[q];
       }
     }

@@ -193,6 +193,47 @@ void guard_centerline(const CenterlineModel& model, CenterlineState& state) {
 }  // namespace
 
 void update_atom_frames(const CenterlineModel& model, CenterlineState& state) {
+  using kernels::Quat4;
+  // Q_child = T(t_parent → t_child) Q_parent T_rest(t0_parent → t0_child)⁻¹: I at rest, and R
+  // under a rigid rotation R whose axis is normal to the root's tangent.
+  // Three passes so that only the quaternion products form a chain along the tree: the tangents
+  // and the transports T (a square root and a division each) are independent per atom and
+  // overlap; the chain then costs two products and a Newton renormalisation per atom (no square
+  // root or division in it). atom_rotation holds T until the chain overwrites it with Q.
+  const int32_t natom = model.natom;
+  double* tangent = state.tangent.data();        // row-major (natom x 3)
+  double* rotation = state.atom_rotation.data();  // row-major (natom x 4), (x, y, z, w)
+  for (int32_t a = 0; a < natom; ++a) {
+    const Vec3 t = atom_tangent(model, state.position, a);
+    tangent[3 * a] = t[0], tangent[3 * a + 1] = t[1], tangent[3 * a + 2] = t[2];
+  }
+  const int32_t* parent = model.frame_parent.data();
+  const double* rest_tangent = model.atom_rest_tangent.data();  // row-major (natom x 3)
+  for (int32_t a = 0; a < natom; ++a) {
+    const int32_t p = parent[a];
+    const Quat4 s = kernels::smallest_rotation_q(p < 0 ? rest_tangent + 3 * a : tangent + 3 * p, tangent + 3 * a);
+    rotation[4 * a] = s.x, rotation[4 * a + 1] = s.y, rotation[4 * a + 2] = s.z, rotation[4 * a + 3] = s.w;
+  }
+  const int32_t* order = model.frame_order.data();
+  const double* rest_step = model.frame_rest_step.data();  // row-major (natom x 4)
+  for (int32_t i = 0; i < natom; ++i) {
+    const int32_t a = order[i];
+    const int32_t p = parent[a];
+    if (p < 0) continue;  // a root: Q = T(t0 → t), already there
+    const double* qp = rotation + 4 * p;
+    const double* r = rest_step + 4 * a;
+    double* qa = rotation + 4 * a;
+    const Quat4 s{qa[0], qa[1], qa[2], qa[3]};
+    const Quat4 q = kernels::quat_renormalized(
+        kernels::quat_mul(kernels::quat_mul(s, Quat4{qp[0], qp[1], qp[2], qp[3]}), Quat4{r[0], r[1], r[2], r[3]}));
+    qa[0] = q.x, qa[1] = q.y, qa[2] = q.z, qa[3] = q.w;
+  }
+}
+
+// The Eigen form of update_atom_frames (sessions 1-6): the frames at rest come from it, so a
+// resting centerline gives the same bits as before (the local mode's results, which ride on
+// these frames, are sensitive to their last bit through its CG), and the tests compare the two.
+void update_atom_frames_reference(const CenterlineModel& model, CenterlineState& state) {
   using Quat = Eigen::Quaterniond;
   auto quat_row = [](const auto& m, Eigen::Index i) { return Quat(m(i, 3), m(i, 0), m(i, 1), m(i, 2)); };
   // Q_child = T(t_parent → t_child) Q_parent T_rest(t0_parent → t0_child)⁻¹: I at rest, and R
@@ -289,12 +330,13 @@ int32_t distribute_global_forces(const CenterlineModel& model, CenterlineState& 
     const int32_t spoke = model.vertex_spoke[pf.vertex];
     const int32_t hub = model.axis_atoms(model.spoke_axis[spoke], 0);
     const Vec3 p = row(state.surface_base, pf.vertex);
-    // The three nearest candidates (insertion into a sorted triple).
+    // The three nearest candidates (insertion into a sorted triple), ranked by squared distance
+    // (the same order: no square root per candidate, only for the three kept).
     int32_t best[3] = {-1, -1, -1};
     double bestd[3] = {INFINITY, INFINITY, INFINITY};
     for (int32_t c = model.load_candidate_offsets[hub]; c < model.load_candidate_offsets[hub + 1]; ++c) {
       const int32_t a = model.load_candidates[c];
-      const double d = (row(state.position, a) - p).norm();
+      const double d = (row(state.position, a) - p).squaredNorm();
       int32_t slot = 3;
       while (slot > 0 && d < bestd[slot - 1]) --slot;
       if (slot == 3) continue;
@@ -305,7 +347,7 @@ int32_t distribute_global_forces(const CenterlineModel& model, CenterlineState& 
     double wsum = 0.0, w[3] = {0, 0, 0};
     for (int m = 0; m < 3; ++m) {
       if (best[m] < 0) continue;
-      w[m] = 1.0 / std::max(bestd[m], 1e-6);
+      w[m] = 1.0 / std::max(std::sqrt(bestd[m]), 1e-6);
       wsum += w[m];
     }
     if (!(wsum > 0)) continue;

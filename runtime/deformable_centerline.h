@@ -57,6 +57,9 @@ int32_t centerline_envelope_capacity(const CenterlineModel& model);
 // CenterlineModel::frame_order): discrete parallel transport over the spanning tree of the
 // springs, the root turning by the smallest rotation of its tangent.
 void update_atom_frames(const CenterlineModel& model, CenterlineState& state);
+// The same frames by the Eigen quaternion form (the form before session 7), equal to
+// update_atom_frames up to round-off; update_spoke_axes uses it on a centerline exactly at rest.
+void update_atom_frames_reference(const CenterlineModel& model, CenterlineState& state);
 
 // Spreads the step's point forces over the atoms into state.external (paper section 2.2: "the
 // force is directly transferred to the nearest three medial atoms"). Each force on surface node

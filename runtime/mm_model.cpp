@@ -518,6 +518,37 @@ CenterlineModel build_centerline_model(const Package& package, const MMOptions& 
       m.spoke_line_entry[m.line_spokes[i]] = int32_t(i);
     }
   }
+  // ---- crossing guard (surface_reconstruction.cpp, no_crossing_possible): the distinct axis
+  // pairs of consecutive line entries with different hubs, and per axis the bounds of its
+  // spokes' rest geometry ----
+  {
+    std::vector<std::pair<int32_t, int32_t>> pairs;
+    for (int32_t l = 0; l < m.nline; ++l)
+      for (int32_t j = m.line_offsets[l]; j + 1 < m.line_offsets[l + 1]; ++j)
+        if (m.line_hub[j] != m.line_hub[j + 1])
+          pairs.emplace_back(m.spoke_axis[m.line_spokes[j]], m.spoke_axis[m.line_spokes[j + 1]]);
+    std::sort(pairs.begin(), pairs.end());
+    pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+    m.nline_axis_pair = int32_t(pairs.size());
+    m.line_axis_pairs.resize(m.nline_axis_pair, 2);
+    for (int32_t q = 0; q < m.nline_axis_pair; ++q) m.line_axis_pairs(q, 0) = pairs[q].first, m.line_axis_pairs(q, 1) = pairs[q].second;
+    m.axis_crossing_bound.resize(m.naxis, 6);
+    for (int32_t g = 0; g < m.naxis; ++g) {
+      double rs_min = 0, rs_max = 0, r_max = 0, beta_max = 0, room_min = kPi;  // an axis without spokes: zeros
+      for (int32_t s = m.axis_spoke_offsets[g]; s < m.axis_spoke_offsets[g + 1]; ++s) {
+        const bool first = s == m.axis_spoke_offsets[g];
+        rs_min = first ? m.spoke_r_sin_beta0[s] : std::min(rs_min, m.spoke_r_sin_beta0[s]);
+        rs_max = first ? m.spoke_r_sin_beta0[s] : std::max(rs_max, m.spoke_r_sin_beta0[s]);
+        r_max = std::max(r_max, m.spoke_r[s]);
+        beta_max = std::max(beta_max, std::abs(m.spoke_beta0[s]));
+        room_min = std::min(room_min, 1.0 / m.spoke_inv_room0[s]);
+      }
+      const Vec3& k0 = axis_k0[g];
+      const double bound[6] = {rs_min, rs_max, r_max, room_min > 0 ? beta_max / room_min : HUGE_VAL, k0[2] * k0[0],
+                               k0[2] * k0[1]};
+      for (int c = 0; c < 6; ++c) m.axis_crossing_bound(g, c) = bound[c];
+    }
+  }
 
   // ---- DAL capacity ----
   m.nvirtual_capacity = 2 * natom;
@@ -563,6 +594,7 @@ CenterlineState make_centerline_state(const CenterlineModel& model) {
   s.axis_tn.setZero(model.naxis, 3);
   s.axis_k.setZero(model.naxis, 3);
   s.axis_rotation.setZero(model.naxis, 9);
+  s.axis_scratch.setZero(model.naxis, 8);
   s.surface_base.setZero(model.nvert, 3);
   s.spoke_end_x.setZero(model.nspoke);
   s.spoke_end_y.setZero(model.nspoke);

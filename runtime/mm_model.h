@@ -206,6 +206,13 @@ struct CenterlineModel {
   VectorXi line_hub;      // hub atom of each entry of line_spokes (same length)
   VectorXi line_vertex;   // surface node of each entry of line_spokes (same length)
   VectorXi spoke_line_entry;  // the entry of line_spokes holding spoke s, -1 if on no line (nspoke)
+  // Crossing guard (surface_reconstruction.cpp): the distinct (axis of entry j, axis of entry
+  // j + 1) of consecutive entries of a line with different hubs (nline_axis_pair x 2), and per
+  // axis (min r sin β0, max r sin β0, max r, max |β0| / min θ_i0(φ), rest bend·kn, rest bend·kb)
+  // over its spokes, mm, mm, mm, 1, rad, rad (naxis x 6)
+  int32_t nline_axis_pair = 0;
+  MatrixX2i line_axis_pairs;
+  Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor> axis_crossing_bound;
 
   // ---- the simulation surface ----
   int32_t nvert = 0;
@@ -280,6 +287,9 @@ struct CenterlineState {
   MatrixX3d axis_tn;  // current tangent-frame normal (naxis x 3)
   MatrixX3d axis_k;   // (k·tn, k·tb, π − θ_i): bend direction in the tangent frame (naxis x 3)
   MatrixX9dMM axis_rotation;  // rotation since rest of the frame the mechanism uses, row-major (naxis x 9)
+  // Scratch of the reconstruction: update_spoke_axes between its two passes (qa t0, k = u + v,
+  // |k|, |v − u|), then column 0 = |bend k − bend0 k0| for the small-change and crossing bounds (naxis x 8)
+  Eigen::Matrix<double, Eigen::Dynamic, 8, Eigen::RowMajor> axis_scratch;
 
   MatrixX3d surface_base;   // reconstruction of the surface from the centerline, mm (nvert x 3)
   // Scratch of the advanced reconstruction, spoke order: the spoke's end C by the small-change

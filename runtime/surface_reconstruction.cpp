@@ -18,6 +18,11 @@
 #else
 #define VESSEL_AVX2_CLONE
 #endif
+#if defined(__GNUC__) || defined(__clang__)
+#define VESSEL_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define VESSEL_ALWAYS_INLINE inline
+#endif
 
 namespace vessel::runtime {
 
@@ -44,17 +49,26 @@ struct AxisFrame {
 // same order as the kernel applied to B + coef_n tn + coef_b tb + coef_t t, so the result is
 // the same to the last bit. small[i] = 1.0 where the formula holds (|delta| < 0.1 and
 // |beta0 ratio| <= pi/2), else 0.0 (the caller then uses the full kernel).
-VESSEL_AVX2_CLONE void advanced_small_change_run(int32_t n, const AxisFrame& f, const double* __restrict cos_phi,
-                               const double* __restrict sin_phi, const double* __restrict inv_room0,
-                               const double* __restrict beta0, const double* __restrict rc0,
-                               const double* __restrict rs0, double* __restrict end_x, double* __restrict end_y,
-                               double* __restrict end_z, double* __restrict small) {
+// kKnownSmall: the caller has shown (axis_is_small_change) that the formula holds for every
+// spoke of the run: small[i] = 1.0 without the tests, and n is a multiple of 4 (the caller
+// rounds the run up into the next axis's spokes, whose own run overwrites them afterwards), so
+// there is no scalar remainder loop (an axis has ~31 spokes: 3 of them went through it).
+// (The body is a template inlined into two plain clone-versioned functions below: clang does not
+// multiversion function templates.)
+template <bool kKnownSmall>
+VESSEL_ALWAYS_INLINE void small_change_run_body(int32_t n, const AxisFrame& f, const double* __restrict cos_phi,
+                                                const double* __restrict sin_phi, const double* __restrict inv_room0,
+                                                const double* __restrict beta0, const double* __restrict rc0,
+                                                const double* __restrict rs0, double* __restrict end_x,
+                                                double* __restrict end_y, double* __restrict end_z,
+                                                double* __restrict small) {
   constexpr double i6 = 1.0 / 6, i20 = 1.0 / 20, i42 = 1.0 / 42, i12 = 1.0 / 12, i30 = 1.0 / 30;
   const double kn = f.kn, kb = f.kb, bend = f.bend;
   const double bx = f.hub[0], by = f.hub[1], bz = f.hub[2];
   const double tx = f.t[0], ty = f.t[1], tz = f.t[2];
   const double nx = f.tn[0], ny = f.tn[1], nz = f.tn[2];
   const double mx = f.tb[0], my = f.tb[1], mz = f.tb[2];
+  if constexpr (kKnownSmall) n &= ~int32_t(3);
   for (int32_t i = 0; i < n; ++i) {
     const double ratio = (kernels::kSpokePi - bend * (cos_phi[i] * kn + sin_phi[i] * kb)) * inv_room0[i];
     const double delta = beta0[i] * (ratio - 1.0);
@@ -68,7 +82,49 @@ VESSEL_AVX2_CLONE void advanced_small_change_run(int32_t n, const AxisFrame& f, 
     end_x[i] = bx + cn * nx + cb * mx + ct * tx;
     end_y[i] = by + cn * ny + cb * my + ct * ty;
     end_z[i] = bz + cn * nz + cb * mz + ct * tz;
-    small[i] = (std::abs(delta) < 0.1 ? 1.0 : 0.0) * (std::abs(beta0[i] * ratio) <= 0.5 * kernels::kSpokePi ? 1.0 : 0.0);
+    if constexpr (kKnownSmall)
+      small[i] = 1.0;
+    else
+      small[i] = (std::abs(delta) < 0.1 ? 1.0 : 0.0) * (std::abs(beta0[i] * ratio) <= 0.5 * kernels::kSpokePi ? 1.0 : 0.0);
+  }
+}
+
+VESSEL_AVX2_CLONE void advanced_small_change_run(int32_t n, const AxisFrame& f, const double* __restrict cos_phi,
+                                                const double* __restrict sin_phi, const double* __restrict inv_room0,
+                                                const double* __restrict beta0, const double* __restrict rc0,
+                                                const double* __restrict rs0, double* __restrict end_x,
+                                                double* __restrict end_y, double* __restrict end_z,
+                                                double* __restrict small) {
+  small_change_run_body<false>(n, f, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y, end_z, small);
+}
+
+VESSEL_AVX2_CLONE void advanced_small_change_run_known_small(
+    int32_t n, const AxisFrame& f, const double* __restrict cos_phi, const double* __restrict sin_phi,
+    const double* __restrict inv_room0, const double* __restrict beta0, const double* __restrict rc0,
+    const double* __restrict rs0, double* __restrict end_x, double* __restrict end_y, double* __restrict end_z,
+    double* __restrict small) {
+  small_change_run_body<true>(n, f, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y, end_z, small);
+}
+
+// Does the small-change formula hold for every spoke of axis g (advanced_small_change_run's
+// flags all 1.0)? From the bounds of no_crossing_possible_impl: |delta| = |beta0| |ratio − 1|
+// ≤ (max |beta0| / min room0) |bend k − bend0 k0| and |beta0 ratio| ≤ (max |beta0| / min room0)
+// (π + bend), with margins far above round-off (0.099 for 0.1, 1e-9 relative for π/2).
+inline bool axis_is_small_change(const CenterlineModel& model, const CenterlineState& state, int32_t g) {
+  const double ratio = model.axis_crossing_bound(g, 3);  // max |beta0| / min room0
+  return ratio * state.axis_scratch(g, 0) < 0.099 &&
+         ratio * (kernels::kSpokePi + std::abs(state.axis_k(g, 2))) <= 0.5 * kernels::kSpokePi * (1.0 - 1e-9);
+}
+
+// Column 0 of state.axis_scratch (free after update_spoke_axes): |bend k − bend0 k0| of each
+// axis, the change of its bend vector since rest in its tangent frame, which bounds the change
+// of every spoke's angular room (axis_is_small_change, no_crossing_possible_impl).
+void axis_bend_changes(const CenterlineModel& model, CenterlineState& state) {
+  for (int32_t g = 0; g < model.naxis; ++g) {
+    const double bend = state.axis_k(g, 2);
+    const double dn = bend * state.axis_k(g, 0) - model.axis_crossing_bound(g, 4);
+    const double db = bend * state.axis_k(g, 1) - model.axis_crossing_bound(g, 5);
+    state.axis_scratch(g, 0) = std::sqrt(dn * dn + db * db);
   }
 }
 
@@ -81,12 +137,79 @@ inline Vec3 unit_or(const Vec3& v, const Vec3& fallback) {
   return n > 1e-12 ? Vec3(v / n) : fallback;
 }
 
+// Exact guard for the crossing scan (spoke_crossings_possible): true when no pair of
+// consecutive spokes of any surface line can pass the necessary test of kernels::spokes_cross,
+// (C2 − C1)·(B2 − B1) < 0, for the spokes the advanced reconstruction is about to build from the
+// current axes (so the marks, the scan and the line-scan fill can be skipped: they would find
+// nothing). Per pair of axes (g1, g2)
+// of the lines (model.line_axis_pairs), with the chord c = B2 − B1 and each spoke as
+// s = C − B = radial (cos φ tn + sin φ tb) + ct t in its axis frame:
+//   (C2 − C1)·c = |c|² + s2·c − s1·c,   s·c ∈ ct (t·c) ± |radial| |c⊥|,  |radial| ≤ r,
+// |c⊥| = |c − (t·c) t|, and ct = r sin β within r |β − β0| of r sin β0, where
+// |β − β0| = |β0| |θ_i(φ) − θ_i0(φ)| / θ_i0(φ) ≤ |β0|max · |bend k − bend0 k0| / θ_i0,min
+// (θ_i(φ) − θ_i0(φ) = −(cos φ, sin φ)·(bend k − bend0 k0), kernels::angular_room; the clamp to
+// ±π/2 only moves β towards β0). The bound must clear a margin far above the round-off of the
+// computed ends and of the kernel's dot product (1e-9 of |c| times the coordinates' size; the
+// polynomial sin/cos add ≤ 1e-11 r). NaN anywhere fails the test (the full scan then decides).
+// Measured: the artificial vessel under GF(400) clears it with ≥ 2.5 mm² to spare on every pair;
+// the aorta (oblique rings, spokes longer than the atom spacing) fails it on ~70% of its pairs,
+// so there the full scan runs as before.
+bool no_crossing_possible_impl(const CenterlineModel& model, const CenterlineState& state) {
+  const double* x = state.position.data();    // row-major (n x 3)
+  const double* t = state.axis_t.data();      // row-major (naxis x 3)
+  const double* bound = model.axis_crossing_bound.data();  // row-major (naxis x 6)
+  const int32_t* pairs = model.line_axis_pairs.data();     // row-major (npair x 2)
+  // The range [lo, hi] of ct·(t·c) − or + |radial| |c⊥| over the spokes of axis g.
+  const double* change = state.axis_scratch.data();  // column 0: |bend k − bend0 k0| (axis_bend_changes)
+  auto axis_term = [&](int32_t g, const double* c, double cc, double& low, double& high) {
+    const double* tg = t + 3 * g;
+    const double* bg = bound + 6 * g;
+    const double tc = tg[0] * c[0] + tg[1] * c[1] + tg[2] * c[2];
+    const double perp = std::sqrt(std::max(0.0, cc - tc * tc));
+    const double spread = bg[2] * (bg[3] * change[8 * g] + 1e-10);  // r_max |β − β0|max + poly error
+    const double ct_low = bg[0] - spread, ct_high = bg[1] + spread;
+    low = std::min(ct_low * tc, ct_high * tc) - bg[2] * perp;
+    high = std::max(ct_low * tc, ct_high * tc) + bg[2] * perp;
+  };
+  for (int32_t q = 0; q < model.nline_axis_pair; ++q) {
+    const int32_t g1 = pairs[2 * q], g2 = pairs[2 * q + 1];
+    const double* b1 = x + 3 * model.axis_atoms(g1, 0);
+    const double* b2 = x + 3 * model.axis_atoms(g2, 0);
+    const double c[3] = {b2[0] - b1[0], b2[1] - b1[1], b2[2] - b1[2]};
+    const double cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
+    double low1, high1, low2, high2;
+    axis_term(g1, c, cc, low1, high1);
+    axis_term(g2, c, cc, low2, high2);
+    const double lower = cc + low2 - high1;  // lower bound of (C2 − C1)·c
+    const double size = std::abs(b1[0]) + std::abs(b1[1]) + std::abs(b1[2]) + std::abs(b2[0]) + std::abs(b2[1]) +
+                        std::abs(b2[2]) + model.axis_crossing_bound(g1, 2) + model.axis_crossing_bound(g2, 2) + 1.0;
+    if (!(lower > 1e-9 * std::sqrt(cc) * (std::sqrt(cc) + size))) return false;
+  }
+  return true;
+}
+
+
+bool centerline_exactly_at_rest(const CenterlineModel& model, const CenterlineState& state) {
+  const double* x = state.position.data();
+  const double* rest = model.rest_position.data();
+  for (int32_t q = 0; q < 3 * model.natom; ++q)
+    if (x[q] != rest[q]) return false;
+  return true;
+}
+
 }  // namespace
 
-void update_spoke_axes(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism) {
+// The Eigen form of update_spoke_axes (sessions 1-6), equal to it up to round-off: used exactly
+// at rest (update_atom_frames_reference says why) and by the tests as the reference.
+bool spoke_crossings_possible(const CenterlineModel& model, CenterlineState& state) {
+  axis_bend_changes(model, state);
+  return !no_crossing_possible_impl(model, state);
+}
+
+void update_spoke_axes_reference(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism) {
   using Quat = Eigen::Quaterniond;
   auto quat_row = [](const auto& m, Eigen::Index i) { return Quat(m(i, 3), m(i, 0), m(i, 1), m(i, 2)); };
-  update_atom_frames(model, state);
+  update_atom_frames_reference(model, state);
   // Spoke axes: turn with the hub's frame, then by the smallest rotation onto the axis's own
   // current direction (u for the basic mechanism, the bisector tangent for the advanced one).
   for (int32_t g = 0; g < model.naxis; ++g) {
@@ -125,6 +248,107 @@ void update_spoke_axes(const CenterlineModel& model, CenterlineState& state, Rec
   }
 }
 
+void update_spoke_axes(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism) {
+  // Exactly at rest (reset, snap to rest): the Eigen form, so that a resting centerline's frames
+  // keep their bits (see update_atom_frames_reference). 3 natom compares, exit at the first moved atom.
+  if (centerline_exactly_at_rest(model, state)) {
+    update_spoke_axes_reference(model, state, mechanism);
+    return;
+  }
+  using kernels::Quat4;
+  update_atom_frames(model, state);
+  // Spoke axes: turn with the hub's frame, then by the smallest rotation onto the axis's own
+  // current direction (u for the basic mechanism, the bisector tangent for the advanced one).
+  // Plain doubles and the kernels' Quat4 helpers (no Eigen temporaries), in two passes over the
+  // axes: every axis is independent, and a pass of ~200 instructions per axis lets the processor
+  // overlap the square-root / division chains of neighbouring axes (one pass of ~450 did not
+  // fit its window; artificial vessel: 2.8 µs with Eigen, 2.4 in one plain pass, 1.7 in two).
+  const double* x = state.position.data();              // row-major (n x 3)
+  const double* rotation = state.atom_rotation.data();  // row-major (natom x 4)
+  double* scratch = state.axis_scratch.data();          // row-major (naxis x 8)
+  const bool basic = mechanism == Reconstruction::basic;
+  // Pass 1: u = unit(A − B); advanced: v = unit(D − B) (else −u), t = unit(v − u) (else qa t0),
+  // k = u + v, |k|, |v − u| and qa t0 into the scratch row (q t0 x3, k x3, |k|, |v − u|).
+  for (int32_t g = 0; g < model.naxis; ++g) {
+    const int32_t hb = model.axis_atoms(g, 0), ha = model.axis_atoms(g, 1), hd = model.axis_atoms(g, 2);
+    const double* b = x + 3 * hb;
+    double a[3], d[3];
+    // spoke::mirrored_neighbour: 2 B − the other neighbour
+    for (int c = 0; c < 3; ++c) a[c] = ha >= 0 ? x[3 * ha + c] : 2.0 * b[c] - (hd >= 0 ? x[3 * hd + c] : b[c]);
+    for (int c = 0; c < 3; ++c) d[c] = hd >= 0 ? x[3 * hd + c] : 2.0 * b[c] - a[c];
+    const Quat4 qa{rotation[4 * hb], rotation[4 * hb + 1], rotation[4 * hb + 2], rotation[4 * hb + 3]};
+    const double ab[3] = {a[0] - b[0], a[1] - b[1], a[2] - b[2]};
+    const double ab_length = std::sqrt(ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2]);
+    double u[3];
+    if (ab_length > 1e-12) {
+      const double inv = 1.0 / ab_length;
+      for (int c = 0; c < 3; ++c) u[c] = ab[c] * inv;
+    } else {
+      kernels::quat_rotate(qa, &model.axis_rest_u(g, 0), u);
+    }
+    for (int c = 0; c < 3; ++c) state.axis_u(g, c) = u[c];
+    if (basic) continue;
+    double* sg = scratch + 8 * g;
+    const double db[3] = {d[0] - b[0], d[1] - b[1], d[2] - b[2]};
+    const double db_length = std::sqrt(db[0] * db[0] + db[1] * db[1] + db[2] * db[2]);
+    double v[3];
+    if (db_length > 1e-12) {
+      const double inv = 1.0 / db_length;
+      for (int c = 0; c < 3; ++c) v[c] = db[c] * inv;
+    } else {
+      for (int c = 0; c < 3; ++c) v[c] = -u[c];
+    }
+    kernels::quat_rotate(qa, &model.axis_rest_t(g, 0), sg);
+    const double w[3] = {v[0] - u[0], v[1] - u[1], v[2] - u[2]};
+    const double w_length = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    if (w_length > 1e-12) {
+      const double inv = 1.0 / w_length;
+      for (int c = 0; c < 3; ++c) state.axis_t(g, c) = w[c] * inv;
+    } else {
+      for (int c = 0; c < 3; ++c) state.axis_t(g, c) = sg[c];
+    }
+    for (int c = 0; c < 3; ++c) sg[3 + c] = u[c] + v[c];
+    sg[6] = std::sqrt(sg[3] * sg[3] + sg[4] * sg[4] + sg[5] * sg[5]);
+    sg[7] = w_length;
+  }
+  // Pass 2: the axis frame qg = T(qa t0 → t) qa (basic: T(qa u0 → u) qa), its rotation matrix,
+  // tn = qg tn0 and the bend (kn, kb, π − θ_i).
+  for (int32_t g = 0; g < model.naxis; ++g) {
+    const int32_t hb = model.axis_atoms(g, 0);
+    const Quat4 qa{rotation[4 * hb], rotation[4 * hb + 1], rotation[4 * hb + 2], rotation[4 * hb + 3]};
+    Quat4 qg;
+    if (basic) {
+      double qu0[3];
+      kernels::quat_rotate(qa, &model.axis_rest_u(g, 0), qu0);
+      qg = kernels::quat_mul(kernels::smallest_rotation_q(qu0, &state.axis_u(g, 0)), qa);
+      kernels::quat_rotate(qg, &model.axis_rest_n(g, 0), &state.axis_n(g, 0));
+    } else {
+      const double* sg = scratch + 8 * g;
+      const double* t = &state.axis_t(g, 0);
+      qg = kernels::quat_mul(kernels::smallest_rotation_q(sg, t), qa);
+      double tn[3];
+      kernels::quat_rotate(qg, &model.axis_rest_tn(g, 0), tn);
+      // tb = t x tn: the frame's third axis, as the spoke loop forms it (= qg tb0 up to round-off)
+      const double tb[3] = {t[1] * tn[2] - t[2] * tn[1], t[2] * tn[0] - t[0] * tn[2], t[0] * tn[1] - t[1] * tn[0]};
+      for (int c = 0; c < 3; ++c) state.axis_tn(g, c) = tn[c];
+      // The bend: k = u + v points to the inside; with |u + v| = 2 sin(bend/2) and
+      // |v − u| = 2 cos(bend/2) for unit u, v, bend = π − angle(u, v) = 2 atan2(|k|, |v − u|)
+      // (the two norms at hand, instead of atan2(|u x v|, u·v) and its cross product).
+      const double* k = sg + 3;
+      const double kl = sg[6];
+      double kf[3] = {0.0, 0.0, 0.0};
+      if (kl > 1e-12) {
+        const double inv = 1.0 / kl;
+        kf[0] = (k[0] * tn[0] + k[1] * tn[1] + k[2] * tn[2]) * inv;
+        kf[1] = (k[0] * tb[0] + k[1] * tb[1] + k[2] * tb[2]) * inv;
+        kf[2] = 2.0 * std::atan2(kl, sg[7]);
+      }
+      for (int c = 0; c < 3; ++c) state.axis_k(g, c) = kf[c];
+    }
+    kernels::quat_matrix(qg, &state.axis_rotation(g, 0));
+  }
+}
+
 void reconstruct_surface(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism,
                          bool respace) {
   update_spoke_axes(model, state, mechanism);
@@ -153,6 +377,7 @@ void reconstruct_surface(const CenterlineModel& model, CenterlineState& state, R
   // flagged spokes again with the full kernels::spoke_advanced. (Measured: writing the ends
   // straight into the surface rows, for axes with consecutive nodes, took more instructions and
   // no less time: the interleaved stores do not vectorise.)
+  axis_bend_changes(model, state);  // for axis_is_small_change and the crossing guard
   const double* cos_phi = model.spoke_cos_phi.data();
   const double* sin_phi = model.spoke_sin_phi.data();
   const double* inv_room0 = model.spoke_inv_room0.data();
@@ -177,13 +402,36 @@ void reconstruct_surface(const CenterlineModel& model, CenterlineState& state, R
     frame.kn = state.axis_k(g, 0);
     frame.kb = state.axis_k(g, 1);
     frame.bend = state.axis_k(g, 2);
-    advanced_small_change_run(end - s, frame, cos_phi + s, sin_phi + s, inv_room0 + s, beta0 + s, rc0 + s, rs0 + s,
-                              end_x + s, end_y + s, end_z + s, small + s);
+    const int32_t padded = (end - s + 3) & ~int32_t(3);
+    if (s + padded <= model.nspoke && axis_is_small_change(model, state, g)) {
+      advanced_small_change_run_known_small(padded, frame, cos_phi + s, sin_phi + s, inv_room0 + s, beta0 + s,
+                                            rc0 + s, rs0 + s, end_x + s, end_y + s, end_z + s, small + s);
+    } else {
+      advanced_small_change_run(end - s, frame, cos_phi + s, sin_phi + s, inv_room0 + s, beta0 + s, rc0 + s,
+                                rs0 + s, end_x + s, end_y + s, end_z + s, small + s);
+    }
   }
+  // The crossing scan (and its fill below) only when some pair of spokes could cross at all.
+  const bool scan = respace && !no_crossing_possible_impl(model, state);
   // Pass 2, axis by axis: the ends into surface_base and, when the crossing scan follows, with
   // their hubs into the scan's columns (state.line_scan, the line entry of each spoke: the same
   // values gather_line_entries would copy, written while they are at hand).
-  {
+  // Common case, no crossing scan and every spoke by the small-change formula (an AND of the
+  // flags' bits: 1.0 has bits 0x3FF0..., 0.0 none): one flat copy of the ends to their nodes.
+  uint64_t all_small = ~uint64_t(0);
+  for (int32_t i = 0; i < model.nspoke; ++i) {
+    uint64_t bits;
+    std::memcpy(&bits, small + i, sizeof bits);
+    all_small &= bits;
+  }
+  if (!scan && all_small != 0) {
+    double* __restrict base = state.surface_base.data();  // row-major (nvert x 3)
+    const int32_t* __restrict vertex = model.spoke_vertex.data();
+    for (int32_t i = 0; i < model.nspoke; ++i) {
+      double* out = base + 3 * vertex[i];
+      out[0] = end_x[i], out[1] = end_y[i], out[2] = end_z[i];
+    }
+  } else {
     double* __restrict base = state.surface_base.data();  // row-major (nvert x 3)
     double* __restrict scan = state.line_scan.data();
     const Eigen::Index ncol = state.line_scan.cols();
@@ -208,15 +456,16 @@ void reconstruct_surface(const CenterlineModel& model, CenterlineState& state, R
         double* out = base + 3 * vertex[i];
         out[0] = cx, out[1] = cy, out[2] = cz;
         const int32_t j = entry[i];
-        if (!respace || j < 0) continue;
+        if (!scan || j < 0) continue;
         scan[j] = hx, scan[ncol + j] = hy, scan[2 * ncol + j] = hz;
         scan[3 * ncol + j] = cx, scan[4 * ncol + j] = cy, scan[5 * ncol + j] = cz;
       }
     }
   }
-  if (respace) {
+  if (scan) {
     respace_gathered_lines(model, state);
   } else {
+    if (respace) std::fill(state.spoke_respaced.begin(), state.spoke_respaced.end(), uint8_t(0));
     state.last_crossings = 0;
     state.last_respaced = 0;
   }

@@ -24,6 +24,16 @@ namespace vessel::runtime {
 
 // Current axis frames of every spoke axis for `mechanism` (state.axis_*), from state.position.
 void update_spoke_axes(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism);
+// The same axes by the Eigen quaternion form (before session 7), equal up to round-off; used on
+// a centerline exactly at rest and as the tests' reference.
+void update_spoke_axes_reference(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism);
+
+// False when a bound over each pair of neighbouring axes of the surface lines shows that no two
+// consecutive spokes of a line can pass kernels::spokes_cross's necessary test for the spokes
+// the advanced mechanism builds from the current axes (update_spoke_axes(advanced) first):
+// reconstruct_surface then skips the crossing scan, which would find nothing. True otherwise
+// (also on NaN). The bound: surface_reconstruction.cpp, no_crossing_possible_impl.
+bool spoke_crossings_possible(const CenterlineModel& model, CenterlineState& state);  // uses state.axis_scratch
 
 // Rebuilds state.surface_base with model.options.reconstruction (axes updated first); for the
 // advanced mechanism with options.respace_crossings, crossings are then re-spaced.

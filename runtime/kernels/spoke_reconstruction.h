@@ -39,6 +39,63 @@ inline Eigen::Quaterniond smallest_rotation(const Vec3& a, const Vec3& b) {
   return q;
 }
 
+/// A unit quaternion as four plain doubles (x, y, z, w), for the per-step frame updates: the
+/// same algebra as Eigen::Quaterniond without its temporaries, so that the compiler keeps the
+/// chains in registers (the Eigen form of update_spoke_axes / update_atom_frames was ~420 and
+/// ~230 instructions per axis / atom).
+struct Quat4 {
+  double x, y, z, w;
+};
+
+/// Hamilton product a b (apply b, then a): Eigen's a * b.
+inline Quat4 quat_mul(const Quat4& a, const Quat4& b) {
+  return {a.w * b.x + b.w * a.x + (a.y * b.z - a.z * b.y), a.w * b.y + b.w * a.y + (a.z * b.x - a.x * b.z),
+          a.w * b.z + b.w * a.z + (a.x * b.y - a.y * b.x), a.w * b.w - (a.x * b.x + a.y * b.y + a.z * b.z)};
+}
+
+/// q v q⁻¹ for a unit q: v + w c + q.vec x c with c = 2 q.vec x v (Eigen's q * v).
+inline void quat_rotate(const Quat4& q, const double* v, double* out) {
+  const double cx = 2.0 * (q.y * v[2] - q.z * v[1]), cy = 2.0 * (q.z * v[0] - q.x * v[2]),
+               cz = 2.0 * (q.x * v[1] - q.y * v[0]);
+  out[0] = v[0] + q.w * cx + (q.y * cz - q.z * cy);
+  out[1] = v[1] + q.w * cy + (q.z * cx - q.x * cz);
+  out[2] = v[2] + q.w * cz + (q.x * cy - q.y * cx);
+}
+
+/// The rotation matrix of a unit q, row-major (Eigen's toRotationMatrix, the same expressions).
+inline void quat_matrix(const Quat4& q, double* r) {
+  const double tx = 2.0 * q.x, ty = 2.0 * q.y, tz = 2.0 * q.z;
+  const double twx = tx * q.w, twy = ty * q.w, twz = tz * q.w;
+  const double txx = tx * q.x, txy = ty * q.x, txz = tz * q.x;
+  const double tyy = ty * q.y, tyz = tz * q.y, tzz = tz * q.z;
+  r[0] = 1.0 - (tyy + tzz), r[1] = txy - twz, r[2] = txz + twy;
+  r[3] = txy + twz, r[4] = 1.0 - (txx + tzz), r[5] = tyz - twx;
+  r[6] = txz - twy, r[7] = tyz + twx, r[8] = 1.0 - (txx + tyy);
+}
+
+/// q scaled back to unit length when it is unit up to round-off (a product of unit
+/// quaternions): one Newton step for 1/|q|, (3 − |q|²)/2, which leaves |q| − 1 at O((|q|² − 1)²),
+/// i.e. at the round-off of the product itself, without a square root or a division.
+inline Quat4 quat_renormalized(const Quat4& q) {
+  const double s = 1.5 - 0.5 * (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w);
+  return {q.x * s, q.y * s, q.z * s, q.w * s};
+}
+
+/// smallest_rotation (below) for unit a and b as plain doubles: (1 + a·b, a x b) normalised,
+/// the fixed half-turn about a.unitOrthogonal() when b = −a.
+inline Quat4 smallest_rotation_q(const double* a, const double* b) {
+  const double c = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+  const double ax = a[1] * b[2] - a[2] * b[1], ay = a[2] * b[0] - a[0] * b[2], az = a[0] * b[1] - a[1] * b[0];
+  const double s2 = ax * ax + ay * ay + az * az;
+  if (c < 0 && s2 < 1e-24) {
+    const Vec3 k = Vec3(a[0], a[1], a[2]).unitOrthogonal();
+    return {k[0], k[1], k[2], 0.0};
+  }
+  const double w = 1.0 + c;
+  const double inv = 1.0 / std::sqrt(w * w + s2);
+  return {ax * inv, ay * inv, az * inv, w * inv};
+}
+
 /// sin and cos on [−pi/2, pi/2] by Taylor polynomials of degree 15 and 16 (absolute error below
 /// 1e-11 there), so that the advanced mechanism costs no libm call per spoke.
 inline void sincos_half_pi(double x, double& s, double& c) {

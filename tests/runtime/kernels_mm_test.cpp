@@ -287,6 +287,35 @@ TEST(SpokeReconstruction, AdvancedAtRestIsTheRestSpoke) {
   }
 }
 
+TEST(SpokeReconstruction, PlainQuaternionsMatchEigen) {
+  // kernels::Quat4 helpers (the per-step frame updates) against Eigen::Quaterniond.
+  std::mt19937 rng(3);
+  std::normal_distribution<double> g(0.0, 1.0);
+  auto random_unit = [&] { return Vec3(g(rng), g(rng), g(rng)).normalized(); };
+  auto to_eigen = [](const Quat4& q) { return Eigen::Quaterniond(q.w, q.x, q.y, q.z); };
+  for (int trial = 0; trial < 200; ++trial) {
+    const Eigen::Quaterniond ea = Eigen::Quaterniond(g(rng), g(rng), g(rng), g(rng)).normalized();
+    const Eigen::Quaterniond eb = Eigen::Quaterniond(g(rng), g(rng), g(rng), g(rng)).normalized();
+    const Quat4 a{ea.x(), ea.y(), ea.z(), ea.w()}, b{eb.x(), eb.y(), eb.z(), eb.w()};
+    EXPECT_LT((to_eigen(quat_mul(a, b)).coeffs() - (ea * eb).coeffs()).cwiseAbs().maxCoeff(), 1e-15);
+    const Vec3 v(g(rng), g(rng), g(rng));
+    Vec3 r;
+    quat_rotate(a, v.data(), r.data());
+    EXPECT_LT((r - ea * v).cwiseAbs().maxCoeff(), 1e-14);
+    Eigen::Matrix<double, 3, 3, Eigen::RowMajor> m;
+    quat_matrix(a, m.data());
+    EXPECT_LT((m - ea.toRotationMatrix()).cwiseAbs().maxCoeff(), 1e-15);
+    // smallest rotation: the same quaternion, and it takes u onto w
+    const Vec3 u = random_unit(), w = trial % 20 == 0 ? Vec3(-u) : random_unit();
+    const Quat4 s = smallest_rotation_q(u.data(), w.data());
+    EXPECT_LT((to_eigen(s).coeffs() - smallest_rotation(u, w).coeffs()).cwiseAbs().maxCoeff(), 1e-15);
+    EXPECT_LT((to_eigen(s) * u - w).norm(), 1e-14);
+    // Newton renormalisation of a product that drifted off unit length by 1e-12
+    const Quat4 d{a.x * (1 + 1e-12), a.y * (1 + 1e-12), a.z * (1 + 1e-12), a.w * (1 + 1e-12)};
+    EXPECT_NEAR(to_eigen(quat_renormalized(d)).norm(), 1.0, 1e-15);  // was 1e-12 off
+  }
+}
+
 TEST(SpokeCrossing, ParallelSpokesDoNotCrossConvergingOnesDo) {
   const Vec3 b1(0, 0, 0), b2(1, 0, 0);
   EXPECT_FALSE(spokes_cross(b1, Vec3(0, 3, 0), b2, Vec3(1, 3, 0)));      // parallel

@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <random>
 
 #include "common/spoke_geometry.h"
 #include "runtime/mm_model.h"
@@ -145,6 +147,107 @@ TEST(MMReconstruction, SpokesFarFromTheBendMoveRigidly) {
     const Vec3 expected = hub > 10 ? Vec3(R * (x - pivot) + pivot) : x;
     EXPECT_LT((s.surface_base.row(v).transpose() - expected).norm(), 1e-6) << "hub " << hub;
   }
+}
+
+// The bend of bend_at at the middle atom plus a random offset of every atom (uniform, ±noise mm).
+void deform(const CenterlineModel& m, CenterlineState& s, double turn, double noise, std::mt19937& rng) {
+  bend_at(m, s, m.natom / 2, turn);
+  std::uniform_real_distribution<double> offset(-noise, noise);
+  for (int a = 0; a < m.natom; ++a)
+    for (int c = 0; c < 3; ++c) s.position(a, c) += offset(rng);
+}
+
+double max_difference(const Eigen::Ref<const Eigen::MatrixXd>& a, const Eigen::Ref<const Eigen::MatrixXd>& b) {
+  return (a - b).cwiseAbs().maxCoeff();
+}
+
+TEST(MMReconstruction, FastAxesAgreeWithTheReferenceForm) {
+  // update_spoke_axes (plain doubles, two passes, bend angle by the half-angle atan2, Newton
+  // renormalised frame chain) against the Eigen form it replaced, on straight, curved and Y
+  // centerlines (mirrored neighbours at the ends, several axes per junction hub), bent and
+  // shaken: the same frames up to round-off.
+  std::mt19937 rng(7);
+  mm_test::RingOptions ro;
+  ro.ring_points = 16;
+  const mm_test::CenterlineFixture fixtures[3] = {mm_test::straight_centerline(21, 2.5, 4.0),
+                                                  mm_test::curved_centerline(), mm_test::y_centerline()};
+  int compared = 0;
+  for (const auto& fx : fixtures) {
+    const CenterlineModel m = build_centerline_model(mm_test::make_fixture_package(fx, ro));
+    CenterlineState s = make_centerline_state(m);
+    for (double turn : {0.0, 0.3, 1.2, 2.5}) {
+      for (double noise : {0.05, 0.6}) {
+        deform(m, s, turn, noise, rng);
+        for (Reconstruction mech : {Reconstruction::basic, Reconstruction::advanced}) {
+          CenterlineState fast = s, reference = s;
+          update_spoke_axes(m, fast, mech);
+          update_spoke_axes_reference(m, reference, mech);
+          const std::string what = "turn " + std::to_string(turn) + " noise " + std::to_string(noise);
+          EXPECT_LT(max_difference(fast.tangent, reference.tangent), 1e-13) << what;
+          EXPECT_LT(max_difference(fast.atom_rotation, reference.atom_rotation), 1e-12) << what;
+          EXPECT_LT(max_difference(fast.axis_u, reference.axis_u), 1e-13) << what;
+          EXPECT_LT(max_difference(fast.axis_rotation, reference.axis_rotation), 1e-12) << what;
+          if (mech == Reconstruction::basic) {
+            EXPECT_LT(max_difference(fast.axis_n, reference.axis_n), 1e-12) << what;
+          } else {
+            EXPECT_LT(max_difference(fast.axis_t, reference.axis_t), 1e-13) << what;
+            EXPECT_LT(max_difference(fast.axis_tn, reference.axis_tn), 1e-12) << what;
+            EXPECT_LT(max_difference(fast.axis_k, reference.axis_k), 1e-12) << what;
+          }
+          ++compared;
+        }
+      }
+    }
+  }
+  EXPECT_EQ(compared, 48);
+}
+
+TEST(MMReconstruction, CrossingGuardSkipsOnlyScansThatFindNothing) {
+  // reconstruct_surface skips the crossing scan when spoke_crossings_possible's bound says no
+  // pair of consecutive line spokes can pass kernels::spokes_cross's necessary test. Then no
+  // pair may pass it, and with or without the guard the result is the full scan's, bit for bit.
+  std::mt19937 rng(11);
+  int skipped = 0, scanned = 0;
+  for (int rings : {1, 2, 3}) {
+    mm_test::RingOptions ro;
+    ro.ring_points = 24;
+    ro.rings_per_segment = rings;
+    const CenterlineModel m = build_centerline_model(mm_test::make_fixture_package(mm_test::straight_centerline(21, 2.5, 4.0), ro));
+    CenterlineState s = make_centerline_state(m);
+    for (double turn : {0.02, 0.1, 0.2, 0.4, 0.8, M_PI / 3, 1.5, 2.2, 2.8}) {
+      for (double noise : {0.0, 0.15}) {
+        deform(m, s, turn, noise, rng);
+        CenterlineState full = s;
+        reconstruct_surface(m, full, Reconstruction::advanced, false);
+        const bool possible = spoke_crossings_possible(m, full);  // axes of this configuration
+        int passing = 0;  // pairs that pass the necessary test
+        for (int l = 0; l < m.nline; ++l)
+          for (int j = m.line_offsets[l]; j + 1 < m.line_offsets[l + 1]; ++j) {
+            const int h1 = m.line_hub[j], h2 = m.line_hub[j + 1];
+            if (h1 == h2) continue;
+            const Vec3 chord = (full.position.row(h2) - full.position.row(h1)).transpose();
+            const Vec3 ends = (full.surface_base.row(m.line_vertex[j + 1]) - full.surface_base.row(m.line_vertex[j])).transpose();
+            passing += ends.dot(chord) < 0;
+          }
+        respace_crossed_spokes(m, full);
+        CenterlineState guarded = s;
+        reconstruct_surface(m, guarded, Reconstruction::advanced, true);
+        const std::string what = "rings " + std::to_string(rings) + " turn " + std::to_string(turn);
+        EXPECT_TRUE(guarded.surface_base == full.surface_base) << what;
+        EXPECT_EQ(guarded.last_crossings, full.last_crossings) << what;
+        EXPECT_EQ(guarded.last_respaced, full.last_respaced) << what;
+        if (!possible) {
+          EXPECT_EQ(passing, 0) << what;
+          ++skipped;
+        } else {
+          ++scanned;
+        }
+      }
+    }
+  }
+  std::printf("crossing guard: cleared %d of %d configurations\n", skipped, skipped + scanned);
+  EXPECT_GE(skipped, 6);  // gentle bends: the guard clears
+  EXPECT_GE(scanned, 6);  // sharp ones: the scan runs
 }
 
 }  // namespace
