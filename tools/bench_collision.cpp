@@ -27,6 +27,7 @@
 
 #include "common/atomic_file.h"
 #include "common/error.h"
+#include "common/package.h"
 #include "datasets/synthetic_vessels.h"
 #include "runtime/collision/collision_world.h"
 #include "tools/bench_registry.h"
@@ -52,6 +53,7 @@ constexpr double kPi = 3.14159265358979323846;
 struct Options {
   std::string json_path;
   std::string data_dir;
+  std::string aorta_package;  // a .vpkg whose tet mesh is the aorta's (instead of running Mesh_3)
   int frames = 100;
   int sampled = 8;
   std::vector<std::string> scenes;
@@ -103,7 +105,6 @@ Scene two_copies(const std::string& name, const TetMesh& mesh, const Vector3d& n
   return s;
 }
 
-#ifdef VESSEL_BENCH_HAVE_PREP
 // Direction of least spread of the nodes (the normal of a flat shape such as the aorta's Y).
 Vector3d thinnest_direction(const MatrixX3d& nodes) {
   const Vector3d mean = nodes.colwise().mean().transpose();
@@ -115,7 +116,6 @@ Vector3d thinnest_direction(const MatrixX3d& nodes) {
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
   return eig.eigenvectors().col(0).normalized();
 }
-#endif
 
 // The stand-in for the aorta: a structured solid tube of 50,112 tets (radius 6 mm like the
 // aorta's trunk, 100 mm long), two copies crossing at right angles.
@@ -144,6 +144,16 @@ TetMesh tetrahedralize_to_count(const SurfaceMesh& surface, double size, int64_t
 // second turned a quarter turn in the plane of the Y and moved along its normal, in and out of
 // overlap). Empty scene when it cannot be built.
 Scene paper_2x50k(const Options& opt) {
+  if (!opt.aorta_package.empty()) {
+    // The tets of a package made by vessel-prep from the same surface (e.g. a build without prep).
+    const Package package = read_package(opt.aorta_package, section_bit(SectionKind::tet_mesh));
+    if (!package.tet_mesh)
+      throw InputError(opt.aorta_package, "tet mesh", "the package has no tet mesh section");
+    TetMesh mesh;
+    mesh.nodes = package.tet_mesh->nodes;
+    mesh.tets = package.tet_mesh->tets;
+    return two_copies("paper-2x50k", mesh, thinnest_direction(mesh.nodes), 4.0, 16.0, opt.frames);
+  }
 #ifdef VESSEL_BENCH_HAVE_PREP
   const std::string path = opt.data_dir + "/vmtk/aorta-surface.stl";
   if (!std::ifstream(path).good()) {
@@ -343,14 +353,16 @@ SceneReport run_scene(const Scene& scene, const Options& opt) {
   // The hash methods on every frame (compared on the sampled ones).
   std::vector<int> hash_penetrates(static_cast<size_t>(scene.frames), 0);
   std::vector<uint8_t> hash_contained(static_cast<size_t>(scene.frames), 0);
-  // The adaptive hash twice: with the paper's level rule, and with our extent rule
-  // (collision::LevelRule; reported as "adaptive-hash-extent", beyond the schema).
+  // The adaptive hash three times: with the default, per-axis level rule (collision::LevelRule::axis,
+  // reported as "adaptive-hash"), with the paper's rule ("adaptive-hash-paper") and with the extent
+  // rule ("adaptive-hash-extent"); the last two are beyond the schema.
   struct Variant {
     const char* name;
     Method method;
     collision::LevelRule rule;
   };
-  const Variant variants[] = {{"adaptive-hash", Method::adaptive_hash, collision::LevelRule::paper},
+  const Variant variants[] = {{"adaptive-hash", Method::adaptive_hash, collision::LevelRule::axis},
+                              {"adaptive-hash-paper", Method::adaptive_hash, collision::LevelRule::paper},
                               {"adaptive-hash-extent", Method::adaptive_hash, collision::LevelRule::extent},
                               {"uniform-hash", Method::uniform_hash, collision::LevelRule::paper}};
   for (const Variant& variant : variants) {
@@ -384,7 +396,7 @@ SceneReport run_scene(const Scene& scene, const Options& opt) {
       r.levels = std::max(r.levels, st.stats.levels_used);
       ++r.measured;
       if (have_truth && sampled.count(f)) compare(pairs_of(st), truth[f], r);
-      if (m == Method::adaptive_hash && variant.rule == collision::LevelRule::paper) {
+      if (m == Method::adaptive_hash && variant.rule == collision::LevelRule::axis) {
         hash_penetrates[static_cast<size_t>(f)] = st.ncontact > 0;
         if (st.ncontact > 0 && cs.objects.size() == 2) {
           const ContactPairs c = pairs_of(st);
@@ -567,7 +579,7 @@ void print_markdown(const std::vector<SceneReport>& reports) {
     double fastest_fcl = INFINITY;
     for (const char* m : {"fcl-aabb", "fcl-obbrss", "fcl-broadphase"})
       if (const MethodResult* r = find(m)) fastest_fcl = std::min(fastest_fcl, percentile(r->ms, 0.5));
-    for (const char* name : {"adaptive-hash", "adaptive-hash-extent"}) {
+    for (const char* name : {"adaptive-hash", "adaptive-hash-paper", "adaptive-hash-extent"}) {
       const MethodResult* adaptive = find(name);
       if (!adaptive) continue;
       const double a = percentile(adaptive->ms, 0.5);
@@ -585,9 +597,12 @@ int usage(std::FILE* out) {
                "  --frames N   frames per scene (default 100)\n"
                "  --sampled N  frames compared with brute force on large scenes (default 8)\n"
                "  --data DIR   shared data folder holding vmtk/aorta-surface.stl\n"
+               "  --aorta-package FILE  paper-2x50k from this .vpkg's tet mesh (made by vessel-prep from that\n"
+               "               surface) instead of tetrahedralizing it (needed when built without prep)\n"
                "  --query Q    nodes that look themselves up: all (default, as Teschner) or boundary\n"
-               "  --method M   only this method (repeatable): adaptive-hash adaptive-hash-extent uniform-hash\n"
-               "               fcl-aabb fcl-obbrss fcl-broadphase brute-force\n");
+               "  --method M   only this method (repeatable): adaptive-hash adaptive-hash-paper adaptive-hash-extent\n"
+               "               uniform-hash"
+               " fcl-aabb fcl-obbrss fcl-broadphase brute-force\n");
   return out == stdout ? 0 : 2;
 }
 
@@ -615,6 +630,7 @@ int run_collision_bench(int argc, char** argv) {
     else if (a == "--sampled") opt.sampled = std::max(1, std::atoi(value().c_str()));
     else if (a == "--scene") opt.scenes.push_back(value());
     else if (a == "--data") opt.data_dir = value();
+    else if (a == "--aorta-package") opt.aorta_package = value();
     else if (a == "--method") opt.methods.push_back(value());
     else if (a == "--verbose") opt.verbose = true;
     else if (a == "--query") {

@@ -43,19 +43,29 @@ inline int64_t floor_to_cell(double x) {
   return i - static_cast<int64_t>(x < static_cast<double>(i));
 }
 
-// Which grid a cell belongs to: the grid level (7 bits: level + 64, or 0 for the uniform grid)
-// and the object whose tets it holds (5 bits). With the object in the key, a vertex looks up
-// only its partner objects' cells, so objects that are not a pair cost nothing at lookup.
-inline uint32_t grid_code(uint32_t level_code, uint32_t object) { return (level_code & 127u) << 5 | (object & 31u); }
+// Which grid a cell belongs to: the grid's level code (13 bits: 0 for the uniform grid; for the
+// adaptive grid level + 64 in the low 7 bits and, for per-axis levels, how many levels finer
+// than that each axis is, 2 bits per axis above them; spatial_hash.h) and the object whose tets
+// it holds (5 bits). With the object in the key, a vertex looks up only its partner objects'
+// cells, so objects that are not a pair cost nothing at lookup.
+constexpr int kGridCodeBits = 18;
+inline uint32_t grid_code(uint32_t level_code, uint32_t object) { return (level_code & 8191u) << 5 | (object & 31u); }
 
-// The full identity of a cell: its grid code (12 bits) and 17 bits per coordinate (coordinates
-// wrap modulo 2^17; two cells of one tet never alias because a tet spans at most 2^16 cells per
-// axis, and aliased cells of different tets are 2^17 cells apart, so the exact narrow phase
+// The full identity of a cell: its grid code (18 bits) and 15 bits per coordinate (coordinates
+// wrap modulo 2^15; two cells of one tet never alias because a tet spans at most 2^14 cells per
+// axis, and aliased cells of different tets are 2^15 cells apart, so the exact narrow phase
 // rejects them).
+constexpr int kKeyCoordinateBits = 15;
+constexpr uint64_t kKeyCoordinateMask = (uint64_t(1) << kKeyCoordinateBits) - 1;
+// The key's terms, so that a loop over a block of cells can build each axis's term once.
+inline uint64_t key_code_term(uint32_t code) {
+  return uint64_t(code & ((1u << kGridCodeBits) - 1)) << (3 * kKeyCoordinateBits);
+}
+inline uint64_t key_x_term(int64_t x) { return (uint64_t(x) & kKeyCoordinateMask) << (2 * kKeyCoordinateBits); }
+inline uint64_t key_y_term(int64_t y) { return (uint64_t(y) & kKeyCoordinateMask) << kKeyCoordinateBits; }
+inline uint64_t key_z_term(int64_t z) { return uint64_t(z) & kKeyCoordinateMask; }
 inline uint64_t cell_key(uint32_t code, int64_t x, int64_t y, int64_t z) {
-  constexpr uint64_t kMask = (uint64_t(1) << 17) - 1;
-  return (uint64_t(code & 4095u) << 51) | ((uint64_t(x) & kMask) << 34) |
-         ((uint64_t(y) & kMask) << 17) | (uint64_t(z) & kMask);
+  return key_code_term(code) | key_x_term(x) | key_y_term(y) | key_z_term(z);
 }
 
 // Teschner's hash with Eitz's level term (here the whole grid code), finished for a

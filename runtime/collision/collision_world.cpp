@@ -472,10 +472,13 @@ void build_region_of_interest(const CollisionScene& scene, CollisionState& state
 
   // Clusters that meet the region; their query vertices inside it mark their cells.
   uint32_t* fine_vertices = state.fine_vertices.data();
+  int64_t* active_tets = state.active_tets.data();
+  for (size_t o = 0; o < nobject; ++o) active_tets[o] = 0;
   for (size_t c = 0; c < nc; ++c) {
     if (!detail::boxes_overlap(rlo, rhi, box + 6 * c) && !detail::boxes_overlap(rlo, rhi, own + 6 * c)) continue;
     state.active_clusters[static_cast<size_t>(state.nactive++)] = static_cast<int32_t>(c);
     const CollisionScene::Cluster& cl = scene.clusters[c];
+    active_tets[cl.object] += cl.tet_end - cl.tet_begin;
     const uint32_t bit = uint32_t(1) << cl.object;
     for (int32_t i = cl.query_begin; i < cl.query_end; ++i) {
       const int32_t v = scene.cluster_queries[static_cast<size_t>(i)];
@@ -586,6 +589,54 @@ CollisionState make_collision_state(const CollisionScene& scene,
   state.table = QuantizedCellTable(bits, static_cast<int32_t>(entries));
   state.pending.assign(static_cast<size_t>(entries), CollisionState::PendingEntry{});
 
+  // Grids in use and the query's list of them: at most one grid per hashed tet, and per object
+  // at most 128 levels x 64 per-axis deltas.
+  state.grids_in_use.assign(128 * scene.objects.size(), 0);
+  state.grid_refs.resize(std::min<size_t>(nt, 128 * 64 * scene.objects.size()) + 1);
+  // Per-axis rule: each object's base cell per axis, 2^-phase mm with phase in [0, 1). A tet's
+  // level on an axis is set by where log2 of its extent falls between two integers; the base
+  // shifts those ends away from the mesh's tets: phase is the circular mean of frac(log2 e)
+  // over the rest tets' extents e on that axis, plus 1/2 (a mesh generated at 0.5 mm would
+  // otherwise split between the 0.5 and the 1 mm cell; with the base its tets share the cell
+  // 0.71 mm). The mean is circular so that sizes a power of two apart (a fine part and a part
+  // meshed 4x coarser) count as the same phase.
+  state.level_inv_base.assign(3 * scene.objects.size(), 1.0);
+  state.axis_delta.assign(3 * scene.objects.size(), 0);
+  state.cell_scale_step.assign(scene.objects.size(), 0);
+  state.cell_inv_scale.assign(scene.objects.size(), 1.0);
+  state.object_entries.assign(scene.objects.size(), 0);
+  state.object_candidates.assign(scene.objects.size(), 0);
+  state.active_tets.assign(scene.objects.size(), 0);
+  for (size_t o = 0; o < scene.objects.size(); ++o) {
+    const CollisionScene::Object& obj = scene.objects[o];
+    if (!obj.partners) continue;
+    double sum_cos[3] = {0, 0, 0}, sum_sin[3] = {0, 0, 0};
+    const double* x = rest_positions[o];
+    constexpr double kTwoPi = 6.283185307179586;
+    for (int32_t t = obj.tet_offset; t < obj.tet_offset + obj.ntet; ++t) {
+      for (int k = 0; k < 3; ++k) {
+        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+        for (int i = 0; i < 4; ++i) {
+          const double v = x[3 * (scene.tet_nodes[4 * static_cast<size_t>(t) + static_cast<size_t>(i)] - obj.vertex_offset) + k];
+          lo = std::min(lo, v);
+          hi = std::max(hi, v);
+        }
+        const double e = hi - lo;
+        if (e > 0.0 && std::isfinite(e)) {
+          const double angle = kTwoPi * std::log2(e);
+          sum_cos[k] += std::cos(angle);
+          sum_sin[k] += std::sin(angle);
+        }
+      }
+    }
+    for (int k = 0; k < 3; ++k) {
+      if (sum_cos[k] == 0.0 && sum_sin[k] == 0.0) continue;
+      double phase = std::atan2(sum_sin[k], sum_cos[k]) / kTwoPi + 0.5;  // in [-0.5, 1.5)
+      phase -= std::floor(phase);
+      state.level_inv_base[3 * o + static_cast<size_t>(k)] = std::exp2(phase);
+    }
+  }
+
   const size_t nc = scene.clusters.size();
   state.cluster_box.assign(6 * nc, 0.0);
   state.cluster_own_box.assign(6 * nc, 0.0);
@@ -629,7 +680,10 @@ void detect(const CollisionScene& scene, CollisionState& state, const double* co
   state.ncontact = 0;
   state.nhashed = 0;
   state.roi_active = false;
-  state.levels_in_use = {};
+  std::fill(state.grids_in_use.begin(), state.grids_in_use.end(), uint64_t(0));
+  std::fill(state.object_entries.begin(), state.object_entries.end(), int64_t(0));
+  std::fill(state.object_candidates.begin(), state.object_candidates.end(), int64_t(0));
+  for (size_t o = 0; o < scene.objects.size(); ++o) state.active_tets[o] = scene.objects[o].ntet;
   load_positions(scene, state, positions);
   VESSEL_PROFILE_MARK(1);
   VESSEL_PROFILE_MARK(2);
@@ -642,6 +696,7 @@ void detect(const CollisionScene& scene, CollisionState& state, const double* co
       hash_tets_adaptive(scene, state);
       VESSEL_PROFILE_MARK(4);
       query_grid(scene, state, true);
+      if (state.capacity.level_rule == LevelRule::axis) update_axis_rule(scene, state);
     } else {
       hash_tets_uniform(scene, state);
       VESSEL_PROFILE_MARK(4);

@@ -143,6 +143,8 @@ MatrixX3i extract_boundary_triangles(const MatrixX4i& tets);
 enum class LevelRule : uint8_t {
   paper,   // the paper's: the finest power-of-two level mapping the box into fewer than 8 cells
   extent,  // ours: the cell is the smallest power of two >= the box's largest extent (1..8 cells)
+  axis,    // ours: a level per axis, each the smallest power of two (times the object's base
+           // cell on that axis) >= the box's extent on that axis (1..8 cells)
 };
 
 struct CollisionCapacity {
@@ -151,7 +153,7 @@ struct CollisionCapacity {
                                  //    grid, 4 x its count on the rest positions, whichever is larger
   int entries_per_bucket = 2;    // hash table size: about this many (cell, tet) entries per
                                  // bucket (a cell holds several tets, and all share its bucket)
-  LevelRule level_rule = LevelRule::paper;  // adaptive hash only
+  LevelRule level_rule = LevelRule::axis;  // adaptive hash only (LevelRule::paper: the paper's rule)
   bool region_of_interest = true;   // visit only tets and vertices near a partner (exact;
                                     // the two-level cluster culling of detect_common.h)
   int32_t max_grid_cells = 1 << 18;  // cells of the region's fine grid, its margin of one cell per
@@ -212,8 +214,31 @@ struct CollisionState {
   QuantizedCellTable table;
   std::vector<PendingEntry> pending; // (table capacity) the frame's entries in enumeration order
   double uniform_cell_mm = 0.0;      // uniform grid: mean edge length of the rest positions
-  // Per object, bit (level + 64) of the levels holding its tets this frame (nobject x 2 words).
-  std::array<std::array<uint64_t, 2>, CollisionScene::kMaxObjects> levels_in_use{};
+  // The grids holding tets this frame: per object and level code & 127 (the level), one word
+  // whose bit (level code >> 7) is set when that grid holds a tet of the object (nobject x 128).
+  std::vector<uint64_t> grids_in_use;
+  // A grid a query vertex visits (spatial_hash.cpp query_grid), listed per object and frame.
+  struct GridRef {
+    double inv[3];     // factor per axis: the cell of x is floor(x * inv[k])
+    uint32_t code;     // grid_code()
+    uint32_t bit;      // its bit in fine_levels
+    uint32_t object;   // whose tets it holds
+  };
+  std::vector<GridRef> grid_refs;    // (min(ntet, nobject x 128 x 64) + 1) scratch
+  // Per-axis rule: each object's base cell per axis as a factor (1 / base cell, 1/mm), from its
+  // rest tets (nobject x 3; the other rules use 1), and the object's per-axis deltas for the
+  // next frame (nobject x 3, 0..3): the rounded mean anisotropy of the tets it hashed last.
+  std::vector<double> level_inv_base;
+  std::vector<int32_t> axis_delta;
+  // Per-axis rule: each object's cell scale for the next frame in quarter octaves (nobject;
+  // -4..8: its cells are 2^(step / 4) times the level's), set from this frame's cost balance:
+  // the candidates its grids gave against the entries its tets made (spatial_hash.cpp), and
+  // the factor used this frame, 2^(-step / 4) (nobject).
+  std::vector<int32_t> cell_scale_step;
+  std::vector<double> cell_inv_scale;
+  std::vector<int64_t> object_entries;     // entries of each object's tets this frame (nobject)
+  std::vector<int64_t> object_candidates;  // candidates found in each object's grids (nobject)
+  std::vector<int64_t> active_tets;        // tets in each object's clusters meeting the region (nobject)
 
   std::vector<double> brute_boxes;   // brute force: tet boxes, rows lo x, y, z, hi x, y, z (6 x ntet)
 

@@ -120,9 +120,14 @@ inline int64_t wrap32(int64_t c) { return static_cast<int32_t>(static_cast<uint3
 //  4. A query vertex in R looks itself up only if its cell is marked by a partner's hashed tet,
 //     and only at the grid levels recorded there (Eitz and Lixu's "levels in use", per cell).
 
-// Bit of a grid's level code (level + 64, or 0 for the uniform grid) in fine_levels: codes 8
-// apart share a bit, which only adds lookups.
-inline uint8_t level_code_bit(uint32_t level_code) { return static_cast<uint8_t>(1u << (level_code & 7u)); }
+// Bit of a grid's level code (spatial_hash.h adaptive_level_code: level + 64 and the per-axis
+// deltas; 0 for the uniform grid) in fine_levels: the level plus delta_x + 2 delta_y + 4 delta_z,
+// modulo 8, so neighbouring levels and the per-axis grids of one level (deltas 0 or 1) get
+// different bits. Codes sharing a bit only add lookups.
+inline uint8_t level_code_bit(uint32_t level_code) {
+  const uint32_t d = level_code >> 7;
+  return static_cast<uint8_t>(1u << ((level_code + (d & 3u) + 2 * (d >> 2 & 3u) + 4 * (d >> 4 & 3u)) & 7u));
+}
 
 // Whether box [lo, hi] overlaps box b (lo xyz, hi xyz), closed.
 inline bool boxes_overlap(const double* lo, const double* hi, const double* b) {
@@ -258,22 +263,22 @@ inline float float_up(double x) {
 }
 
 // Most cells per axis a tet may occupy (the uniform grid with a huge tet): beyond this the tet
-// is dropped and the frame flagged as overflowed. Below 2^17, so cell keys never alias
+// is dropped and the frame flagged as overflowed. Below 2^15, so cell keys never alias
 // within one tet (cell_hash.h).
-constexpr int64_t kMaxCellsPerAxis = int64_t(1) << 16;
+constexpr int64_t kMaxCellsPerAxis = int64_t(1) << 14;
 
 // The top 32 bits of Teschner's hash h finished by the Fibonacci multiply (cell_hash.h
 // cell_bucket): a table of 2^bits buckets takes the top `bits` of them.
 inline uint32_t pending_hash(uint64_t h) { return static_cast<uint32_t>((h * 0x9E3779B97F4A7C15ull) >> 32); }
 
-// Shared tet-hashing stage: `rule(lo, hi)` gives a tet's TetGridBlock, `level_code(block)`
-// its grid's level code (level + 64, or 0 for the uniform grid) and `inv_cell(block)` the
-// grid's factor (1 / cell, the same double query_grid multiplies vertices by). Visits the tets
-// near a partner (every tet without the region of interest), fills state.hashed / blocks and
-// the table, and updates the stats.
-template <class Rule, class LevelCode, class InvCell>
+// Shared tet-hashing stage: `rule(lo, hi, object)` gives a tet's TetGridBlock (with its grid's
+// factors per axis, the same doubles query_grid multiplies vertices by) and `level_code(block, object)`
+// its grid's level code (spatial_hash.h adaptive_level_code, or 0 for the uniform grid). Visits
+// the tets near a partner (every tet without the region of interest), fills state.hashed, the
+// grids in use and the table, and updates the stats.
+template <class Rule, class LevelCode>
 void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rule&& rule,
-                         LevelCode&& level_code, InvCell&& inv_cell) {
+                         LevelCode&& level_code) {
   const uint8_t* enabled = state.tet_enabled.data();
   const uint8_t* valid = state.vertex_valid.data();
   const int32_t* tet_nodes = scene.tet_nodes.data();
@@ -284,7 +289,8 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   int32_t nhashed = 0;
   int64_t total = 0;
   std::array<int64_t, 11> histogram{};
-  std::array<std::array<uint64_t, 2>, CollisionScene::kMaxObjects> levels{};
+  uint64_t* grids = state.grids_in_use.data();  // (nobject x 128), cleared by detect()
+  int64_t object_entries[CollisionScene::kMaxObjects] = {};
   bool overflowed = false;
   const uint32_t* fine_vertices = state.fine_vertices.data();
   uint32_t* fine_tets = state.fine_tets.data();
@@ -298,7 +304,7 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   // (GCC and Clang otherwise call it, spilling the loop's state).
   auto hash_one = [&](int32_t t, const int32_t* n, uint32_t o, const double* lo, const double* hi, bool mark,
                       const int64_t* f0, const int64_t* f1) __attribute__((always_inline)) {
-    const TetGridBlock block = rule(lo, hi);
+    const TetGridBlock block = rule(lo, hi, o);
     if (block.cells == 0) return;
     if (block.count[0] > kMaxCellsPerAxis || block.count[1] > kMaxCellsPerAxis ||
         block.count[2] > kMaxCellsPerAxis) {
@@ -310,31 +316,30 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     h.tet = t;
     h.object = static_cast<int32_t>(o);
     for (int k = 0; k < 4; ++k) h.nodes[k] = n[k];
-    const uint32_t lc = level_code(block);
+    const uint32_t lc = level_code(block, o);
     const uint32_t code = grid_code(lc, o);
-    levels[o][lc >> 6] |= uint64_t(1) << (lc & 63);
+    grids[128 * o + (lc & 127u)] |= uint64_t(1) << (lc >> 7);
     ++histogram[block.cells <= 8 ? static_cast<size_t>(block.cells) : (block.cells <= 64 ? 9u : 10u)];
     const int64_t first = total;
     total += block.cells;
+    object_entries[o] += block.cells;
     if (total <= scratch) {
       // The entries, written straight into the pending array: per (cell, tet) its key, the box
       // word and the bucket hash (cell_hash.h cell_key / cell_bucket term by term, each axis's
       // terms once). The box is quantized in its lowest and highest cell per axis
       // (cell_hash.h); every other cell of the block gets the full range [0, 127] on that axis,
       // which is what the quantization gives there (the box passes through it).
-      const double inv = inv_cell(block);
       uint64_t q_lo[3], q_hi[3];
       for (int k = 0; k < 3; ++k) {
-        q_lo[k] = quantize_in_cell(lo[k] * inv, static_cast<double>(block.lowest[k]));
-        q_hi[k] = quantize_in_cell(hi[k] * inv, static_cast<double>(block.lowest[k] + block.count[k] - 1));
+        q_lo[k] = quantize_in_cell(lo[k] * block.inv[k], static_cast<double>(block.lowest[k]));
+        q_hi[k] = quantize_in_cell(hi[k] * block.inv[k], static_cast<double>(block.lowest[k] + block.count[k] - 1));
       }
       const int32_t nx = static_cast<int32_t>(block.count[0]), ny = static_cast<int32_t>(block.count[1]),
                     nz = static_cast<int32_t>(block.count[2]);
       auto axis_word = [&](int k, int32_t j, int32_t count) {
         return axis_bytes(k, j == 0 ? q_lo[k] : 0u, j == count - 1 ? q_hi[k] : 127u);
       };
-      constexpr uint64_t kMask = (uint64_t(1) << 17) - 1;
-      const uint64_t hc = uint64_t(code) * kLevelPrime, kc = uint64_t(code & 4095u) << 51;
+      const uint64_t hc = uint64_t(code) * kLevelPrime, kc = key_code_term(code);
       CollisionState::PendingEntry* out = pending + first;
       if (nz <= 8) {
         // The z terms once per tet (the innermost loop only combines).
@@ -343,15 +348,15 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
           const uint64_t z = static_cast<uint64_t>(wrap32(block.lowest[2] + dz));
           zw[dz] = axis_word(2, dz, nz);
           zh[dz] = z * kTeschnerPrime3;
-          zk[dz] = z & kMask;
+          zk[dz] = key_z_term(static_cast<int64_t>(z));
         }
         for (int32_t dx = 0; dx < nx; ++dx) {
           const uint64_t x = static_cast<uint64_t>(wrap32(block.lowest[0] + dx));
-          const uint64_t wx = axis_word(0, dx, nx), hx = hc ^ (x * kTeschnerPrime1), kx = kc | (x & kMask) << 34;
+          const uint64_t wx = axis_word(0, dx, nx), hx = hc ^ (x * kTeschnerPrime1), kx = kc | key_x_term(static_cast<int64_t>(x));
           for (int32_t dy = 0; dy < ny; ++dy) {
             const uint64_t y = static_cast<uint64_t>(wrap32(block.lowest[1] + dy));
             const uint64_t wxy = wx | axis_word(1, dy, ny), hxy = hx ^ (y * kTeschnerPrime2),
-                           kxy = kx | (y & kMask) << 17;
+                           kxy = kx | key_y_term(static_cast<int64_t>(y));
             for (int32_t dz = 0; dz < nz; ++dz, ++out)
               *out = {kxy | zk[dz], wxy | zw[dz], pending_hash(hxy ^ zh[dz]), item};
           }
@@ -359,14 +364,14 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
       } else {
         for (int32_t dx = 0; dx < nx; ++dx) {
           const uint64_t x = static_cast<uint64_t>(wrap32(block.lowest[0] + dx));
-          const uint64_t wx = axis_word(0, dx, nx), hx = hc ^ (x * kTeschnerPrime1), kx = kc | (x & kMask) << 34;
+          const uint64_t wx = axis_word(0, dx, nx), hx = hc ^ (x * kTeschnerPrime1), kx = kc | key_x_term(static_cast<int64_t>(x));
           for (int32_t dy = 0; dy < ny; ++dy) {
             const uint64_t y = static_cast<uint64_t>(wrap32(block.lowest[1] + dy));
             const uint64_t wxy = wx | axis_word(1, dy, ny), hxy = hx ^ (y * kTeschnerPrime2),
-                           kxy = kx | (y & kMask) << 17;
+                           kxy = kx | key_y_term(static_cast<int64_t>(y));
             for (int32_t dz = 0; dz < nz; ++dz, ++out) {
               const uint64_t z = static_cast<uint64_t>(wrap32(block.lowest[2] + dz));
-              *out = {kxy | (z & kMask), wxy | axis_word(2, dz, nz), pending_hash(hxy ^ (z * kTeschnerPrime3)), item};
+              *out = {kxy | key_z_term(static_cast<int64_t>(z)), wxy | axis_word(2, dz, nz), pending_hash(hxy ^ (z * kTeschnerPrime3)), item};
             }
           }
         }
@@ -479,7 +484,7 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     }
   }
   state.nhashed = nhashed;
-  state.levels_in_use = levels;
+  for (size_t o = 0; o < scene.objects.size(); ++o) state.object_entries[o] = object_entries[o];
   DetectStats& st = state.stats;
   for (size_t k = 0; k < histogram.size(); ++k) st.cells_per_tet[k] += histogram[k];
   st.overflowed = st.overflowed || overflowed;
@@ -504,12 +509,14 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   st.tets_hashed = nhashed;
   st.tets_visited = visited;
   st.hash_entries = table.size();
-  uint64_t any_level[2] = {0, 0};
-  for (const auto& l : levels) {
-    any_level[0] |= l[0];
-    any_level[1] |= l[1];
+  // Grids in use over all objects (for the paper's and the extent rule: levels).
+  int32_t used = 0;
+  for (size_t c = 0; c < 128; ++c) {
+    uint64_t any = 0;
+    for (size_t o = 0; o < scene.objects.size(); ++o) any |= grids[128 * o + c];
+    used += __builtin_popcountll(any);
   }
-  st.levels_used = __builtin_popcountll(any_level[0]) + __builtin_popcountll(any_level[1]);
+  st.levels_used = used;
 }
 
 }  // namespace vessel::collision::detail

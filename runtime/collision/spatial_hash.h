@@ -48,25 +48,63 @@ inline int ceil_log2(double x) {
   return (bits & ((uint64_t(1) << 52) - 1)) ? e + 1 : e;
 }
 
-// One tet's block of cells at one level.
+// One tet's block of cells in one grid.
 struct TetGridBlock {
-  int level = 0;              // cell size 2^level mm
+  int level = 0;              // cell size 2^level mm (per-axis rule: the coarsest axis's level,
+                              // in units of the object's base cell)
+  int delta[3] = {0, 0, 0};   // per-axis rule: axis k's level is level - delta[k] (0..3); else 0
+  double inv[3] = {1, 1, 1};  // the grid's factor per axis: a point's cell is floor(x * inv[k])
   int64_t lowest[3] = {0, 0, 0};  // lowest cell index per axis
   int64_t count[3] = {0, 0, 0};   // cells per axis
   int64_t cells = 0;          // count[0] * count[1] * count[2]
 };
 
+// Most levels an axis may be finer than the tet's coarsest axis under the per-axis rule (the
+// 2-bit fields of the level code).
+constexpr int kMaxAxisDelta = 3;
+// The level code of an adaptive grid (cell_hash.h grid_code): level + 64 in bits 0..6, delta[k]
+// in bits 7 + 2k, 8 + 2k. The paper's and the extent rule have delta = 0, so their code is
+// level + 64 as before.
+inline uint32_t adaptive_level_code(const TetGridBlock& b) {
+  return static_cast<uint32_t>(b.level + 64) | static_cast<uint32_t>(b.delta[0]) << 7 |
+         static_cast<uint32_t>(b.delta[1]) << 9 | static_cast<uint32_t>(b.delta[2]) << 11;
+}
+
 // The block of cells that [lo, hi] (mm) covers in the grid of factor inv (cell = 1 / inv mm),
 // labelled `level`: the cells a vertex of the box would look itself up in (floor(x * inv)).
+// The cells of [lo, hi] in b's grid (factors b.inv): b.lowest, count and cells, with
+// floor_to_cell's cells. When no product reaches floor_to_cell's clamp, plain floors
+// (truncation corrected) give the same cells with one magnitude test instead of six clamps.
+__attribute__((always_inline)) inline void set_block_cells(const double* lo, const double* hi, TetGridBlock& b) {
+  double t_lo[3], t_hi[3], magnitude = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    t_lo[k] = lo[k] * b.inv[k];
+    t_hi[k] = hi[k] * b.inv[k];
+    magnitude = -t_lo[k] > magnitude ? -t_lo[k] : magnitude;
+    magnitude = t_hi[k] > magnitude ? t_hi[k] : magnitude;
+  }
+  b.cells = 1;
+  if (magnitude < static_cast<double>(kMaxCellCoordinate)) {
+    for (int k = 0; k < 3; ++k) {
+      const int64_t il = static_cast<int64_t>(t_lo[k]), ih = static_cast<int64_t>(t_hi[k]);
+      b.lowest[k] = il - static_cast<int64_t>(t_lo[k] < static_cast<double>(il));
+      b.count[k] = ih - static_cast<int64_t>(t_hi[k] < static_cast<double>(ih)) - b.lowest[k] + 1;
+      b.cells *= b.count[k];
+    }
+  } else {
+    for (int k = 0; k < 3; ++k) {
+      b.lowest[k] = floor_to_cell(t_lo[k]);
+      b.count[k] = floor_to_cell(t_hi[k]) - b.lowest[k] + 1;
+      b.cells *= b.count[k];
+    }
+  }
+}
+
 inline TetGridBlock tet_block_at_factor(const double* lo, const double* hi, double inv, int level) {
   TetGridBlock b;
   b.level = level;
-  b.cells = 1;
-  for (int k = 0; k < 3; ++k) {
-    b.lowest[k] = floor_to_cell(lo[k] * inv);
-    b.count[k] = floor_to_cell(hi[k] * inv) - b.lowest[k] + 1;
-    b.cells *= b.count[k];
-  }
+  for (int k = 0; k < 3; ++k) b.inv[k] = inv;
+  set_block_cells(lo, hi, b);
   return b;
 }
 
@@ -88,7 +126,9 @@ __attribute__((always_inline)) inline TetGridBlock block_at_shift(const int64_t*
                                                                   int shift) {
   TetGridBlock b;
   b.level = level + shift;
+  const double inv = power_of_two(-b.level);
   for (int k = 0; k < 3; ++k) {
+    b.inv[k] = inv;
     b.lowest[k] = f_lo[k] >> shift;
     b.count[k] = (f_hi[k] >> shift) - b.lowest[k] + 1;
   }
@@ -192,10 +232,77 @@ inline TetGridBlock extent_tet_block(const double* lo, const double* hi) {
   return tet_block_at_factor(lo, hi, power_of_two(-level), level);
 }
 
+// The smallest e with 2^e > x's successor, i.e. 2^e >= x(1 + 2^-52) for normal x >= 0 (+inf and
+// 0 included: 2^e is then huge or tiny): a power of two that bounds x even when x is a rounded
+// difference, so a box of that rounded extent covers at most 2 cells of that size per axis.
+inline int ceil_log2_above(double x) {
+  uint64_t bits;
+  std::memcpy(&bits, &x, sizeof bits);
+  ++bits;  // the next double up (x >= 0)
+  const int e = static_cast<int>((bits >> 52) & 2047) - 1023;
+  return (bits & ((uint64_t(1) << 52) - 1)) ? e + 1 : e;
+}
+
+// The per-axis rule LevelRule::axis (ours, not the paper's): anisotropic cells. The cells of an
+// object's grids are base_k 2^(l - delta_k) mm on axis k: the base cell base_k (chosen from the
+// rest tets, collision_world.cpp: the mesh's typical tet sits in the middle of a level, away from
+// its ends) and per-axis deltas (0..3 levels finer than the coarsest axis), one set per object
+// and frame (state.axis_delta, from the previous frame's tets: a tube stretched along x gets
+// finer cells across). The level l of a tet is the smallest whose cells bound the box's extent
+// on every axis: 1 or 2 cells per axis (1..8 cells). So a tet stretched along one axis keeps
+// fine cells on the others, where the paper's cubic cells, sized by the longest extent, hold
+// many thin tets; and the tets of a mesh share one (delta) set, so a vertex looks up few grids.
+// inv_scaled[k] = 2^delta[k] / base_k (axis_scaled_factor). Pure; a box of zero extent gets
+// cells == 0. The deltas are set per object and frame by axis_anisotropy (below).
+inline double axis_scaled_factor(double inv_base, int delta) { return inv_base * power_of_two(delta); }
+// The factor of the level-0 cell on an axis: the scaled factor times the object's cell scale
+// this frame (inv_scale = 2^(-step / 4), CollisionState::cell_inv_scale); inv_cell[k] below.
+inline double axis_cell_factor(double inv_base, int delta, double inv_scale) {
+  return axis_scaled_factor(inv_base, delta) * inv_scale;
+}
+__attribute__((always_inline)) inline TetGridBlock axis_tet_block(const double* lo, const double* hi,
+                                                                  const double* inv_scaled, const int* delta,
+                                                                  const double* inv_cell) {
+  const double s0 = (hi[0] - lo[0]) * inv_scaled[0], s1 = (hi[1] - lo[1]) * inv_scaled[1],
+               s2 = (hi[2] - lo[2]) * inv_scaled[2];  // extents in scaled cells
+  const double smax = s0 > s1 ? (s0 > s2 ? s0 : s2) : (s1 > s2 ? s1 : s2);
+  if (!(smax > 0.0)) return TetGridBlock{};  // all four nodes coincide: contains nothing
+  int top = ceil_log2_above(smax);
+  top = top < kMinLevel ? kMinLevel : (top > kMaxLevel ? kMaxLevel : top);
+  TetGridBlock b;
+  b.level = top;
+  b.cells = 1;
+  const double scale = power_of_two(-top);
+  for (int k = 0; k < 3; ++k) {
+    b.delta[k] = delta[k];
+    b.inv[k] = inv_cell[k] * scale;
+  }
+  set_block_cells(lo, hi, b);
+  return b;
+}
+// A box's own anisotropy for the per-axis deltas: per axis, how many levels finer than its
+// coarsest axis that axis's extent (in base cells, inv_base) allows, capped at kMaxAxisDelta.
+inline void axis_anisotropy(const double* lo, const double* hi, const double* inv_base, int* natural) {
+  int c[3];
+  for (int k = 0; k < 3; ++k) c[k] = ceil_log2_above((hi[k] - lo[k]) * inv_base[k]);
+  const int top = c[0] > c[1] ? (c[0] > c[2] ? c[0] : c[2]) : (c[1] > c[2] ? c[1] : c[2]);
+  for (int k = 0; k < 3; ++k) natural[k] = top - c[k] < kMaxAxisDelta ? top - c[k] : kMaxAxisDelta;
+}
+// The factor of axis k of the per-axis grid with level code `code` of an object with base
+// factors inv_base: the same expression as axis_tet_block, so tets and vertices agree.
+inline double axis_grid_factor(const double* inv_base, double inv_scale, uint32_t code, int k) {
+  const int top = static_cast<int>(code & 127u) - 64;
+  const int delta = static_cast<int>(code >> (7 + 2 * k) & 3u);
+  return axis_cell_factor(inv_base[k], delta, inv_scale) * power_of_two(-top);
+}
+
 // Stages of detect() for the hash methods (called by detect(); exposed for tests and tools).
 // hash_tets_adaptive maps every usable tet of an object with partners (and within the region of
 // interest) into the table; query_grid runs every query vertex's lookups and the narrow phase.
 void hash_tets_adaptive(const CollisionScene& scene, CollisionState& state);
 void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptive);
+// Per-axis rule, after query_grid: sets the next frame's per-axis deltas and level shifts from
+// this frame's tets and costs (collision_world.h CollisionState::axis_delta, level_shift).
+void update_axis_rule(const CollisionScene& scene, CollisionState& state);
 
 }  // namespace vessel::collision

@@ -14,8 +14,8 @@ void hash_tets_uniform(const CollisionScene& scene, CollisionState& state) {
   const double inv_cell = 1.0 / state.uniform_cell_mm;
   detail::hash_tets_with_rule(
       scene, state,
-      [inv_cell](const double* lo, const double* hi) { return uniform_tet_block(lo, hi, inv_cell); },
-      [](const TetGridBlock&) { return 0u; }, [inv_cell](const TetGridBlock&) { return inv_cell; });
+      [inv_cell](const double* lo, const double* hi, uint32_t) { return uniform_tet_block(lo, hi, inv_cell); },
+      [](const TetGridBlock&, uint32_t) { return 0u; });
 }
 
 }  // namespace vessel::collision

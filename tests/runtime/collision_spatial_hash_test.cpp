@@ -43,9 +43,9 @@ std::vector<const double*> pointers(const std::vector<MatrixX3d>& x) {
   return p;
 }
 
-// Every frame of every scene: adaptive hash (with the paper's and with the extent level rule)
-// and uniform hash, each with and without the region of interest, find exactly brute force's
-// (vertex, tet) set, with no duplicates.
+// Every frame of every scene: adaptive hash (with the default per-axis, the paper's and the
+// extent level rule) and uniform hash, each with and without the region of interest, find
+// exactly brute force's (vertex, tet) set, with no duplicates.
 TEST(CollisionSpatialHash, EqualsBruteForceOnEveryFrameOfEveryScene) {
   for (const std::string& name : collision_scenes::scene_names()) {
     SCOPED_TRACE(name);
@@ -61,6 +61,11 @@ TEST(CollisionSpatialHash, EqualsBruteForceOnEveryFrameOfEveryScene) {
     CollisionState extent_roi = make_collision_state(cs, collision_scenes::rest_pointers(scene), extent_capacity);
     extent_capacity.region_of_interest = false;
     CollisionState extent_no_roi = make_collision_state(cs, collision_scenes::rest_pointers(scene), extent_capacity);
+    CollisionCapacity paper_capacity;
+    paper_capacity.level_rule = LevelRule::paper;
+    CollisionState paper_roi = make_collision_state(cs, collision_scenes::rest_pointers(scene), paper_capacity);
+    paper_capacity.region_of_interest = false;
+    CollisionState paper_no_roi = make_collision_state(cs, collision_scenes::rest_pointers(scene), paper_capacity);
     std::vector<MatrixX3d> x;
     int frames_with_contact = 0;
     for (int f = 0; f < scene.frames; ++f) {
@@ -73,10 +78,12 @@ TEST(CollisionSpatialHash, EqualsBruteForceOnEveryFrameOfEveryScene) {
       EXPECT_EQ(static_cast<size_t>(with_roi.ncontact), truth.size()) << "brute force duplicates";
       frames_with_contact += !truth.empty();
       for (Method m : {Method::adaptive_hash, Method::uniform_hash}) {
-        for (CollisionState* st : {&with_roi, &without_roi, &extent_roi, &extent_no_roi}) {
-          if (m == Method::uniform_hash && (st == &extent_roi || st == &extent_no_roi)) continue;  // same as paper
-          SCOPED_TRACE(std::string(method_name(m)) + (st == &with_roi || st == &extent_roi ? " roi" : " no-roi") +
-                       (st == &extent_roi || st == &extent_no_roi ? " extent rule" : ""));
+        for (CollisionState* st : {&with_roi, &without_roi, &extent_roi, &extent_no_roi, &paper_roi, &paper_no_roi}) {
+          const bool extent = st == &extent_roi || st == &extent_no_roi, paper = st == &paper_roi || st == &paper_no_roi;
+          if (m == Method::uniform_hash && (extent || paper)) continue;  // the rule is the adaptive hash's
+          SCOPED_TRACE(std::string(method_name(m)) +
+                       (st == &with_roi || st == &extent_roi || st == &paper_roi ? " roi" : " no-roi") +
+                       (extent ? " extent rule" : (paper ? " paper rule" : " axis rule")));
           detect(cs, *st, p.data(), m);
           ASSERT_FALSE(st->stats.overflowed);
           const ContactSet found = contact_set(*st);
@@ -445,6 +452,106 @@ TEST(CollisionSpatialHash, ExtentLevelRule) {
   EXPECT_EQ(extent_tet_block(point, point).cells, 0);  // no extent: contains nothing
 }
 
+// The per-axis rule (LevelRule::axis): per axis the cell inv-factor is the object's scaled factor
+// times 2^-level, the level is the smallest whose cells bound the box's scaled extent on every
+// axis, so 1 or 2 cells per axis, counted exactly; axis_grid_factor gives the query the same
+// doubles; and axis_anisotropy sees a stretched box's finer axes.
+TEST(CollisionSpatialHash, AxisLevelRule) {
+  std::srand(13);
+  auto uniform = [](double a, double b) { return a + (b - a) * (std::rand() / (RAND_MAX + 1.0)); };
+  const double inv_base[3] = {1.0 / 1.3, 1.0 / 1.7, 1.0};
+  for (int trial = 0; trial < 20000; ++trial) {
+    double lo[3], hi[3];
+    const double size = std::pow(10.0, uniform(-3, 3));
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = uniform(-100, 100) * size;
+      hi[k] = lo[k] + size * uniform(0.0, 1.0) * (k == trial % 3 ? 8.0 : 1.0);
+    }
+    int delta[3];
+    for (int k = 0; k < 3; ++k) delta[k] = (trial / 3 + k) % (kMaxAxisDelta + 1);
+    const double inv_scale = trial % 2 ? 1.0 : 0.70710678118654752;  // a cell scale of sqrt(2)
+    double inv_scaled[3], inv_cell[3];
+    for (int k = 0; k < 3; ++k) {
+      inv_scaled[k] = axis_scaled_factor(inv_base[k], delta[k]);
+      inv_cell[k] = axis_cell_factor(inv_base[k], delta[k], inv_scale);
+    }
+    const TetGridBlock b = axis_tet_block(lo, hi, inv_scaled, delta, inv_cell);
+    ASSERT_GT(b.cells, 0);
+    ASSERT_LE(b.cells, 8);
+    const uint32_t code = adaptive_level_code(b);
+    double scaled_max = 0.0;
+    for (int k = 0; k < 3; ++k) scaled_max = std::max(scaled_max, (hi[k] - lo[k]) * inv_scaled[k]);
+    ASSERT_GE(std::ldexp(1.0, b.level), scaled_max);  // the level bounds every scaled extent
+    ASSERT_LT(std::ldexp(1.0, b.level - 1), scaled_max);  // and is the smallest that does
+    for (int k = 0; k < 3; ++k) {
+      ASSERT_EQ(b.delta[k], delta[k]);
+      ASSERT_EQ(b.inv[k], axis_grid_factor(inv_base, inv_scale, code, k));  // the query's factor
+      ASSERT_GE(b.count[k], 1);
+      ASSERT_LE(b.count[k], 2);
+      ASSERT_EQ(b.lowest[k], static_cast<int64_t>(std::floor(lo[k] * b.inv[k])));
+      ASSERT_EQ(b.lowest[k] + b.count[k] - 1, static_cast<int64_t>(std::floor(hi[k] * b.inv[k])));
+    }
+    // A box 10x longer on one axis (unit base; cells 4 and 0.5 bound its extents): the other axes
+    // can be 3 levels finer.
+    const double box_lo[3] = {0.1, 0.2, 0.3};
+    double box_hi[3] = {0.1 + 0.3, 0.2 + 0.3, 0.3 + 0.3};
+    box_hi[trial % 3] = box_lo[trial % 3] + 3.0;
+    const double unit[3] = {1, 1, 1};
+    int natural[3];
+    axis_anisotropy(box_lo, box_hi, unit, natural);
+    for (int k = 0; k < 3; ++k) ASSERT_EQ(natural[k], k == trial % 3 ? 0 : 3);
+  }
+  const double point[3] = {1, 2, 3}, unit[3] = {1, 1, 1};
+  const int zero[3] = {0, 0, 0};
+  EXPECT_EQ(axis_tet_block(point, point, unit, zero, unit).cells, 0);  // no extent: contains nothing
+}
+
+// The stretched scene (two tubes stretched 1x to 4x along their axes) is what the per-axis rule
+// is for: as the tubes stretch, each object's cells become finer across its axis than along it,
+// the vertices look up about one grid each, and the work the rule weighs (entries at 4 times a
+// candidate, spatial_hash.cpp update_axis_rule) is less than in the paper's cubic cells, with the
+// same contacts.
+TEST(CollisionSpatialHash, AxisRuleRefinesAcrossAStretchedTube) {
+  const Scene scene = collision_scenes::make_named_scene("stretched");
+  const CollisionScene cs = collision_scenes::make_scene(scene);
+  CollisionState axis = make_collision_state(cs, collision_scenes::rest_pointers(scene));
+  ASSERT_EQ(axis.capacity.level_rule, LevelRule::axis);  // the default
+  CollisionCapacity paper_rule;
+  paper_rule.level_rule = LevelRule::paper;
+  CollisionState paper = make_collision_state(cs, collision_scenes::rest_pointers(scene), paper_rule);
+  std::vector<MatrixX3d> x;
+  int64_t axis_candidates = 0, paper_candidates = 0, axis_entries = 0, paper_entries = 0, axis_lookups = 0,
+          queried = 0;
+  for (int f = 0; f < scene.frames; ++f) {
+    scene.pose(f, x);
+    const auto p = pointers(x);
+    detect(cs, axis, p.data(), Method::adaptive_hash);
+    detect(cs, paper, p.data(), Method::adaptive_hash);
+    ASSERT_EQ(contact_set(axis), contact_set(paper));
+    if (2 * f >= scene.frames) {  // stretched 2.5x to 4x
+      axis_candidates += axis.stats.candidate_pairs;
+      paper_candidates += paper.stats.candidate_pairs;
+      axis_entries += axis.stats.hash_entries;
+      paper_entries += paper.stats.hash_entries;
+      axis_lookups += axis.stats.cell_lookups;
+      queried += axis.stats.vertices_queried;
+    }
+  }
+  // Tube A lies along x, tube B along y: finer across than along.
+  EXPECT_EQ(axis.axis_delta[0], 0);
+  EXPECT_GE(axis.axis_delta[1], 1);
+  EXPECT_GE(axis.axis_delta[2], 1);
+  EXPECT_GE(axis.axis_delta[3], 1);
+  EXPECT_EQ(axis.axis_delta[4], 0);
+  EXPECT_GE(axis.axis_delta[5], 1);
+  EXPECT_LT(4 * axis_entries + axis_candidates, 4 * paper_entries + paper_candidates);
+  EXPECT_LT(axis_lookups, 2 * queried);  // the objects' tets share few grids
+  std::printf("stretched, second half: entries / candidates axis rule %lld / %lld, paper's rule %lld / %lld; lookups "
+              "per queried vertex %.2f\n", static_cast<long long>(axis_entries), static_cast<long long>(axis_candidates),
+              static_cast<long long>(paper_entries), static_cast<long long>(paper_candidates),
+              static_cast<double>(axis_lookups) / static_cast<double>(std::max<int64_t>(1, queried)));
+}
+
 // The mixed-sizes scene is there to make both grids meet coarse and fine tets in one contact
 // (paper section 3.1: one uniform cell fits neither). Until 2026-12-15 its coarse parts never
 // came near the partner and no coarse tet was ever hashed. Checks: coarse tets (rest box extent
@@ -471,7 +578,10 @@ TEST(CollisionSpatialHash, MixedSizesSceneHashesCoarseTetsAtTheContact) {
       smallest = std::min(smallest, e);
     }
   }
-  CollisionState adaptive = make_collision_state(cs, collision_scenes::rest_pointers(scene));
+  // The paper's rule (the effect section 3.1 claims; the default per-axis rule is tested below).
+  CollisionCapacity paper_rule;
+  paper_rule.level_rule = LevelRule::paper;
+  CollisionState adaptive = make_collision_state(cs, collision_scenes::rest_pointers(scene), paper_rule);
   CollisionState uniform = make_collision_state(cs, collision_scenes::rest_pointers(scene));
   // Per grid: coarse tets hashed, the cells they were mapped into, and fine tets hashed.
   struct Count {
