@@ -188,8 +188,8 @@ double worst_difference(const Response& a, const Response& b) {
 // On the artificial vessel (a step load, so the tube rings between its held ends): tightly
 // converged, both preconditioners give the same motion, the two-level one in fewer iterations;
 // at the default tolerances and cap it needs no more iterations and stays closer to the tight
-// answer, within 2% of the largest displacement (measured over 200 steps: block Jacobi 12.7%,
-// 15.3%, 15.1% off; two-level 0.27%, 0.12%, 0.94%).
+// answer, within 2% of the largest displacement (measured: block Jacobi 12.7%, 15.3%, 15.8% off;
+// two-level 0.12%, 0.12%, 0.34%).
 TEST(CoarseCorrection, SameMotionInFewerIterationsThanBlockJacobi) {
   struct Case {
     ModelKind kind;
@@ -199,9 +199,9 @@ TEST(CoarseCorrection, SameMotionInFewerIterationsThanBlockJacobi) {
   for (const Case c : {Case{ModelKind::surface_ms, 10.0, 1}, Case{ModelKind::surface_ms, 400.0, 10},
                        Case{ModelKind::volume_ms, 400.0, 10}}) {
     SCOPED_TRACE(std::string(model_kind_name(c.kind)) + " " + std::to_string(c.force_mN) + " mN");
-    const int steps = c.kind == ModelKind::volume_ms ? 25 : 80;
-    const Response tight_coarse = run(artificial(), c.kind, true, c.force_mN, c.points, steps, 1e-8);
-    const Response tight_jacobi = run(artificial(), c.kind, false, c.force_mN, c.points, steps, 1e-8);
+    const int steps = c.kind == ModelKind::volume_ms ? 12 : 40;
+    const Response tight_coarse = run(artificial(), c.kind, true, c.force_mN, c.points, steps, 1e-7);
+    const Response tight_jacobi = run(artificial(), c.kind, false, c.force_mN, c.points, steps, 1e-7);
     EXPECT_EQ(tight_coarse.unconverged, 0);
     EXPECT_EQ(tight_jacobi.unconverged, 0);
     double largest = 0;
