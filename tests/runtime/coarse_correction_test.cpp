@@ -147,6 +147,51 @@ TEST(CoarseCorrection, CoarseMatrixIsTheGalerkinProductAndItsSolveInvertsIt) {
   EXPECT_NEAR(rz, (r.array() * p.array()).sum(), 1e-12 * std::abs(rz) + 1e-300);
 }
 
+// The factor is kept from step to step, and rebuilt when dt or the held nodes change or after a
+// step that needed more than cg_coarse_refresh_iterations iterations; a reset drops it.
+TEST(CoarseCorrection, FactorIsKeptAndRebuiltWhenDtHoldsOrIterationsSaySo) {
+  ModelOptions options = scenes::scene_model_options();
+  options.build_volume_ms = false;
+  const Model model = build_model(artificial(), options);
+  State state = make_state(model);
+  const MassSpringState& st = state.surface_ms;
+  Inputs inputs;
+  inputs.model = ModelKind::surface_ms;
+  scenes::apply_load(model, 10.0, 1, scenes::inward_normal(model, scenes::load_vertices(model, 1)[0]), inputs);
+  step(model, state, inputs, 1e-3);
+  EXPECT_EQ(st.coarse_h, 1e-3);
+  for (int i = 0; i < 400; ++i) step(model, state, inputs, 1e-3);  // rings down: few iterations per step
+  ASSERT_LE(st.coarse_last_iterations, options.cg_coarse_refresh_iterations);
+  const VectorXd kept = st.coarse_factor;
+  const int64_t key = st.coarse_held_key;
+  step(model, state, inputs, 1e-3);
+  EXPECT_TRUE(st.coarse_factor == kept) << "a quiet step rebuilt the factor";
+
+  step(model, state, inputs, 5e-4);  // a new dt
+  EXPECT_EQ(st.coarse_h, 5e-4);
+  EXPECT_FALSE(st.coarse_factor == kept);
+
+  const VectorXd before_hold = st.coarse_factor;
+  inputs.add_held(scenes::load_vertices(model, 1)[0]);  // a grasper takes a node
+  step(model, state, inputs, 5e-4);
+  EXPECT_NE(st.coarse_held_key, key);
+  EXPECT_FALSE(st.coarse_factor == before_hold);
+
+  reset_state(model, state);
+  EXPECT_EQ(st.coarse_h, 0.0);
+
+  // With a refresh threshold of 0 every step that iterated rebuilds it.
+  options.cg_coarse_refresh_iterations = 0;
+  const Model eager = build_model(artificial(), options);
+  State eager_state = make_state(eager);
+  inputs.clear_held();
+  step(eager, eager_state, inputs, 1e-3);
+  ASSERT_GT(eager_state.surface_ms.coarse_last_iterations, 0);
+  const VectorXd first = eager_state.surface_ms.coarse_factor;
+  step(eager, eager_state, inputs, 1e-3);
+  EXPECT_FALSE(eager_state.surface_ms.coarse_factor == first);
+}
+
 struct Response {
   std::vector<double> displacement;  // of the loaded point after each step, mm
   int64_t cg_iterations = 0;
