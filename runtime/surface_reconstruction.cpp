@@ -189,6 +189,17 @@ bool no_crossing_possible_impl(const CenterlineModel& model, const CenterlineSta
 }
 
 
+// out = v / |v| when |v| > 1e-12, else out is left as it is; returns |v| (the caller's test
+// `> 1e-12` tells which, and picks its own fallback).
+inline double unit_if_long(const double* v, double* out) {
+  const double length = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+  if (length > 1e-12) {
+    const double inv = 1.0 / length;
+    for (int c = 0; c < 3; ++c) out[c] = v[c] * inv;
+  }
+  return length;
+}
+
 bool centerline_exactly_at_rest(const CenterlineModel& model, const CenterlineState& state) {
   const double* x = state.position.data();
   const double* rest = model.rest_position.data();
@@ -278,35 +289,20 @@ void update_spoke_axes(const CenterlineModel& model, CenterlineState& state, Rec
     for (int c = 0; c < 3; ++c) d[c] = hd >= 0 ? x[3 * hd + c] : 2.0 * b[c] - a[c];
     const Quat4 qa{rotation[4 * hb], rotation[4 * hb + 1], rotation[4 * hb + 2], rotation[4 * hb + 3]};
     const double ab[3] = {a[0] - b[0], a[1] - b[1], a[2] - b[2]};
-    const double ab_length = std::sqrt(ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2]);
     double u[3];
-    if (ab_length > 1e-12) {
-      const double inv = 1.0 / ab_length;
-      for (int c = 0; c < 3; ++c) u[c] = ab[c] * inv;
-    } else {
-      kernels::quat_rotate(qa, &model.axis_rest_u(g, 0), u);
-    }
+    if (!(unit_if_long(ab, u) > 1e-12)) kernels::quat_rotate(qa, &model.axis_rest_u(g, 0), u);
     for (int c = 0; c < 3; ++c) state.axis_u(g, c) = u[c];
     if (basic) continue;
     double* sg = scratch + 8 * g;
     const double db[3] = {d[0] - b[0], d[1] - b[1], d[2] - b[2]};
-    const double db_length = std::sqrt(db[0] * db[0] + db[1] * db[1] + db[2] * db[2]);
     double v[3];
-    if (db_length > 1e-12) {
-      const double inv = 1.0 / db_length;
-      for (int c = 0; c < 3; ++c) v[c] = db[c] * inv;
-    } else {
+    if (!(unit_if_long(db, v) > 1e-12))
       for (int c = 0; c < 3; ++c) v[c] = -u[c];
-    }
     kernels::quat_rotate(qa, &model.axis_rest_t(g, 0), sg);
     const double w[3] = {v[0] - u[0], v[1] - u[1], v[2] - u[2]};
-    const double w_length = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
-    if (w_length > 1e-12) {
-      const double inv = 1.0 / w_length;
-      for (int c = 0; c < 3; ++c) state.axis_t(g, c) = w[c] * inv;
-    } else {
+    const double w_length = unit_if_long(w, &state.axis_t(g, 0));
+    if (!(w_length > 1e-12))
       for (int c = 0; c < 3; ++c) state.axis_t(g, c) = sg[c];
-    }
     for (int c = 0; c < 3; ++c) sg[3 + c] = u[c] + v[c];
     sg[6] = std::sqrt(sg[3] * sg[3] + sg[4] * sg[4] + sg[5] * sg[5]);
     sg[7] = w_length;

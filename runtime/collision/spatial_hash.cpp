@@ -35,10 +35,7 @@ void hash_tets_adaptive(const CollisionScene& scene, CollisionState& state) {
         inv_cell[o][k] =
             axis_cell_factor(state.level_inv_base[3 * o + static_cast<size_t>(k)], delta[o][k], state.cell_inv_scale[o]);
       }
-      TetGridBlock d;
-      d.level = -64;
-      for (int k = 0; k < 3; ++k) d.delta[k] = delta[o][k];
-      delta_code[o] = adaptive_level_code(d);
+      delta_code[o] = axis_delta_bits(delta[o]);
     }
     detail::hash_tets_with_rule(
         scene, state,

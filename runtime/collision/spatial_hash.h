@@ -65,9 +65,13 @@ constexpr int kMaxAxisDelta = 3;
 // The level code of an adaptive grid (cell_hash.h grid_code): level + 64 in bits 0..6, delta[k]
 // in bits 7 + 2k, 8 + 2k. The paper's and the extent rule have delta = 0, so their code is
 // level + 64 as before.
+// The per-axis deltas' bits of the level code (bits 7..12).
+inline uint32_t axis_delta_bits(const int* delta) {
+  return static_cast<uint32_t>(delta[0]) << 7 | static_cast<uint32_t>(delta[1]) << 9 |
+         static_cast<uint32_t>(delta[2]) << 11;
+}
 inline uint32_t adaptive_level_code(const TetGridBlock& b) {
-  return static_cast<uint32_t>(b.level + 64) | static_cast<uint32_t>(b.delta[0]) << 7 |
-         static_cast<uint32_t>(b.delta[1]) << 9 | static_cast<uint32_t>(b.delta[2]) << 11;
+  return static_cast<uint32_t>(b.level + 64) | axis_delta_bits(b.delta);
 }
 
 // The block of cells that [lo, hi] (mm) covers in the grid of factor inv (cell = 1 / inv mm),
