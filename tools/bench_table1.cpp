@@ -4,7 +4,7 @@
 //   vessel-bench table1 [--json FILE] [--updates N] [--dt S] [--integrator NAME] [--data DIR]
 //                       [--no-aorta] [--aorta PACKAGE] [--model NAME] [--load NAME]
 //                       [--trace CSV] [--cg-tolerance R] [--cg-force-tolerance MN] [--warm-start] [--surface-patch]
-//                       [--block-jacobi]
+//                       [--block-jacobi] [--compare-preconditioners]
 //   vessel-bench stable-dt [--json FILE] [--seconds S]
 // --model/--load time only those rows; --trace writes every timed update (wall and thread CPU
 // time, CG iterations, MM substeps), which shows where the p90 comes from; the --cg-* flags
@@ -149,6 +149,43 @@ VesselTable run_table(const std::string& vessel, const Model& model, int tets, i
   return table;
 }
 
+// --compare-preconditioners: the mass-spring rows with the two-level CG preconditioner (the
+// default) and with block Jacobi alone, timed in this process one after the other for each
+// load and model, so that both see the same machine state (runtime/coarse_correction.h).
+struct PreconditionerPair {
+  std::string vessel;
+  Row two_level, block_jacobi;
+};
+std::vector<PreconditionerPair> compare_preconditioners(const std::string& vessel, const Model& two_level,
+                                                        const Model& block_jacobi, int updates, double dt) {
+  std::vector<PreconditionerPair> out;
+  for (const auto& load : runtime::scenes::table1_loads())
+    for (const ModelKind kind : {ModelKind::surface_ms, ModelKind::volume_ms}) {
+      if (!row_filter().keeps(load.name, kind) || !two_level.has(kind)) continue;
+      PreconditionerPair pair{vessel, time_updates(two_level, kind, load, updates, dt),
+                              time_updates(block_jacobi, kind, load, updates, dt)};
+      std::fprintf(stderr, "  %s %s %s: two-level %.1f us, block Jacobi %.1f us (CPU)\n", vessel.c_str(), load.name,
+                   runtime::model_kind_name(kind), pair.two_level.cpu_median_us, pair.block_jacobi.cpu_median_us);
+      out.push_back(std::move(pair));
+    }
+  return out;
+}
+
+void print_preconditioners(const std::vector<PreconditionerPair>& pairs) {
+  if (pairs.empty()) return;
+  std::printf("\n### CG preconditioner, the same process: two-level (default) against block Jacobi alone\n\n");
+  std::printf("Median thread CPU µs per update (p90 wall), CG iterations per update, block Jacobi / two-level time, "
+              "and the responses (loaded point, mm).\n\n");
+  std::printf("| vessel | load | model | two-level | CG | block Jacobi | CG | × | response two-level / block Jacobi |\n");
+  std::printf("|---|---|---|---:|---:|---:|---:|---:|---|\n");
+  for (const PreconditionerPair& p : pairs)
+    std::printf("| %s | %s | %s | %.1f (%.0f) | %.1f | %.1f (%.0f) | %.1f | %.2f | %.4f / %.4f |\n", p.vessel.c_str(),
+                p.two_level.load.c_str(), runtime::model_kind_name(p.two_level.model), p.two_level.cpu_median_us,
+                p.two_level.p90_us, p.two_level.cg_per_update, p.block_jacobi.cpu_median_us, p.block_jacobi.p90_us,
+                p.block_jacobi.cg_per_update, p.block_jacobi.cpu_median_us / p.two_level.cpu_median_us,
+                p.two_level.point_mm, p.block_jacobi.point_mm);
+}
+
 const Row* find_row(const VesselTable& t, const std::string& load, ModelKind kind) {
   for (const Row& r : t.rows)
     if (r.load == load && r.model == kind) return &r;
@@ -278,7 +315,9 @@ int run_table1(int argc, char** argv) {
   app.add_option("--cg-tolerance", cg_tolerance, "implicit Euler: relative CG tolerance (default: the scenes')");
   app.add_option("--cg-force-tolerance", cg_force_tolerance, "implicit Euler: RMS residual force per node, mN (default: the scenes')");
   app.add_flag("--warm-start", warm_start, "implicit Euler: start CG from the previous step's solution instead of zero");
-  bool surface_patch = false, block_jacobi = false;
+  bool surface_patch = false, block_jacobi = false, compare = false;
+  app.add_flag("--compare-preconditioners", compare,
+               "also time the surface and volume rows with block Jacobi alone, in this process, beside the two-level default");
   app.add_flag("--block-jacobi", block_jacobi,
                "implicit Euler: block-Jacobi CG preconditioner only, without the coarse correction (the default before session 7)");
   app.add_flag("--surface-patch", surface_patch,
@@ -308,6 +347,14 @@ int run_table1(int argc, char** argv) {
     const Model model = runtime::build_model(artificial, options, "paper-artificial");
     tables.push_back(run_table("artificial", model, int(artificial.tet_mesh->tets.rows()),
                                int(artificial.tet_mesh->nodes.rows()), updates, dt));
+    runtime::ModelOptions jacobi_options = options;
+    jacobi_options.cg_coarse_correction = false;
+    jacobi_options.build_mm = false;
+    std::vector<PreconditionerPair> pairs;
+    if (compare && options.cg_coarse_correction) {
+      const Model jacobi = runtime::build_model(artificial, jacobi_options, "paper-artificial");
+      pairs = compare_preconditioners("artificial", model, jacobi, updates, dt);
+    }
 
     std::string aorta_note;
     if (!no_aorta) {
@@ -319,6 +366,11 @@ int run_table1(int argc, char** argv) {
         const int tets = aorta->tet_mesh ? int(aorta->tet_mesh->tets.rows()) : 0;
         const int nodes = aorta->tet_mesh ? int(aorta->tet_mesh->nodes.rows()) : 0;
         tables.push_back(run_table("aorta", aorta_model, tets, nodes, updates, dt));
+        if (compare && options.cg_coarse_correction) {
+          const Model jacobi = runtime::build_model(*aorta, jacobi_options, "aorta");
+          for (PreconditionerPair& p : compare_preconditioners("aorta", aorta_model, jacobi, updates, dt))
+            pairs.push_back(std::move(p));
+        }
       }
       if (!aorta_note.empty()) std::fprintf(stderr, "aorta table %s\n", aorta_note.c_str());
     }
@@ -332,6 +384,7 @@ int run_table1(int argc, char** argv) {
       print_goals(t);
     }
     if (!aorta_note.empty()) std::printf("\n### aorta: %s\n", aorta_note.c_str());
+    print_preconditioners(pairs);
 
     if (!trace_path.empty())
       write_file_atomically(trace_path, "load,model,update,wall_us,cpu_us,cg_iterations,mm_substeps\n" + trace_sink().text);
@@ -343,6 +396,16 @@ int run_table1(int argc, char** argv) {
         out["tables"].push_back(table_json(t));
         out["details"].push_back(details_json(t));
       }
+      out["preconditioners"] = nlohmann::json::array();
+      for (const PreconditionerPair& p : pairs)
+        out["preconditioners"].push_back({{"vessel", p.vessel}, {"load", p.two_level.load},
+                                          {"model", runtime::model_kind_name(p.two_level.model)},
+                                          {"two_level_cpu_median_us", p.two_level.cpu_median_us},
+                                          {"two_level_cg_per_update", p.two_level.cg_per_update},
+                                          {"block_jacobi_cpu_median_us", p.block_jacobi.cpu_median_us},
+                                          {"block_jacobi_cg_per_update", p.block_jacobi.cg_per_update},
+                                          {"two_level_point_mm", p.two_level.point_mm},
+                                          {"block_jacobi_point_mm", p.block_jacobi.point_mm}});
       out["settings"] = {{"dt_s", dt}, {"integrator", integrator}, {"substeps", substeps}, {"updates", updates},
                          {"load_average_1min", load}, {"paper_ms", kPaperMs}, {"aorta", aorta_note.empty() ? "ok" : aorta_note}};
       write_file_atomically(json_path, out.dump(2) + "\n");
