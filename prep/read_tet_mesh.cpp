@@ -652,6 +652,23 @@ void read_msh2_nodes(MshCursor& c, MshState& s, bool binary) {
   }
 }
 
+// The rest of an ASCII element record (after its tag, type and any tags): its node tags. A tet
+// (type 4) is kept and must list exactly 4; other types are counted and skipped.
+void read_ascii_element_nodes(MshCursor& c, MshState& s, std::istringstream& line, int64_t tag, int64_t type) {
+  std::vector<int64_t> nodes;
+  int64_t node;
+  while (line >> node) nodes.push_back(node);
+  if (!line.eof()) c.fail("element " + std::to_string(tag) + " has a node that is not an integer");
+  if (type != 4) {
+    ++s.raw.ignored_by_type[type];
+    return;
+  }
+  if (nodes.size() != 4)
+    c.fail("element " + std::to_string(tag) + " is a tet (type 4) with " + std::to_string(nodes.size()) +
+           " nodes instead of 4");
+  s.tet_tags.push_back({tag, {nodes[0], nodes[1], nodes[2], nodes[3]}});
+}
+
 void read_msh2_elements(MshCursor& c, MshState& s, bool binary) {
   const int64_t n = checked_count(c, c.integer("element count"), binary ? 12 : 6, "element count");
   if (!binary) {
@@ -664,18 +681,7 @@ void read_msh2_elements(MshCursor& c, MshState& s, bool binary) {
         int64_t ignored;
         if (!(line >> ignored)) c.fail("element " + std::to_string(tag) + " has missing tags");
       }
-      std::vector<int64_t> nodes;
-      int64_t node;
-      while (line >> node) nodes.push_back(node);
-      if (!line.eof()) c.fail("element " + std::to_string(tag) + " has a node that is not an integer");
-      if (type == 4) {
-        if (nodes.size() != 4)
-          c.fail("element " + std::to_string(tag) + " is a tet (type 4) with " +
-                 std::to_string(nodes.size()) + " nodes instead of 4");
-        s.tet_tags.push_back({tag, {nodes[0], nodes[1], nodes[2], nodes[3]}});
-      } else {
-        ++s.raw.ignored_by_type[type];
-      }
+      read_ascii_element_nodes(c, s, line, tag, type);
     }
     return;
   }
@@ -792,18 +798,7 @@ void read_msh4_elements(MshCursor& c, MshState& s, bool binary, size_t size_t_by
         std::istringstream line{std::string(c.content_line())};
         int64_t tag = 0;
         if (!(line >> tag)) c.fail("element record in block " + std::to_string(b) + " is malformed");
-        std::vector<int64_t> nodes;
-        int64_t node;
-        while (line >> node) nodes.push_back(node);
-        if (!line.eof()) c.fail("element " + std::to_string(tag) + " has a node that is not an integer");
-        if (type == 4) {
-          if (nodes.size() != 4)
-            c.fail("element " + std::to_string(tag) + " is a tet (type 4) with " +
-                   std::to_string(nodes.size()) + " nodes instead of 4");
-          s.tet_tags.push_back({tag, {nodes[0], nodes[1], nodes[2], nodes[3]}});
-        } else {
-          ++s.raw.ignored_by_type[type];
-        }
+        read_ascii_element_nodes(c, s, line, tag, type);
       }
     }
     read += count;
