@@ -16,18 +16,10 @@
 #include "prep/voxelize.h"
 #include "tests/prep/centerline_accuracy.h"
 #include "tests/prep/centerline_test_shapes.h"
+#include "tests/prep/input_error_message.h"
 
 namespace vessel::prep {
 namespace {
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
-}
 
 // A straight tube's truth: the z axis; the radius is the 48-gon's inscribed radius.
 datasets::TrueCenterline straight_truth(double r, double L) {

@@ -22,6 +22,7 @@
 #include "prep/extract_boundary_surface.h"
 #include "prep/tet_quality.h"
 #include "prep/tetrahedralize.h"
+#include "tests/prep/input_error_message.h"
 #include "tet_test_shapes.h"
 
 namespace vessel::prep {
@@ -278,16 +279,6 @@ void expect_same_mesh(const TetMesh& a, const TetMesh& b) {
   ASSERT_EQ(a.tets.rows(), b.tets.rows());
   EXPECT_TRUE(a.nodes == b.nodes);
   EXPECT_TRUE(a.tets == b.tets);
-}
-
-// The message of the InputError that `f` throws ("" if none).
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
 }
 
 // A Mesh_3 tube mesh: realistic size and coordinates with full double precision.

@@ -8,18 +8,10 @@
 #include "common/error.h"
 #include "prep/estimate_vessel_radius.h"
 #include "tests/prep/centerline_test_shapes.h"
+#include "tests/prep/input_error_message.h"
 
 namespace vessel::prep {
 namespace {
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
-}
 
 TEST(EstimateVesselRadius, StraightTubeGivesItsRadius) {
   const SurfaceMesh tube = test::straight_tube(2.0, 30.0);
