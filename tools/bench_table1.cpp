@@ -5,7 +5,7 @@
 //                       [--no-aorta] [--aorta PACKAGE] [--model NAME] [--load NAME]
 //                       [--trace CSV] [--cg-tolerance R] [--cg-force-tolerance MN] [--warm-start] [--surface-patch]
 //                       [--block-jacobi] [--compare-preconditioners]
-//   vessel-bench stable-dt [--json FILE] [--seconds S]
+//   vessel-bench stable-dt [--json FILE] [--seconds S] [--model NAME]
 // --model/--load time only those rows; --trace writes every timed update (wall and thread CPU
 // time, CG iterations, MM substeps), which shows where the p90 comes from; the --cg-* flags
 // override the solver settings for experiments (the table uses the scenes' defaults).
@@ -21,6 +21,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
+#include <iterator>
 #include <string>
 #include <vector>
 
@@ -29,6 +30,7 @@
 
 #include "common/atomic_file.h"
 #include "common/error.h"
+#include "runtime/deformable_centerline.h"
 #include "runtime/integrator.h"
 #include "runtime/scenes.h"
 #include "runtime/step.h"
@@ -422,8 +424,9 @@ int run_table1(int argc, char** argv) {
 
 // One trial: GF(400) for `seconds` of simulated time at step dt. Stable when nothing becomes
 // non-finite, the guard never fires, and the energy never exceeds twice the work the load can
-// do at the largest displacement seen (a bounded, non-growing response).
-bool stable_at(const Model& model, ModelKind kind, double dt, double seconds) {
+// do at the largest displacement seen (a bounded, non-growing response). Returns nullptr when
+// stable, otherwise which of the three failed.
+const char* unstable_at(const Model& model, ModelKind kind, double dt, double seconds) {
   State state = runtime::make_state(model);
   Inputs inputs;
   inputs.model = kind;
@@ -433,27 +436,52 @@ bool stable_at(const Model& model, ModelKind kind, double dt, double seconds) {
   double largest = 0;
   for (int i = 0; i < steps; ++i) {
     runtime::step(model, state, inputs, dt);
-    if (!state.surface.allFinite()) return false;
+    if (!state.surface.allFinite()) return "non-finite surface";
     largest = std::max(largest, (state.surface - model.surface_rest).rowwise().norm().maxCoeff());
-    if (state.stats.node_resets > 0 || (kind == ModelKind::mm && state.mm.guard_resets > 0)) return false;
-    if (kind != ModelKind::mm && i % 10 == 0) {
+    if (state.stats.node_resets > 0 || (kind == ModelKind::mm && state.mm.guard_resets > 0)) return "guard reset";
+    if (i % 10 != 0) continue;
+    // The MM-Model's load acts on its centerline, whose energy is the bounded one.
+    double energy;
+    if (kind == ModelKind::mm) {
+      energy = runtime::centerline_energy(*model.mm, state.mm).total();
+    } else {
       const auto& st = kind == ModelKind::surface_ms ? state.surface_ms : state.volume_ms;
       const auto& sys = kind == ModelKind::surface_ms ? model.surface_ms->system : model.volume_ms->system;
-      if (!(runtime::mass_spring_energy(sys, st).total() <= 2.0 * load.force_mN * largest + 1e-9)) return false;
+      energy = runtime::mass_spring_energy(sys, st).total();
     }
+    if (!(energy <= 2.0 * load.force_mN * largest + 1e-9)) return "energy above twice the load's work";
   }
-  return true;
+  return nullptr;
 }
 
+struct StableDt {
+  double dt = 0;                  // largest stable step found, s (0: none in the range)
+  double unstable_dt = 0;         // smallest unstable step found, s (0: none in the range)
+  const char* reason = nullptr;   // why unstable_dt failed
+};
+
 // Largest stable dt in [lo, hi] by bisection in log(dt) (assumes one threshold).
-double largest_stable_dt(const Model& model, ModelKind kind, double lo, double hi, double seconds) {
-  if (stable_at(model, kind, hi, seconds)) return hi;
-  if (!stable_at(model, kind, lo, seconds)) return 0.0;
+StableDt largest_stable_dt(const Model& model, ModelKind kind, double lo, double hi, double seconds) {
+  StableDt r;
+  const char* why = unstable_at(model, kind, hi, seconds);
+  if (!why) return {hi, 0, nullptr};
+  r.unstable_dt = hi;
+  r.reason = why;
+  why = unstable_at(model, kind, lo, seconds);
+  if (why) return {0, lo, why};
   for (int k = 0; k < 14; ++k) {
     const double mid = std::sqrt(lo * hi);
-    (stable_at(model, kind, mid, seconds) ? lo : hi) = mid;
+    why = unstable_at(model, kind, mid, seconds);
+    if (why) {
+      hi = mid;
+      r.unstable_dt = mid;
+      r.reason = why;
+    } else {
+      lo = mid;
+    }
   }
-  return lo;
+  r.dt = lo;
+  return r;
 }
 
 int run_stable_dt(int argc, char** argv) {
@@ -462,6 +490,8 @@ int run_stable_dt(int argc, char** argv) {
   double seconds = 0.2;
   app.add_option("--json", json_path, "write the figures as JSON");
   app.add_option("--seconds", seconds, "simulated time of each trial, s");
+  std::string only_model;
+  app.add_option("--model", only_model, "only this model (surface-ms, volume-ms, mm)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -473,33 +503,57 @@ int run_stable_dt(int argc, char** argv) {
     std::printf("## Largest stable time step (artificial vessel, GF(400), %.2f s per trial, searched in [1e-6, 1] s)\n\n", seconds);
     std::printf("| model | integrator | spring/hinge damping | largest stable dt |\n|---|---|---|---:|\n");
     const double lo = 1e-6, hi = 1.0;
+    // Mass-spring models: the integrator of their nodes, with and without the scene's Rayleigh
+    // beta. The MM-Model: the integrator of its centerline (runtime/mm_model.h), which carries
+    // GF(400); its local surface part keeps the default and sleeps under a global load.
     struct Variant {
-      runtime::Integrator integrator;
+      const char* integrator;
       bool stiffness_damping;  // the scene's Rayleigh beta on springs and hinges, or none
+      void (*apply)(runtime::ModelOptions&);
     };
-    const Variant variants[] = {{runtime::Integrator::implicit_euler, true},
-                                {runtime::Integrator::semi_implicit_euler, true},
-                                {runtime::Integrator::semi_implicit_euler, false}};
+    const Variant mass_spring_variants[] = {
+        {"implicit-euler", true, [](runtime::ModelOptions& o) { o.integrator = runtime::Integrator::implicit_euler; }},
+        {"semi-implicit-euler", true,
+         [](runtime::ModelOptions& o) { o.integrator = runtime::Integrator::semi_implicit_euler; }},
+        {"semi-implicit-euler", false,
+         [](runtime::ModelOptions& o) { o.integrator = runtime::Integrator::semi_implicit_euler; }}};
+    const Variant mm_variants[] = {
+        {"centerline implicit (BDF2)", true,
+         [](runtime::ModelOptions& o) { o.mm.centerline_integrator = runtime::CenterlineIntegrator::implicit_euler; }},
+        {"centerline substepped explicit", true, [](runtime::ModelOptions& o) {
+           o.mm.centerline_integrator = runtime::CenterlineIntegrator::substepped_explicit;
+         }}};
     for (const ModelKind kind : kModels) {
-      for (const Variant& variant : variants) {
-        // The MM-Model's centerline has its own explicit substepping (runtime/mm_model.h): the
-        // integrator setting only affects its local surface part.
+      if (!only_model.empty() && only_model != runtime::model_kind_name(kind)) continue;
+      const bool mm = kind == ModelKind::mm;
+      const Variant* variants = mm ? mm_variants : mass_spring_variants;
+      const size_t nvariant = mm ? std::size(mm_variants) : std::size(mass_spring_variants);
+      for (size_t vi = 0; vi < nvariant; ++vi) {
+        const Variant& variant = variants[vi];
         runtime::ModelOptions options = runtime::scenes::scene_model_options();
-        options.integrator = variant.integrator;
+        variant.apply(options);
         if (!variant.stiffness_damping) options.stiffness_damping_s = 0.0;
         const Model model = runtime::build_model(artificial, options, "paper-artificial");
         if (!model.has(kind)) continue;
-        const double dt = largest_stable_dt(model, kind, lo, hi, seconds);
-        const std::string shown = dt >= hi ? ">= 1 s (top of the search)" : (dt <= 0 ? "< 1e-6 s" : "");
-        char buffer[64];
-        std::snprintf(buffer, sizeof buffer, "%.3g s", dt);
+        const StableDt found = largest_stable_dt(model, kind, lo, hi, seconds);
+        const double dt = found.dt;
+        char buffer[160];
+        if (dt >= hi)
+          std::snprintf(buffer, sizeof buffer, ">= %g s (top of the search)", hi);
+        else if (dt <= 0)
+          std::snprintf(buffer, sizeof buffer, "< %g s (%s)", lo, found.reason);
+        else
+          std::snprintf(buffer, sizeof buffer, "%.3g s (at %.3g s: %s)", dt, found.unstable_dt, found.reason);
         char damping[64];
-        std::snprintf(damping, sizeof damping, "beta = %g s", options.stiffness_damping_s);
-        std::printf("| %s | %s | %s | %s |\n", runtime::model_kind_name(kind), runtime::integrator_name(variant.integrator),
-                    damping, shown.empty() ? buffer : shown.c_str());
+        std::snprintf(damping, sizeof damping, mm ? "-" : "beta = %g s", options.stiffness_damping_s);
+        std::printf("| %s | %s | %s | %s |\n", runtime::model_kind_name(kind), variant.integrator, damping,
+                    buffer);
         std::fflush(stdout);
-        rows.push_back({{"model", runtime::model_kind_name(kind)}, {"integrator", runtime::integrator_name(variant.integrator)},
-                        {"stiffness_damping_s", options.stiffness_damping_s}, {"largest_stable_dt_s", dt},
+        rows.push_back({{"model", runtime::model_kind_name(kind)}, {"integrator", variant.integrator},
+                        {"stiffness_damping_s", mm ? nlohmann::json(nullptr) : nlohmann::json(options.stiffness_damping_s)},
+                        {"largest_stable_dt_s", dt},
+                        {"smallest_unstable_dt_s", found.unstable_dt > 0 ? nlohmann::json(found.unstable_dt) : nlohmann::json(nullptr)},
+                        {"unstable_because", found.reason ? nlohmann::json(found.reason) : nlohmann::json(nullptr)},
                         {"search_low_s", lo}, {"search_high_s", hi}});
       }
     }
