@@ -82,6 +82,78 @@ int32_t build_pattern(const CenterlineModel& model, const double* node_inv_mass,
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
 
+// The solve with the factor below also gets an AVX2 clone chosen at load time (GCC/Clang
+// function multi-versioning, x86-64 ELF only), as the reconstruction's loops do. No FMA in it
+// (the target is avx2 alone), so both clones perform the same IEEE operations: the same bits.
+#if defined(__x86_64__) && defined(__ELF__) && (defined(__GNUC__) || defined(__clang__))
+#define VESSEL_AVX2_CLONE __attribute__((target_clones("avx2", "default")))
+#else
+#define VESSEL_AVX2_CLONE
+#endif
+
+#if defined(__GNUC__) || defined(__clang__)
+// kernels::block_profile_ldlt_solve with the three components of a block row as the lanes of one
+// 4-double vector (GCC/Clang vector extensions; two SSE2 registers in the default clone, one AVX
+// register in the AVX2 clone), so a 3x3 block costs 3 vector products and 3 sums instead of 9
+// and 9. Every lane does the scalar kernel's operations in its order ((a0 y0 + a1 y1) + a2 y2,
+// then the subtraction; no reassociation, no FMA), so the result is the kernel's bit for bit.
+// `columns` holds each factor block transposed (its columns contiguous: the forward and diagonal
+// passes need a column per component of y), `rows` the factor as factorized (rows contiguous:
+// the backward pass); both are read 4 doubles at a time from 3-double offsets, so each has at
+// least 3 readable doubles past its last block (the 4th lane is never used). x4 (4 per block
+// row, lane 3 scratch) holds b on entry and the solution on return.
+constexpr int kRhsStride = 4;  // values per block row of the solve's right-hand side
+typedef double Lane4 __attribute__((vector_size(32)));
+// The same vector at any double's address (unaligned; may alias the doubles it overlays).
+typedef double Lane4At __attribute__((vector_size(32), aligned(8), may_alias));
+#define VESSEL_LANES(p) (*reinterpret_cast<const Lane4At*>(p))
+VESSEL_AVX2_CLONE void lane_profile_solve(int32_t n, const int32_t* __restrict first, const int32_t* __restrict start,
+                                          const double* __restrict columns, const double* __restrict rows,
+                                          double* __restrict x4) {
+  for (int32_t r = 0; r < n; ++r) {  // L y = b, then z = D⁻¹ y
+    const int32_t fr = first[r];
+    const double* c = columns + 9 * start[r];
+    Lane4 s = VESSEL_LANES(x4 + 4 * r);
+    for (int32_t k = fr; k < r; ++k, c += 9) {
+      const double* y = x4 + 4 * k;
+      s -= VESSEL_LANES(c) * y[0] + VESSEL_LANES(c + 3) * y[1] + VESSEL_LANES(c + 6) * y[2];
+    }
+    *reinterpret_cast<Lane4At*>(x4 + 4 * r) = s;
+  }
+  for (int32_t r = 0; r < n; ++r) {
+    const double* dinv = columns + 9 * (start[r + 1] - 1);
+    const double* y = x4 + 4 * r;
+    const Lane4 z = VESSEL_LANES(dinv) * y[0] + VESSEL_LANES(dinv + 3) * y[1] + VESSEL_LANES(dinv + 6) * y[2];
+    *reinterpret_cast<Lane4At*>(x4 + 4 * r) = z;
+  }
+  for (int32_t r = n - 1; r >= 0; --r) {  // Lᵀ x = z
+    const int32_t fr = first[r];
+    const double* l = rows + 9 * start[r];
+    const double x0 = x4[4 * r], x1 = x4[4 * r + 1], x2 = x4[4 * r + 2];
+    for (int32_t k = fr; k < r; ++k, l += 9) {
+      *reinterpret_cast<Lane4At*>(x4 + 4 * k) =
+          VESSEL_LANES(x4 + 4 * k) - (VESSEL_LANES(l) * x0 + VESSEL_LANES(l + 3) * x1 + VESSEL_LANES(l + 6) * x2);
+    }
+  }
+}
+#undef VESSEL_LANES
+#else
+constexpr int kRhsStride = 3;
+#endif
+
+// Solves with the factor in state.solver_envelope (and its transposed copy), in place on rhs
+// (kRhsStride values per block row: state.solver_lanes for the vector solve, lane 3 unused):
+// kernels::block_profile_ldlt_solve's result bit for bit.
+void solve_with_factor(CenterlineState& state, double* rhs) {
+#if defined(__GNUC__) || defined(__clang__)
+  lane_profile_solve(state.nslot, state.slot_first.data(), state.slot_start.data(), state.solver_factor_columns.data(),
+                     state.solver_envelope.data(), rhs);
+#else
+  kernels::block_profile_ldlt_solve(state.nslot, state.slot_first.data(), state.slot_start.data(),
+                                    state.solver_envelope.data(), rhs);
+#endif
+}
+
 inline Vec3 node(const double* x, int32_t i) { return Vec3(x[3 * i], x[3 * i + 1], x[3 * i + 2]); }
 inline Mat3 cross_matrix(const Vec3& v) {
   Mat3 m;
@@ -337,6 +409,11 @@ void factorize(const CenterlineModel& model, CenterlineState& state, double hp) 
     block[8] += m;
   }
   state.pivot_fixes += kernels::block_profile_ldlt_factor(state.nslot, state.slot_first.data(), state.slot_start.data(), a);
+  // Each block transposed, for solve_with_factor's forward and diagonal passes.
+  double* columns = state.solver_factor_columns.data();
+  for (int32_t b = 0; b < nvalues; b += 9)
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) columns[b + 3 * j + i] = a[b + 3 * i + j];
   state.factor_h = hp;
   state.factor_valid = true;
   ++state.refactorizations;
@@ -449,7 +526,7 @@ void advance_centerline_implicit(const CenterlineModel& model, CenterlineState& 
   // the same step without the product K w (exact algebra; the result differs by round-off).
   centerline_forces(model, state);
   const double* f = state.force.data();
-  double* rhs = state.solver_rhs.data();
+  double* rhs = kRhsStride == 4 ? state.solver_lanes.data() : state.solver_rhs.data();
   const double inv_hp = 1.0 / hp;
   const double* mass = state.node_mass.data();
   double* shift = state.bdf2_shift.data();  // w, kept for the update below
@@ -457,37 +534,57 @@ void advance_centerline_implicit(const CenterlineModel& model, CenterlineState& 
   // with a DAL: ~1 µs of divider throughput; the results change by round-off only).
   constexpr double third = 1.0 / 3.0;
   const double damping_over_hp = (1.0 + hp * model.damping_per_s) * inv_hp;  // md / (m h')
+  // The right-hand side goes straight into the vector solve's lanes (kRhsStride values per
+  // block row, the 4th 0), and Δv comes back there. Backward Euler and BDF2 in separate loops
+  // (no per-value selects).
   for (int32_t i = 0; i < nnode; ++i) {
     const int32_t si = slot[i];
     if (si < 0) continue;
+    double* ri = rhs + kRhsStride * si;
+    if (kRhsStride == 4) ri[kRhsStride - 1] = 0.0;
     const double m = mass[i];
     if (bdf2) {
       const double m_third = m * third, md_hp = m * damping_over_hp;  // M/3 and the diagonal of A's mass part / h'
       for (int k = 0; k < 3; ++k) {
         const int32_t q = 3 * i + k;
         shift[q] = (x[q] - xp[q]) * third;
-        rhs[3 * si + k] = m_third * (4.0 * v[q] - vp[q]) + hp * f[q] + md_hp * shift[q];
+        ri[k] = m_third * (4.0 * v[q] - vp[q]) + hp * f[q] + md_hp * shift[q];
       }
     } else {
       for (int k = 0; k < 3; ++k) {
         const int32_t q = 3 * i + k;
-        rhs[3 * si + k] = m * v[q] + h * f[q];
+        ri[k] = m * v[q] + h * f[q];
       }
     }
   }
-  kernels::block_profile_ldlt_solve(state.nslot, state.slot_first.data(), state.slot_start.data(),
-                                    state.solver_envelope.data(), rhs);
-  for (int32_t i = 0; i < nnode; ++i) {
-    const int32_t si = slot[i];
-    if (si < 0) continue;
-    for (int k = 0; k < 3; ++k) {
-      const int32_t q = 3 * i + k;
-      const double w = bdf2 ? shift[q] : 0.0;
-      const double x_base = bdf2 ? x[q] + w : x[q];
-      xp[q] = x[q];
-      vp[q] = v[q];
-      v[q] = bdf2 ? rhs[3 * si + k] - w * inv_hp : rhs[3 * si + k];
-      x[q] = x_base + hp * v[q];
+  solve_with_factor(state, rhs);
+  if (bdf2) {
+    for (int32_t i = 0; i < nnode; ++i) {
+      const int32_t si = slot[i];
+      if (si < 0) continue;
+      const double* ri = rhs + kRhsStride * si;
+      for (int k = 0; k < 3; ++k) {
+        const int32_t q = 3 * i + k;
+        const double w = shift[q];
+        const double x_base = x[q] + w;
+        xp[q] = x[q];
+        vp[q] = v[q];
+        v[q] = ri[k] - w * inv_hp;
+        x[q] = x_base + hp * v[q];
+      }
+    }
+  } else {
+    for (int32_t i = 0; i < nnode; ++i) {
+      const int32_t si = slot[i];
+      if (si < 0) continue;
+      const double* ri = rhs + kRhsStride * si;
+      for (int k = 0; k < 3; ++k) {
+        const int32_t q = 3 * i + k;
+        xp[q] = x[q];
+        vp[q] = v[q];
+        v[q] = ri[k];
+        x[q] = x[q] + hp * v[q];
+      }
     }
   }
   for (int32_t q = 0; q < 3 * nnode; ++q) state.stepped_position.data()[q] = x[q];

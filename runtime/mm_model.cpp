@@ -398,6 +398,14 @@ CenterlineModel build_centerline_model(const Package& package, const MMOptions& 
                                     .cross(row3(surface.vertices, k) - row3(surface.vertices, i)).norm();
       node_area[i] += area / 3; node_area[j] += area / 3; node_area[k] += area / 3;
     }
+    // Axes whose spokes' nodes are consecutive (the reconstruction then writes them as one block).
+    m.axis_vertex_start = VectorXi::Constant(m.naxis, -1);
+    for (int32_t g = 0; g < m.naxis; ++g) {
+      const int32_t first = m.axis_spoke_offsets[g], last = m.axis_spoke_offsets[g + 1];
+      bool consecutive = last > first;
+      for (int32_t s = first; s < last && consecutive; ++s) consecutive = m.spoke_vertex[s] == m.spoke_vertex[first] + (s - first);
+      if (consecutive) m.axis_vertex_start[g] = m.spoke_vertex[first];
+    }
     const double areal_density = m.material.density_kg_per_mm3 * m.material.wall_thickness_mm;  // kg/mm²
     m.mass = VectorXd::Zero(natom);
     for (int32_t s = 0; s < nspoke; ++s) m.mass[m.axis_atoms(m.spoke_axis[s], 0)] += areal_density * node_area[m.spoke_vertex[s]];
@@ -554,6 +562,7 @@ CenterlineModel build_centerline_model(const Package& package, const MMOptions& 
   m.nvirtual_capacity = 2 * natom;
   m.ndal_spring_capacity = 2 * (natom + 3 * nspring);
   m.dal_spring_stiffness = options.dal_stiffness_factor * m.material.centerline_stiffness_mN_per_mm;
+  m.dal_rebuild_cos = std::cos(options.dal_rebuild_angle_rad);
 
   // ---- implicit step: solve order and profile capacity (runtime/centerline_implicit.cpp) ----
   {
@@ -605,7 +614,9 @@ CenterlineState make_centerline_state(const CenterlineModel& model) {
   s.node_slot.setConstant(nnode, -1);
   s.slot_first.setZero(nnode);
   s.slot_start.setZero(nnode + 1);
-  s.solver_envelope.setZero(std::max(model.envelope_capacity, 1));
+  s.solver_envelope.setZero(std::max(model.envelope_capacity, 1) + 4);
+  s.solver_factor_columns.setZero(s.solver_envelope.size());
+  s.solver_lanes.setZero(4 * (model.natom + model.nvirtual_capacity));
   s.solver_rhs.setZero(3 * nnode);
   s.solver_stiffness.setZero(std::max(model.envelope_capacity, 1));
   s.node_mass.setZero(nnode);
@@ -696,6 +707,11 @@ Vec3 mm_force_to_rest_space(const CenterlineModel& model, const CenterlineState&
 
 void mm_step(const CenterlineModel& model, CenterlineState& state, const MMForces& forces, double dt,
              const Eigen::Ref<const MatrixX3d>& local_rest_positions, Eigen::Ref<MatrixX3d> surface_positions) {
+  // Without a local displacement the surface is the reconstruction itself: a reconstruction
+  // this step writes it straight into contiguous output rows (no copy of surface_base after).
+  const bool direct = local_rest_positions.rows() != model.nvert && surface_positions.rows() == model.nvert &&
+                      surface_positions.outerStride() == 3;
+  bool reconstructed = false;
   if (dt > 0 && std::isfinite(dt)) {
     const bool global = mm_is_global(model, forces);
     if (global) {
@@ -704,7 +720,7 @@ void mm_step(const CenterlineModel& model, CenterlineState& state, const MMForce
       for (int32_t a = 0; a < model.natom; ++a) total += row3(state.external, a);
       if (model.options.use_dal && total.norm() > 0) {
         const Vec3 dir = total.normalized();
-        if (!state.dal_active || dir.dot(state.dal_direction) < std::cos(model.options.dal_rebuild_angle_rad))
+        if (!state.dal_active || dir.dot(state.dal_direction) < model.dal_rebuild_cos)
           build_dal(model, state, dir);
       }
     } else {
@@ -723,11 +739,12 @@ void mm_step(const CenterlineModel& model, CenterlineState& state, const MMForce
         }
         state.asleep = true;
       }
-      reconstruct_surface(model, state);
+      reconstruct_surface(model, state, direct ? surface_positions.data() : nullptr);
+      reconstructed = true;
     }
     ++state.steps;
   }
-  mm_compose_surface(model, state, local_rest_positions, surface_positions);
+  if (!(direct && reconstructed)) mm_compose_surface(model, state, local_rest_positions, surface_positions);
 }
 
 void mm_step(const CenterlineModel& model, CenterlineState& state, const MMForces& forces, double dt,

@@ -174,6 +174,7 @@ struct CenterlineModel {
   int32_t nvirtual_capacity = 0;    // 2 natom
   int32_t ndal_spring_capacity = 0; // 2 (natom + 3 nspring)
   double dal_spring_stiffness = 0;  // mN/mm
+  double dal_rebuild_cos = 1;       // cos(options.dal_rebuild_angle_rad)
 
   // ---- spoke axes: one per distinct (hub B, A, D) triple used by spokes ----
   int32_t naxis = 0;
@@ -190,6 +191,7 @@ struct CenterlineModel {
   VectorXi spoke_vertex;   // surface node C (nspoke)
   VectorXi spoke_axis;     // axis of the spoke (nspoke)
   VectorXi axis_spoke_offsets;  // axis g's spokes: [offsets[g], offsets[g + 1]) (naxis + 1)
+  VectorXi axis_vertex_start;   // axis g's spokes' nodes when consecutive: spoke offsets[g] + k on node start + k; else -1 (naxis)
   MatrixX3d spoke_basic;   // eq. (2) coefficients r(cos θ, sin θ cos az, sin θ sin az) (nspoke x 3)
   VectorXd spoke_r;        // |BC| at rest, mm (nspoke)
   VectorXd spoke_cos_phi;  // azimuth of the spoke around the rest tangent frame (nspoke)
@@ -249,8 +251,12 @@ struct CenterlineState {
   VectorXi node_slot;        // block row of each node, -1 if not an unknown (natom + nvirtual_capacity)
   VectorXi slot_first;       // first block column of each block row's profile (natom + nvirtual_capacity)
   VectorXi slot_start;       // first block of each block row in solver_envelope (natom + nvirtual_capacity + 1)
-  VectorXd solver_envelope;  // the matrix M (1 + h d) + h² K in 3x3 blocks, then its LDLᵀ factor (envelope_capacity)
-  VectorXd solver_rhs;       // right-hand side, then Δv, per block row, mm/s (3 (natom + nvirtual_capacity))
+  VectorXd solver_envelope;  // the matrix M (1 + h d) + h² K in 3x3 blocks, then its LDLᵀ factor (envelope_capacity + 4:
+                             // the vector solve reads up to 3 doubles past the last block)
+  VectorXd solver_factor_columns;  // the factor's blocks, each transposed (same size)
+  VectorXd solver_lanes;     // scratch of the vector solve: 4 values per block row, mm/s (4 (natom + nvirtual_capacity))
+  VectorXd solver_rhs;       // right-hand side, then Δv, per block row, for the scalar solve (compilers without vector
+                             // extensions; GCC/Clang use solver_lanes), mm/s (3 (natom + nvirtual_capacity))
   // Where each element's 3x3 blocks go in solver_envelope, set with the pattern: (9 block
   // index) << 1 | transposed, -1 when a node is not an unknown. Centerline spring s: 3 s + (ii,
   // jj, ij); angular spring g: 3 nspring + 6 g + (aa, bb, cc, ba, ca, cb); DAL spring s:

@@ -50,7 +50,7 @@ struct AxisFrame {
 // the same to the last bit. small[i] = 1.0 where the formula holds (|delta| < 0.1 and
 // |beta0 ratio| <= pi/2), else 0.0 (the caller then uses the full kernel).
 // kKnownSmall: the caller has shown (axis_is_small_change) that the formula holds for every
-// spoke of the run: small[i] = 1.0 without the tests, and n is a multiple of 4 (the caller
+// spoke of the run: no tests and no flags (small is not written), and n is a multiple of 4 (the caller
 // rounds the run up into the next axis's spokes, whose own run overwrites them afterwards), so
 // there is no scalar remainder loop (an axis has ~31 spokes: 3 of them went through it).
 // (The body is a template inlined into two plain clone-versioned functions below: clang does not
@@ -82,9 +82,7 @@ VESSEL_ALWAYS_INLINE void small_change_run_body(int32_t n, const AxisFrame& f, c
     end_x[i] = bx + cn * nx + cb * mx + ct * tx;
     end_y[i] = by + cn * ny + cb * my + ct * ty;
     end_z[i] = bz + cn * nz + cb * mz + ct * tz;
-    if constexpr (kKnownSmall)
-      small[i] = 1.0;
-    else
+    if constexpr (!kKnownSmall)
       small[i] = (std::abs(delta) < 0.1 ? 1.0 : 0.0) * (std::abs(beta0[i] * ratio) <= 0.5 * kernels::kSpokePi ? 1.0 : 0.0);
   }
 }
@@ -129,8 +127,9 @@ void axis_bend_changes(const CenterlineModel& model, CenterlineState& state) {
 }
 
 // respace_crossed_spokes on a state.line_scan already filled with every line entry's hub and end
-// (reconstruct_surface fills it while it writes the ends).
-int32_t respace_gathered_lines(const CenterlineModel& model, CenterlineState& state);
+// (reconstruct_surface fills it while it writes the ends); a re-spaced end is also written to
+// `mirror` (row-major nvert x 3) unless it is null.
+int32_t respace_gathered_lines(const CenterlineModel& model, CenterlineState& state, double* mirror);
 
 inline Vec3 unit_or(const Vec3& v, const Vec3& fallback) {
   const double n = v.norm();
@@ -345,8 +344,192 @@ void update_spoke_axes(const CenterlineModel& model, CenterlineState& state, Rec
   }
 }
 
+namespace {
+
+// out[3 i + (0, 1, 2)] = (x[i], y[i], z[i]) for i < n, structure of arrays to rows, and the
+// same into out2 unless it is null.
+VESSEL_AVX2_CLONE void interleave_ends(int32_t n, const double* __restrict x, const double* __restrict y,
+                                       const double* __restrict z, double* __restrict out, double* __restrict out2) {
+  if (out2 == nullptr) {
+    for (int32_t i = 0; i < n; ++i) {
+      out[3 * i] = x[i];
+      out[3 * i + 1] = y[i];
+      out[3 * i + 2] = z[i];
+    }
+    return;
+  }
+  for (int32_t i = 0; i < n; ++i) {
+    out[3 * i] = out2[3 * i] = x[i];
+    out[3 * i + 1] = out2[3 * i + 1] = y[i];
+    out[3 * i + 2] = out2[3 * i + 2] = z[i];
+  }
+}
+
+// Copies surface_base to `mirror` (row-major nvert x 3) unless it is surface_base itself.
+inline void mirror_surface(const CenterlineModel& model, const CenterlineState& state, double* mirror) {
+  if (mirror == nullptr || mirror == state.surface_base.data()) return;
+  const double* __restrict from = state.surface_base.data();
+  double* __restrict to = mirror;
+  for (int32_t q = 0; q < 3 * model.nvert; ++q) to[q] = from[q];  // vectorised (as Eigen's copy was)
+}
+
+// The end of spoke i of axis g by the full kernels::spoke_advanced (a spoke whose small-change
+// flag is 0.0), at hub (hx, hy, hz).
+inline void full_spoke_end(const CenterlineModel& model, const CenterlineState& state, int32_t g, int32_t i,
+                           double hx, double hy, double hz, double& cx, double& cy, double& cz) {
+  const Vec3 t = row3(state.axis_t, g), tn = row3(state.axis_tn, g);
+  const Vec3 c = kernels::spoke_advanced(Vec3::Zero(), Vec3::UnitZ(), Vec3::UnitX(), Vec3::UnitY(), model.spoke_r[i],
+                                         model.spoke_cos_phi[i], model.spoke_sin_phi[i], model.spoke_beta0[i],
+                                         model.spoke_inv_room0[i], state.axis_k(g, 0), state.axis_k(g, 1),
+                                         state.axis_k(g, 2));
+  const Vec3 p = Vec3(hx, hy, hz) + c[0] * tn + c[1] * t.cross(tn) + c[2] * t;
+  cx = p[0], cy = p[1], cz = p[2];
+}
+
+// The run of axis g's spokes through advanced_small_change_run(_known_small) into the spoke
+// end scratch. Returns true when the known-small form ran (every flag 1.0; the flags are not
+// written then), false when the flags of [offsets[g], offsets[g + 1]) are set.
+inline bool axis_spoke_run(const CenterlineModel& model, CenterlineState& state, int32_t g) {
+  const int32_t s = model.axis_spoke_offsets[g], end = model.axis_spoke_offsets[g + 1];
+  const int32_t hub_atom = model.axis_atoms(g, 0);
+  AxisFrame frame;
+  for (int c = 0; c < 3; ++c) {
+    frame.hub[c] = state.position(hub_atom, c);
+    frame.t[c] = state.axis_t(g, c);
+    frame.tn[c] = state.axis_tn(g, c);
+  }
+  const Vec3 tb = Vec3(frame.t[0], frame.t[1], frame.t[2]).cross(Vec3(frame.tn[0], frame.tn[1], frame.tn[2]));
+  for (int c = 0; c < 3; ++c) frame.tb[c] = tb[c];
+  frame.kn = state.axis_k(g, 0);
+  frame.kb = state.axis_k(g, 1);
+  frame.bend = state.axis_k(g, 2);
+  const double* cos_phi = model.spoke_cos_phi.data() + s;
+  const double* sin_phi = model.spoke_sin_phi.data() + s;
+  const double* inv_room0 = model.spoke_inv_room0.data() + s;
+  const double* beta0 = model.spoke_beta0.data() + s;
+  const double* rc0 = model.spoke_r_cos_beta0.data() + s;
+  const double* rs0 = model.spoke_r_sin_beta0.data() + s;
+  double* end_x = state.spoke_end_x.data() + s;
+  double* end_y = state.spoke_end_y.data() + s;
+  double* end_z = state.spoke_end_z.data() + s;
+  double* small = state.spoke_small_change.data() + s;
+  const int32_t padded = (end - s + 3) & ~int32_t(3);
+  if (s + padded <= model.nspoke && axis_is_small_change(model, state, g)) {
+    advanced_small_change_run_known_small(padded, frame, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y,
+                                          end_z, small);
+    return true;
+  }
+  advanced_small_change_run(end - s, frame, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y, end_z, small);
+  return false;
+}
+
+// The advanced reconstruction into surface_base (and `mirror`, when not null).
+void reconstruct_advanced(const CenterlineModel& model, CenterlineState& state, bool respace, double* mirror) {
+  // Spokes are sorted by axis: the axis data is loaded once per run of spokes. Per run, one loop
+  // over contiguous arrays that the compiler vectorises (advanced_small_change_run): the spoke's
+  // coordinates (tn, tb, t) in its axis frame by the small-change rotation (valid for
+  // |delta| < 0.1, the common case), then its end C = hub + frame x coordinates, and a flag where
+  // the formula holds (none when axis_is_small_change proves it for the whole axis). The ends
+  // then go to the surface nodes while still in L1, and the rare flagged spokes are computed
+  // again with the full kernels::spoke_advanced. (Measured: writing the ends straight into the
+  // surface rows from the vector loop took more instructions and no less time: the interleaved
+  // stores do not vectorise.)
+  axis_bend_changes(model, state);  // for axis_is_small_change and the crossing guard
+  // The crossing scan (and its fill below) only when some pair of spokes could cross at all
+  // (the guard reads the axes only, so it is known before the ends are built).
+  const bool scan = respace && !no_crossing_possible_impl(model, state);
+  double* __restrict base = state.surface_base.data();  // row-major (nvert x 3)
+  const int32_t* __restrict vertex = model.spoke_vertex.data();
+  const int32_t* __restrict axis_offsets = model.axis_spoke_offsets.data();
+  const double* __restrict x = state.position.data();  // row-major (n x 3)
+  // (Not restrict: axis_spoke_run writes them.)
+  const double* end_x = state.spoke_end_x.data();
+  const double* end_y = state.spoke_end_y.data();
+  const double* end_z = state.spoke_end_z.data();
+  const double* small = state.spoke_small_change.data();
+  if (!scan) {
+    // Common case: axis by axis, the run, then its ends to their nodes (and the mirror: the
+    // caller's output, which saves a copy of the whole surface afterwards).
+    if (mirror == base) mirror = nullptr;
+    for (int32_t g = 0; g < model.naxis; ++g) {
+      const bool known_small = axis_spoke_run(model, state, g);
+      const int32_t first = axis_offsets[g], last = axis_offsets[g + 1];
+      if (known_small) {
+        const int32_t start = model.axis_vertex_start[g];
+        if (start >= 0) {  // consecutive nodes (most axes): one block, interleaved by vector shuffles
+          interleave_ends(last - first, end_x + first, end_y + first, end_z + first, base + 3 * start,
+                          mirror != nullptr ? mirror + 3 * start : nullptr);
+          continue;
+        }
+        for (int32_t i = first; i < last; ++i) {
+          double* out = base + 3 * vertex[i];
+          out[0] = end_x[i], out[1] = end_y[i], out[2] = end_z[i];
+        }
+        if (mirror != nullptr)
+          for (int32_t i = first; i < last; ++i) {
+            double* out = mirror + 3 * vertex[i];
+            out[0] = end_x[i], out[1] = end_y[i], out[2] = end_z[i];
+          }
+        continue;
+      }
+      const int32_t hub_atom = model.axis_atoms(g, 0);
+      const double hx = x[3 * hub_atom], hy = x[3 * hub_atom + 1], hz = x[3 * hub_atom + 2];
+      for (int32_t i = first; i < last; ++i) {
+        double cx = end_x[i], cy = end_y[i], cz = end_z[i];
+        if (small[i] == 0.0) full_spoke_end(model, state, g, i, hx, hy, hz, cx, cy, cz);
+        double* out = base + 3 * vertex[i];
+        out[0] = cx, out[1] = cy, out[2] = cz;
+        if (mirror != nullptr) {
+          double* m = mirror + 3 * vertex[i];
+          m[0] = cx, m[1] = cy, m[2] = cz;
+        }
+      }
+    }
+    if (respace) std::fill(state.spoke_respaced.begin(), state.spoke_respaced.end(), uint8_t(0));
+    state.last_crossings = 0;
+    state.last_respaced = 0;
+    return;
+  }
+  // With the crossing scan: the runs, then axis by axis the ends into surface_base (and the
+  // mirror) and, with their hubs, into the scan's columns (state.line_scan, the line entry of
+  // each spoke: the same values gather_line_entries would copy, written while they are at
+  // hand); then the scan, which writes the ends it re-spaces to both.
+  if (mirror == base) mirror = nullptr;
+  const Eigen::Index ncol = state.line_scan.cols();
+  double* __restrict scan_bx = state.line_scan.data();  // the scan's rows (7 x ncol, row-major)
+  double* __restrict scan_by = scan_bx + ncol;
+  double* __restrict scan_bz = scan_bx + 2 * ncol;
+  double* __restrict scan_cx = scan_bx + 3 * ncol;
+  double* __restrict scan_cy = scan_bx + 4 * ncol;
+  double* __restrict scan_cz = scan_bx + 5 * ncol;
+  const int32_t* __restrict entry = model.spoke_line_entry.data();
+  for (int32_t g = 0; g < model.naxis; ++g) {
+    const bool known_small = axis_spoke_run(model, state, g);
+    const int32_t hub_atom = model.axis_atoms(g, 0);
+    const double hx = x[3 * hub_atom], hy = x[3 * hub_atom + 1], hz = x[3 * hub_atom + 2];
+    const int32_t last = axis_offsets[g + 1];
+    for (int32_t i = axis_offsets[g]; i < last; ++i) {
+      double cx = end_x[i], cy = end_y[i], cz = end_z[i];
+      if (!known_small && small[i] == 0.0) full_spoke_end(model, state, g, i, hx, hy, hz, cx, cy, cz);
+      double* out = base + 3 * vertex[i];
+      out[0] = cx, out[1] = cy, out[2] = cz;
+      if (mirror != nullptr) {
+        double* m = mirror + 3 * vertex[i];
+        m[0] = cx, m[1] = cy, m[2] = cz;
+      }
+      const int32_t j = entry[i];
+      if (j < 0) continue;
+      scan_bx[j] = hx, scan_by[j] = hy, scan_bz[j] = hz;
+      scan_cx[j] = cx, scan_cy[j] = cy, scan_cz[j] = cz;
+    }
+  }
+  respace_gathered_lines(model, state, mirror);
+}
+
+}  // namespace
+
 void reconstruct_surface(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism,
-                         bool respace) {
+                         bool respace, double* mirror) {
   update_spoke_axes(model, state, mechanism);
   if (mechanism == Reconstruction::basic) {
     // kernels::spoke_basic with the axis frame hoisted out of each axis's run of spokes.
@@ -363,108 +546,19 @@ void reconstruct_surface(const CenterlineModel& model, CenterlineState& state, R
     }
     state.last_crossings = 0;
     state.last_respaced = 0;
+    mirror_surface(model, state, mirror);
     return;
   }
-  // Spokes are sorted by axis: the axis data is loaded once per run of spokes. Pass 1 per run is
-  // one loop over contiguous arrays that the compiler vectorises (advanced_small_change_run):
-  // the spoke's coordinates (tn, tb, t) in its axis frame by the small-change rotation (valid
-  // for |delta| < 0.1, the common case), then its end C = hub + frame x coordinates, and a flag
-  // where the formula holds. Pass 2 scatters the ends to the surface nodes and computes the rare
-  // flagged spokes again with the full kernels::spoke_advanced. (Measured: writing the ends
-  // straight into the surface rows, for axes with consecutive nodes, took more instructions and
-  // no less time: the interleaved stores do not vectorise.)
-  axis_bend_changes(model, state);  // for axis_is_small_change and the crossing guard
-  const double* cos_phi = model.spoke_cos_phi.data();
-  const double* sin_phi = model.spoke_sin_phi.data();
-  const double* inv_room0 = model.spoke_inv_room0.data();
-  const double* beta0 = model.spoke_beta0.data();
-  const double* rc0 = model.spoke_r_cos_beta0.data();
-  const double* rs0 = model.spoke_r_sin_beta0.data();
-  double* end_x = state.spoke_end_x.data();
-  double* end_y = state.spoke_end_y.data();
-  double* end_z = state.spoke_end_z.data();
-  double* small = state.spoke_small_change.data();
-  for (int32_t g = 0; g < model.naxis; ++g) {
-    const int32_t s = model.axis_spoke_offsets[g], end = model.axis_spoke_offsets[g + 1];
-    const int32_t hub_atom = model.axis_atoms(g, 0);
-    AxisFrame frame;
-    for (int c = 0; c < 3; ++c) {
-      frame.hub[c] = state.position(hub_atom, c);
-      frame.t[c] = state.axis_t(g, c);
-      frame.tn[c] = state.axis_tn(g, c);
-    }
-    const Vec3 tb = Vec3(frame.t[0], frame.t[1], frame.t[2]).cross(Vec3(frame.tn[0], frame.tn[1], frame.tn[2]));
-    for (int c = 0; c < 3; ++c) frame.tb[c] = tb[c];
-    frame.kn = state.axis_k(g, 0);
-    frame.kb = state.axis_k(g, 1);
-    frame.bend = state.axis_k(g, 2);
-    const int32_t padded = (end - s + 3) & ~int32_t(3);
-    if (s + padded <= model.nspoke && axis_is_small_change(model, state, g)) {
-      advanced_small_change_run_known_small(padded, frame, cos_phi + s, sin_phi + s, inv_room0 + s, beta0 + s,
-                                            rc0 + s, rs0 + s, end_x + s, end_y + s, end_z + s, small + s);
-    } else {
-      advanced_small_change_run(end - s, frame, cos_phi + s, sin_phi + s, inv_room0 + s, beta0 + s, rc0 + s,
-                                rs0 + s, end_x + s, end_y + s, end_z + s, small + s);
-    }
-  }
-  // The crossing scan (and its fill below) only when some pair of spokes could cross at all.
-  const bool scan = respace && !no_crossing_possible_impl(model, state);
-  // Pass 2, axis by axis: the ends into surface_base and, when the crossing scan follows, with
-  // their hubs into the scan's columns (state.line_scan, the line entry of each spoke: the same
-  // values gather_line_entries would copy, written while they are at hand).
-  // Common case, no crossing scan and every spoke by the small-change formula (an AND of the
-  // flags' bits: 1.0 has bits 0x3FF0..., 0.0 none): one flat copy of the ends to their nodes.
-  uint64_t all_small = ~uint64_t(0);
-  for (int32_t i = 0; i < model.nspoke; ++i) {
-    uint64_t bits;
-    std::memcpy(&bits, small + i, sizeof bits);
-    all_small &= bits;
-  }
-  if (!scan && all_small != 0) {
-    double* __restrict base = state.surface_base.data();  // row-major (nvert x 3)
-    const int32_t* __restrict vertex = model.spoke_vertex.data();
-    for (int32_t i = 0; i < model.nspoke; ++i) {
-      double* out = base + 3 * vertex[i];
-      out[0] = end_x[i], out[1] = end_y[i], out[2] = end_z[i];
-    }
-  } else {
-    double* __restrict base = state.surface_base.data();  // row-major (nvert x 3)
-    double* __restrict scan = state.line_scan.data();
-    const Eigen::Index ncol = state.line_scan.cols();
-    const int32_t* __restrict entry = model.spoke_line_entry.data();
-    const int32_t* __restrict vertex = model.spoke_vertex.data();
-    const int32_t* __restrict axis_offsets = model.axis_spoke_offsets.data();
-    const double* __restrict x = state.position.data();  // row-major (n x 3)
-    for (int32_t g = 0; g < model.naxis; ++g) {
-      const int32_t hub_atom = model.axis_atoms(g, 0);
-      const double hx = x[3 * hub_atom], hy = x[3 * hub_atom + 1], hz = x[3 * hub_atom + 2];
-      const int32_t last = axis_offsets[g + 1];
-      for (int32_t i = axis_offsets[g]; i < last; ++i) {
-        double cx = end_x[i], cy = end_y[i], cz = end_z[i];
-        if (small[i] == 0.0) {
-          const Vec3 t = row3(state.axis_t, g), tn = row3(state.axis_tn, g);
-          const Vec3 c = kernels::spoke_advanced(Vec3::Zero(), Vec3::UnitZ(), Vec3::UnitX(), Vec3::UnitY(),
-                                                 model.spoke_r[i], cos_phi[i], sin_phi[i], beta0[i], inv_room0[i],
-                                                 state.axis_k(g, 0), state.axis_k(g, 1), state.axis_k(g, 2));
-          const Vec3 p = Vec3(hx, hy, hz) + c[0] * tn + c[1] * t.cross(tn) + c[2] * t;
-          cx = p[0], cy = p[1], cz = p[2];
-        }
-        double* out = base + 3 * vertex[i];
-        out[0] = cx, out[1] = cy, out[2] = cz;
-        const int32_t j = entry[i];
-        if (!scan || j < 0) continue;
-        scan[j] = hx, scan[ncol + j] = hy, scan[2 * ncol + j] = hz;
-        scan[3 * ncol + j] = cx, scan[4 * ncol + j] = cy, scan[5 * ncol + j] = cz;
-      }
-    }
-  }
-  if (scan) {
-    respace_gathered_lines(model, state);
-  } else {
-    if (respace) std::fill(state.spoke_respaced.begin(), state.spoke_respaced.end(), uint8_t(0));
-    state.last_crossings = 0;
-    state.last_respaced = 0;
-  }
+  reconstruct_advanced(model, state, respace, mirror);
+}
+
+void reconstruct_surface(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism,
+                         bool respace) {
+  reconstruct_surface(model, state, mechanism, respace, nullptr);
+}
+
+void reconstruct_surface(const CenterlineModel& model, CenterlineState& state, double* mirror) {
+  reconstruct_surface(model, state, model.options.reconstruction, model.options.respace_crossings, mirror);
 }
 
 void reconstruct_surface(const CenterlineModel& model, CenterlineState& state) {
@@ -575,12 +669,12 @@ inline bool any_candidate(const double* flags, int32_t n) {
 int32_t respace_crossed_spokes(const CenterlineModel& model, CenterlineState& state) {
   const int32_t nentry = model.nline > 0 ? model.line_offsets[model.nline] : 0;
   gather_line_entries(model, state, 0, nentry);
-  return respace_gathered_lines(model, state);
+  return respace_gathered_lines(model, state, nullptr);
 }
 
 namespace {
 
-int32_t respace_gathered_lines(const CenterlineModel& model, CenterlineState& state) {
+int32_t respace_gathered_lines(const CenterlineModel& model, CenterlineState& state, double* mirror) {
   std::fill(state.spoke_respaced.begin(), state.spoke_respaced.end(), uint8_t(0));
   int32_t first_scan_crossings = 0, respaced = 0, left = 0;
   const MatrixX3d& atoms = state.position;
@@ -622,7 +716,10 @@ int32_t respace_gathered_lines(const CenterlineModel& model, CenterlineState& st
         const Vec3 c2 = row3(surface, model.line_vertex[begin + m]);
         for (int32_t i = k0 + 1; i < m; ++i) {
           const double f = double(i - k0) / double(m - k0);
-          set_row(surface, model.line_vertex[begin + i], c1 + f * (c2 - c1));
+          const int32_t v = model.line_vertex[begin + i];
+          set_row(surface, v, c1 + f * (c2 - c1));
+          if (mirror != nullptr)
+            for (int c = 0; c < 3; ++c) mirror[3 * v + c] = surface(v, c);
           if (!state.spoke_respaced[q[i]]) { state.spoke_respaced[q[i]] = 1; ++respaced; }
         }
         gather_line_entries(model, state, begin + k0 + 1, begin + m);  // the moved ends

@@ -44,6 +44,12 @@ void reconstruct_surface(const CenterlineModel& model, CenterlineState& state);
 void reconstruct_surface(const CenterlineModel& model, CenterlineState& state,
                          Reconstruction mechanism, bool respace);
 
+// Both of the above, also writing the reconstruction to `mirror` (row-major nvert x 3, e.g. the
+// caller's output surface; null for none): mm_step's output without a copy of surface_base.
+void reconstruct_surface(const CenterlineModel& model, CenterlineState& state, double* mirror);
+void reconstruct_surface(const CenterlineModel& model, CenterlineState& state,
+                         Reconstruction mechanism, bool respace, double* mirror);
+
 // The paper's re-spacing on every surface line of state.surface_base: at the first crossing
 // pair, the first spoke is V1; the following spokes that cross V1 are discarded until the first
 // one that does not (V2); the discarded spokes' ends are put at equal divisions of the segment

@@ -139,9 +139,11 @@ inline double directional_angular_energy(const Eigen::Vector3d& xa, const Eigen:
 ///   fa = g1,   fb = g2 − g1,   fc = −g2.
 /// `phi` returns the included angle when with_angle is set (an atan2 the force does not need;
 /// hot loops pass false and get phi = 0).
-inline AngularSpringForce directional_angular_force(const Eigen::Vector3d& xa, const Eigen::Vector3d& xb,
-                                                    const Eigen::Vector3d& xc, double k,
-                                                    const Eigen::Vector3d& target, bool with_angle = true) {
+/// Always inlined: centerline_forces calls it for every chain hub each update, and GCC kept it
+/// out of line, with the vectors passed and returned through memory.
+[[gnu::always_inline]] inline AngularSpringForce directional_angular_force(
+    const Eigen::Vector3d& xa, const Eigen::Vector3d& xb, const Eigen::Vector3d& xc, double k,
+    const Eigen::Vector3d& target, bool with_angle = true) {
   AngularSpringForce out;
   const Eigen::Vector3d e1 = xb - xa, e2 = xc - xb;
   const double l1 = e1.norm(), l2 = e2.norm();

@@ -250,5 +250,47 @@ TEST(MMReconstruction, CrossingGuardSkipsOnlyScansThatFindNothing) {
   EXPECT_GE(scanned, 6);  // sharp ones: the scan runs
 }
 
+TEST(MMReconstruction, MirroredOutputIsTheReconstructionBitForBit) {
+  // reconstruct_surface(..., mirror) also writes the surface to the caller's rows (mm_step's
+  // output without a copy of surface_base): the same bits as surface_base, and surface_base the
+  // same as without a mirror, on every path (basic; advanced with the guard clearing, with the
+  // crossing scan, with spokes that need the full kernel at sharp bends).
+  std::mt19937 rng(5);
+  int checked = 0;
+  for (int rings : {1, 3}) {
+    mm_test::RingOptions ro;
+    ro.ring_points = 24;
+    ro.rings_per_segment = rings;
+    const CenterlineModel m = build_centerline_model(mm_test::make_fixture_package(mm_test::straight_centerline(21, 2.5, 4.0), ro));
+    CenterlineState s = make_centerline_state(m);
+    for (double turn : {0.05, 0.4, M_PI / 3, 2.8}) {
+      deform(m, s, turn, 0.1, rng);
+      for (const Reconstruction mech : {Reconstruction::basic, Reconstruction::advanced})
+        for (const bool respace : {false, true}) {
+          CenterlineState plain = s, mirrored = s;
+          reconstruct_surface(m, plain, mech, respace);
+          MatrixX3d out = MatrixX3d::Constant(m.nvert, 3, -1.0);
+          reconstruct_surface(m, mirrored, mech, respace, out.data());
+          const std::string what = "rings " + std::to_string(rings) + " turn " + std::to_string(turn);
+          EXPECT_TRUE(mirrored.surface_base == plain.surface_base) << what;
+          EXPECT_TRUE(out == plain.surface_base) << what;
+          EXPECT_EQ(mirrored.last_crossings, plain.last_crossings) << what;
+          ++checked;
+        }
+    }
+    // Through mm_step: a global force (above the switch threshold), the output without a local part.
+    CenterlineState st = make_centerline_state(m);
+    const PointForce push{m.spoke_vertex[m.nspoke / 2], Vec3(0.0, 0.0, -4.0 * m.switch_force_mN)};
+    const MMForces forces{&push, 1};
+    MatrixX3d out = MatrixX3d::Zero(m.nvert, 3);
+    for (int i = 0; i < 20; ++i) {
+      mm_step(m, st, forces, 1e-3, out);
+      ASSERT_TRUE(out == st.surface_base) << "step " << i;
+    }
+    EXPECT_GT((st.surface_base - m.surface_rest).cwiseAbs().maxCoeff(), 1e-3);  // it moved
+  }
+  EXPECT_EQ(checked, 32);
+}
+
 }  // namespace
 }  // namespace vessel::runtime
