@@ -274,11 +274,17 @@ int32_t advance_centerline(const CenterlineModel& model, CenterlineState& state,
   if (refresh_frames) update_atom_frames(model, state);
   update_angular_targets(model, state);
   if (model.options.centerline_integrator == CenterlineIntegrator::implicit_euler) {
-    advance_centerline_implicit(model, state, dt);
-    state.substeps += 1;
-    state.last_substeps = 1;
+    // Equal steps of at most max_implicit_step_s (one at the haptic rate); equal, so that BDF2
+    // keeps its history from one call to the next.
+    const double cap = model.options.max_implicit_step_s;
+    const double n_real = cap > 0 ? std::ceil(dt / cap - 1e-9) : 1.0;
+    const int32_t n = n_real <= 1.0 ? 1 : int32_t(std::min(n_real, double(model.options.max_substeps)));
+    if (n_real > double(model.options.max_substeps)) ++state.clamped_steps;
+    for (int32_t k = 0; k < n; ++k) advance_centerline_implicit(model, state, dt / n);
+    state.substeps += n;
+    state.last_substeps = n;
     guard_centerline(model, state);
-    return 1;
+    return n;
   }
   // The bound uses the current configuration: evaluate the forces (the first substep's) first.
   // It is re-evaluated every kReboundEvery substeps, because a large step can change the

@@ -8,8 +8,9 @@
 //     (M (1 + h d) + h² K) v⁺ = M v + h f,  x⁺ = x + h v⁺   (backward Euler),
 //   solved directly by a block profile LDLᵀ in a preallocated buffer, with a lagged Jacobian
 //   (runtime/centerline_implicit.cpp says how the unknowns are ordered, why the profile is
-//   narrow and when K is refreshed). Stable for any dt; one force evaluation and one solve per
-//   call whatever dt is.
+//   narrow and when K is refreshed). A call longer than MMOptions::max_implicit_step_s (2.5 ms)
+//   is split into equal steps (one at the haptic rate): a single linearised step over ~10 ms
+//   flings a new DAL's virtual atoms out of its plane (runtime/README.md, largest stable step).
 // - substepped_explicit: semi-implicit (symplectic) Euler with substeps and implicit mass damping,
 //     v ← (v + h M⁻¹ f(x)) / (1 + h d),   x ← x + h v,
 //   with the substep h = safety · 2/ω̂ and ω̂² a Gershgorin bound on the largest eigenvalue of

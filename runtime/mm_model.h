@@ -61,6 +61,13 @@ struct MMOptions {
   // Stability.TimeStepsFrom1e4To1over30 then saw 2.1% between dt = 1e-4 and 1e-3 s.)
   bool centerline_bdf2 = true;
   double jacobian_refresh_strain = 0.1;
+  // Longest implicit step, s: a longer call is split into equal steps no longer than this. One
+  // linearised step over ~10 ms flings a new DAL's virtual atoms out of its plane (the planar
+  // truss has no out-of-plane stiffness at rest length, so only their mass holds them): measured
+  // on the artificial vessel under GF(400), a vertical DAL spring stretched from 4 to 20.7 mm in
+  // one 1/30 s step, the centerline stored 100x the load's work, and the energy bound failed
+  // from 9.5 ms (the aorta from ~10 ms; at 5 ms its worst DAL stretch was 35 %, at 3 ms 6 %).
+  double max_implicit_step_s = 0.0025;
   bool respace_crossings = true;  // advanced only: the paper's V1/V2 re-spacing of crossed spokes
 
   // Dynamic assistant lines (paper section 2.1, Fig. 2(B)).

@@ -6,7 +6,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
+#include <vector>
 
+#include "runtime/deformable_centerline.h"
 #include "runtime/integrator.h"
 #include "runtime/kernels/bending.h"
 #include "runtime/kernels/tet_volume.h"
@@ -49,11 +52,13 @@ double max_displacement(const Model& model, const MatrixX3d& surface) {
   return (surface - model.surface_rest).rowwise().norm().maxCoeff();
 }
 
-// The mechanical energy of the model that ran (mass-spring models only), mN·mm.
+// The mechanical energy of the model that ran, mN·mm. The MM-Model's is its centerline's (a
+// global load's, with the DAL springs) plus its local surface part's (a local load's).
 double model_energy(const Model& model, const State& state, ModelKind kind) {
   if (kind == ModelKind::surface_ms) return mass_spring_energy(model.surface_ms->system, state.surface_ms).total();
   if (kind == ModelKind::volume_ms) return mass_spring_energy(model.volume_ms->system, state.volume_ms).total();
-  return mass_spring_energy(model.surface_ms->system, state.mm_local).total();
+  return centerline_energy(*model.mm, state.mm).total() +
+         mass_spring_energy(model.surface_ms->system, state.mm_local).total();
 }
 
 struct RunResult {
@@ -64,6 +69,7 @@ struct RunResult {
   int folded = 0;
   int inverted = 0;
   bool energy_bounded = true;   // E <= 2 F u_max throughout (see run_loaded)
+  std::string first_energy_excess;  // where it first failed, for the failure message
   double energy_first_half = 0;  // largest energy over the first half of the run
   double energy_second_half = 0; // ... and over the second half
   bool energy_not_growing() const { return energy_second_half <= 1.5 * energy_first_half + 1e-9; }
@@ -86,9 +92,11 @@ RunResult run_loaded(const Model& model, ModelKind kind, double force_mN, int po
     // the largest displacement seen (a conservative system under a suddenly applied load stores
     // at most that; damping only lowers it).
     const double energy = model_energy(model, state, kind);
-    if (kind != ModelKind::mm) {
-      const double work_bound = 2.0 * force_mN * r.max_displacement + 1e-9;
-      if (!(energy <= work_bound)) r.energy_bounded = false;
+    const double work_bound = 2.0 * force_mN * r.max_displacement + 1e-9;
+    if (!(energy <= work_bound)) {
+      if (r.energy_bounded) r.first_energy_excess = "step " + std::to_string(i) + ": " + std::to_string(energy) +
+                                                     " mN·mm > " + std::to_string(work_bound);
+      r.energy_bounded = false;
     }
     double& half = 2 * i < steps ? r.energy_first_half : r.energy_second_half;
     half = std::max(half, energy);
@@ -118,7 +126,7 @@ TEST(Stability, TimeStepsFrom1e4To1over30) {
       SCOPED_TRACE(std::string(model_kind_name(kind)) + " dt " + std::to_string(dt));
       EXPECT_TRUE(r.finite);
       EXPECT_EQ(r.resets, 0);
-      EXPECT_TRUE(r.energy_bounded);
+      EXPECT_TRUE(r.energy_bounded) << r.first_energy_excess;
       EXPECT_EQ(r.folded, 0);
       EXPECT_EQ(r.inverted, 0);
       EXPECT_GT(r.final_displacement, 0.1);
@@ -127,6 +135,28 @@ TEST(Stability, TimeStepsFrom1e4To1over30) {
     // Backward Euler converges to the same static equilibrium whatever the step.
     for (const double f : finals) EXPECT_NEAR(f, finals[1], 0.02 * finals[1]) << model_kind_name(kind);
   }
+}
+
+// The MM-Model at display rates on the Table 1 vessel (36 atoms, whose DAL truss spans 8 springs
+// each side of the load): a global load applied at once, stepped at 1 ms, 10 ms and 1/30 s.
+// One linearised step over 10 ms or more used to fling the new DAL's virtual atoms (a vertical
+// spring stretched from 4 to 20.7 mm at 1/30 s, 100x the load's work in DAL energy), which the
+// small tube's 8 atoms do not show.
+TEST(Stability, MMModelAtDisplayRatesOnTheArtificialVessel) {
+  ModelOptions options = scenes::scene_model_options();
+  options.build_volume_ms = false;
+  const Model model = build_model(scenes::artificial_vessel_package(), options, "paper-artificial");
+  std::vector<double> finals;
+  for (const double dt : {1e-3, 1e-2, 1.0 / 30.0}) {
+    const RunResult r = run_loaded(model, ModelKind::mm, 400.0, 10, dt, int(std::lround(0.6 / dt)));
+    SCOPED_TRACE("dt " + std::to_string(dt));
+    EXPECT_TRUE(r.finite);
+    EXPECT_EQ(r.resets, 0);
+    EXPECT_TRUE(r.energy_bounded) << r.first_energy_excess;
+    EXPECT_GT(r.final_displacement, 1.0);
+    finals.push_back(r.final_displacement);
+  }
+  for (const double f : finals) EXPECT_NEAR(f, finals[0], 0.05 * finals[0]);
 }
 
 TEST(Stability, ForcesFrom10To1e4) {
@@ -145,7 +175,7 @@ TEST(Stability, ForcesFrom10To1e4) {
       // load can give it. Beyond (2.5 and 25 times, on 10 points of a 66-point tube whose
       // rings are 5.7 mm apart) the loaded patch may crumple: the test allows folds there.
       if (force <= 400.0) {
-        EXPECT_TRUE(r.energy_bounded);
+        EXPECT_TRUE(r.energy_bounded) << r.first_energy_excess;
         EXPECT_EQ(r.folded, 0);
         EXPECT_EQ(r.inverted, 0);
       }
@@ -191,7 +221,7 @@ TEST(Stability, StiffnessRatioOf1e4) {
         // Converged solves keep the strict bound; at 1/30 s the 1e4-stiff springs make the system
         // too ill-conditioned for 400 Jacobi-preconditioned iterations, so only boundedness holds.
         if (cg_cap >= 400 && dt <= 1e-3) {
-          EXPECT_TRUE(r.energy_bounded);
+          EXPECT_TRUE(r.energy_bounded) << r.first_energy_excess;
         }
       }
     }
