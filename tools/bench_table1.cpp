@@ -520,6 +520,12 @@ int run_stable_dt(int argc, char** argv) {
     const Variant mm_variants[] = {
         {"centerline implicit (BDF2)", true,
          [](runtime::ModelOptions& o) { o.mm.centerline_integrator = runtime::CenterlineIntegrator::implicit_euler; }},
+        // Without MMOptions::max_implicit_step_s: one linearised step per call, however long.
+        {"centerline implicit (BDF2), one step per call", true,
+         [](runtime::ModelOptions& o) {
+           o.mm.centerline_integrator = runtime::CenterlineIntegrator::implicit_euler;
+           o.mm.max_implicit_step_s = 0.0;
+         }},
         {"centerline substepped explicit", true, [](runtime::ModelOptions& o) {
            o.mm.centerline_integrator = runtime::CenterlineIntegrator::substepped_explicit;
          }}};
