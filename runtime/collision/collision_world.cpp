@@ -139,6 +139,8 @@ CollisionScene make_collision_scene(const std::vector<CollisionObjectDesc>& obje
   // the lowest unassigned tet until cluster_tets are collected (deterministic, topology only).
   if (options.cluster_tets < 1)
     throw InputError(where, "options", "cluster_tets must be positive, got " + std::to_string(options.cluster_tets));
+  if (options.group_clusters < 1)
+    throw InputError(where, "options", "group_clusters must be positive, got " + std::to_string(options.group_clusters));
   {
     std::vector<int32_t> node_tet_offsets(static_cast<size_t>(nvertex) + 1, 0), node_tets(static_cast<size_t>(4 * ntet));
     for (size_t i = 0; i < scene.tet_nodes.size(); ++i) ++node_tet_offsets[static_cast<size_t>(scene.tet_nodes[i]) + 1];
@@ -233,6 +235,52 @@ CollisionScene make_collision_scene(const std::vector<CollisionObjectDesc>& obje
         }
       cl.touch_end = static_cast<int32_t>(scene.cluster_touch.size());
     }
+    for (int32_t v = 0; v < scene.nvertex; ++v)
+      if (query_cluster[static_cast<size_t>(v)] < 0) scene.unowned_nodes.push_back(v);
+    // Groups: up to group_clusters clusters of one object grown breadth-first over the touch
+    // lists from the lowest unassigned cluster (compact, like the clusters themselves); a
+    // group's touch list is its clusters and their touch lists, each cluster once.
+    std::vector<int32_t> group_of(scene.clusters.size(), -1), group_mark(scene.clusters.size(), -1), frontier;
+    for (size_t seed = 0; seed < scene.clusters.size(); ++seed) {
+      if (group_of[seed] >= 0) continue;
+      const int32_t g = static_cast<int32_t>(scene.cluster_groups.size());
+      const int32_t object = scene.clusters[seed].object;
+      CollisionScene::ClusterGroup gr;
+      gr.cluster_begin = static_cast<int32_t>(scene.group_clusters.size());
+      gr.touch_begin = static_cast<int32_t>(scene.group_touch.size());
+      frontier.assign(1, static_cast<int32_t>(seed));
+      group_of[seed] = g;
+      for (size_t head = 0; head < frontier.size(); ++head) {
+        const int32_t c = frontier[head];
+        scene.group_clusters.push_back(c);
+        if (static_cast<int>(scene.group_clusters.size()) - gr.cluster_begin >= options.group_clusters) break;
+        const CollisionScene::Cluster& cl = scene.clusters[static_cast<size_t>(c)];
+        for (int32_t i = cl.touch_begin; i < cl.touch_end; ++i) {
+          const int32_t n = scene.cluster_touch[static_cast<size_t>(i)];
+          if (group_of[static_cast<size_t>(n)] >= 0 || scene.clusters[static_cast<size_t>(n)].object != object) continue;
+          group_of[static_cast<size_t>(n)] = g;
+          frontier.push_back(n);
+        }
+      }
+      gr.cluster_end = static_cast<int32_t>(scene.group_clusters.size());
+      // Queued but not taken: back to the pool.
+      for (size_t head = static_cast<size_t>(gr.cluster_end - gr.cluster_begin); head < frontier.size(); ++head)
+        group_of[static_cast<size_t>(frontier[head])] = -1;
+      for (int32_t m = gr.cluster_begin; m < gr.cluster_end; ++m) {
+        const int32_t c = scene.group_clusters[static_cast<size_t>(m)];
+        auto add = [&](int32_t member) {
+          if (group_mark[static_cast<size_t>(member)] == g) return;
+          group_mark[static_cast<size_t>(member)] = g;
+          scene.group_touch.push_back(member);
+        };
+        add(c);
+        const CollisionScene::Cluster& cl = scene.clusters[static_cast<size_t>(c)];
+        for (int32_t i = cl.touch_begin; i < cl.touch_end; ++i) add(scene.cluster_touch[static_cast<size_t>(i)]);
+      }
+      gr.touch_end = static_cast<int32_t>(scene.group_touch.size());
+      scene.cluster_groups.push_back(gr);
+    }
+    scene.cluster_group = std::move(group_of);
     scene.cluster_tet_nodes.resize(scene.tet_nodes.size());
     for (size_t i = 0; i < scene.cluster_tets.size(); ++i)
       for (size_t k = 0; k < 4; ++k)
@@ -303,9 +351,55 @@ void load_positions(const CollisionScene& scene, CollisionState& state, const do
   }
 }
 
+// The union of the own boxes (ncluster x 6) of the clusters list[begin..end), written to out
+// (lo xyz, hi xyz; lo > hi when the list is empty or holds only empty boxes).
+inline void union_of_own_boxes(const double* own, const int32_t* list, int32_t begin, int32_t end, double* out) {
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+#if defined(__SSE2__)
+  // The box as three lane pairs (lo x, lo y), (lo z, hi x), (hi y, hi z): the middle pair
+  // takes the min in lane 0 and the max in lane 1.
+  __m128d lo_xy = _mm_set1_pd(kInf), mid = _mm_set_pd(-kInf, kInf), hi_yz = _mm_set1_pd(-kInf);
+  for (int32_t i = begin; i < end; ++i) {
+    const double* b = own + 6 * static_cast<size_t>(list[i]);
+    const __m128d m = _mm_loadu_pd(b + 2);
+    lo_xy = _mm_min_pd(lo_xy, _mm_loadu_pd(b));
+    mid = _mm_move_sd(_mm_max_pd(mid, m), _mm_min_pd(mid, m));
+    hi_yz = _mm_max_pd(hi_yz, _mm_loadu_pd(b + 4));
+  }
+  _mm_storeu_pd(out, lo_xy);
+  _mm_storeu_pd(out + 2, mid);
+  _mm_storeu_pd(out + 4, hi_yz);
+#else
+  double lo[3] = {kInf, kInf, kInf}, hi[3] = {-kInf, -kInf, -kInf};
+  for (int32_t i = begin; i < end; ++i) {
+    const double* b = own + 6 * static_cast<size_t>(list[i]);
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = b[k] < lo[k] ? b[k] : lo[k];
+      hi[k] = b[3 + k] > hi[k] ? b[3 + k] : hi[k];
+    }
+  }
+  for (int k = 0; k < 3; ++k) {
+    out[k] = lo[k];
+    out[3 + k] = hi[k];
+  }
+#endif
+}
+
+// One node's frame input: its position copied from src into dst (3 each) and its validity.
+inline bool load_node(const double* src, double* dst) {
+  const double x = src[0], y = src[1], z = src[2];
+  dst[0] = x;
+  dst[1] = y;
+  dst[2] = z;
+  return ((x - x) + (y - y) + (z - z)) == 0.0;
+}
+
 // The region of interest (detect_common.h): cluster boxes, the region where a partner's query
-// vertex can lie in a tet, the clusters that meet it, and the fine grid's vertex marks.
-void build_region_of_interest(const CollisionScene& scene, CollisionState& state) {
+// vertex can lie in a tet, the clusters that meet it, and the fine grid's vertex marks. It also
+// loads the frame's positions (load_positions' work): the own boxes read every owned node
+// anyway, so the copy and the validity test are done in that same pass, and the nodes owned by
+// no cluster are copied after it.
+void build_region_of_interest(const CollisionScene& scene, CollisionState& state, const double* const* positions) {
   const size_t nc = scene.clusters.size();
   const size_t nobject = scene.objects.size();
   const double* x = state.positions.data();
@@ -322,34 +416,89 @@ void build_region_of_interest(const CollisionScene& scene, CollisionState& state
       node_hi[o][k] = query_hi[o][k] = -kInf;
     }
   double* own = state.cluster_own_box.data();
+#if defined(__SSE2__)
+  // Per object, in lanes: node box lo xy, lo z, hi xy, hi z, then the query box the same way.
+  __m128d object_acc[CollisionScene::kMaxObjects][8];
+  for (size_t o = 0; o < nobject; ++o)
+    for (int k = 0; k < 8; ++k) object_acc[o][k] = _mm_set1_pd(k % 4 < 2 ? kInf : -kInf);
+#endif
+  double* dst = state.positions.data();
+  uint8_t* valid_out = state.vertex_valid.data();
+  const int32_t* nodes = scene.cluster_nodes.data();
   for (size_t c = 0; c < nc; ++c) {
     const CollisionScene::Cluster& cl = scene.clusters[c];
     const size_t o = static_cast<size_t>(cl.object);
     double lo[3] = {kInf, kInf, kInf}, hi[3] = {-kInf, -kInf, -kInf};
-    if (scene.objects[o].partners) {
-      const int32_t* nodes = scene.cluster_nodes.data();
-#if defined(__SSE2__)
-      // Two lanes (x, y) and one (z): half the min / max instructions of the scalar loop.
-      __m128d lo_xy = _mm_set1_pd(kInf), hi_xy = _mm_set1_pd(-kInf), lo_z = lo_xy, hi_z = hi_xy;
+    // Object o's input: its node v (global) is at src + 3 (v - vertex_offset).
+    const double* src = positions[o];
+    const int32_t offset = scene.objects[o].vertex_offset;
+    if (!scene.objects[o].partners) {
       for (int32_t i = cl.node_begin; i < cl.node_end; ++i) {
         const int32_t v = nodes[i];
-        if (!valid[v]) continue;
-        const double* p = x + 3 * static_cast<size_t>(v);
-        const __m128d xy = _mm_loadu_pd(p), z = _mm_load_sd(p + 2);
+        valid_out[v] = load_node(src + 3 * static_cast<size_t>(v - offset), dst + 3 * static_cast<size_t>(v));
+      }
+    } else {
+#if defined(__SSE2__)
+      // Two lanes (x, y) and one (z): half the min / max instructions of the scalar loop.
+      // Validity in aggregate: the sum over the cluster's nodes of (x - x) + (y - y) + (z - z)
+      // is 0 exactly when every coordinate is finite (a non-finite one makes it NaN), so the
+      // pass marks every node valid and, only when the sum says otherwise (rare), redoes the
+      // cluster node by node with load_positions' test, the box over the valid nodes only.
+      __m128d lo_xy = _mm_set1_pd(kInf), hi_xy = _mm_set1_pd(-kInf), lo_z = lo_xy, hi_z = hi_xy;
+      __m128d finite_xy = _mm_setzero_pd(), finite_z = _mm_setzero_pd();
+      for (int32_t i = cl.node_begin; i < cl.node_end; ++i) {
+        const int32_t v = nodes[i];
+        const double* s = src + 3 * static_cast<size_t>(v - offset);
+        const __m128d xy = _mm_loadu_pd(s), z = _mm_load_sd(s + 2);
+        double* p = dst + 3 * static_cast<size_t>(v);
+        _mm_storeu_pd(p, xy);
+        _mm_store_sd(p + 2, z);
+        valid_out[v] = 1;
+        finite_xy = _mm_add_pd(finite_xy, _mm_sub_pd(xy, xy));
+        finite_z = _mm_add_sd(finite_z, _mm_sub_sd(z, z));
         lo_xy = _mm_min_pd(lo_xy, xy);
         hi_xy = _mm_max_pd(hi_xy, xy);
         lo_z = _mm_min_sd(lo_z, z);
         hi_z = _mm_max_sd(hi_z, z);
       }
-      _mm_storeu_pd(lo, lo_xy);
-      _mm_storeu_pd(hi, hi_xy);
-      _mm_store_sd(lo + 2, lo_z);
-      _mm_store_sd(hi + 2, hi_z);
+      if (_mm_cvtsd_f64(_mm_add_sd(_mm_add_sd(finite_xy, _mm_unpackhi_pd(finite_xy, finite_xy)), finite_z)) != 0.0) {
+        lo_xy = lo_z = _mm_set1_pd(kInf);
+        hi_xy = hi_z = _mm_set1_pd(-kInf);
+        for (int32_t i = cl.node_begin; i < cl.node_end; ++i) {
+          const int32_t v = nodes[i];
+          const double* p = dst + 3 * static_cast<size_t>(v);
+          valid_out[v] = load_node(p, dst + 3 * static_cast<size_t>(v));
+          if (!valid_out[v]) continue;
+          const __m128d xy = _mm_loadu_pd(p), z = _mm_load_sd(p + 2);
+          lo_xy = _mm_min_pd(lo_xy, xy);
+          hi_xy = _mm_max_pd(hi_xy, xy);
+          lo_z = _mm_min_sd(lo_z, z);
+          hi_z = _mm_max_sd(hi_z, z);
+        }
+      }
+      // The own box and the object's node and query boxes, in lanes.
+      _mm_storeu_pd(own + 6 * c, lo_xy);
+      _mm_store_sd(own + 6 * c + 2, lo_z);
+      _mm_storeu_pd(own + 6 * c + 3, hi_xy);
+      _mm_store_sd(own + 6 * c + 5, hi_z);
+      __m128d* acc = object_acc[o];
+      acc[0] = _mm_min_pd(acc[0], lo_xy);
+      acc[1] = _mm_min_sd(acc[1], lo_z);
+      acc[2] = _mm_max_pd(acc[2], hi_xy);
+      acc[3] = _mm_max_sd(acc[3], hi_z);
+      if (cl.query_begin < cl.query_end) {
+        acc[4] = _mm_min_pd(acc[4], lo_xy);
+        acc[5] = _mm_min_sd(acc[5], lo_z);
+        acc[6] = _mm_max_pd(acc[6], hi_xy);
+        acc[7] = _mm_max_sd(acc[7], hi_z);
+      }
+      continue;
 #else
       for (int32_t i = cl.node_begin; i < cl.node_end; ++i) {
         const int32_t v = nodes[i];
-        if (!valid[v]) continue;
-        const double* p = x + 3 * static_cast<size_t>(v);
+        double* p = dst + 3 * static_cast<size_t>(v);
+        valid_out[v] = load_node(src + 3 * static_cast<size_t>(v - offset), p);
+        if (!valid_out[v]) continue;
         for (int k = 0; k < 3; ++k) {
           lo[k] = p[k] < lo[k] ? p[k] : lo[k];
           hi[k] = p[k] > hi[k] ? p[k] : hi[k];
@@ -370,37 +519,24 @@ void build_region_of_interest(const CollisionScene& scene, CollisionState& state
       node_hi[o][k] = std::max(node_hi[o][k], hi[k]);
     }
   }
-  for (size_t c = 0; c < nc; ++c) {
-    const CollisionScene::Cluster& cl = scene.clusters[c];
-    const int32_t* touch = scene.cluster_touch.data();
 #if defined(__SSE2__)
-    // The box as three lane pairs (lo x, lo y), (lo z, hi x), (hi y, hi z): the middle pair
-    // takes the min in lane 0 and the max in lane 1.
-    __m128d lo_xy = _mm_set1_pd(kInf), mid = _mm_set_pd(-kInf, kInf), hi_yz = _mm_set1_pd(-kInf);
-    for (int32_t i = cl.touch_begin; i < cl.touch_end; ++i) {
-      const double* b = own + 6 * static_cast<size_t>(touch[i]);
-      const __m128d m = _mm_loadu_pd(b + 2);
-      lo_xy = _mm_min_pd(lo_xy, _mm_loadu_pd(b));
-      mid = _mm_move_sd(_mm_max_pd(mid, m), _mm_min_pd(mid, m));
-      hi_yz = _mm_max_pd(hi_yz, _mm_loadu_pd(b + 4));
-    }
-    _mm_storeu_pd(box + 6 * c, lo_xy);
-    _mm_storeu_pd(box + 6 * c + 2, mid);
-    _mm_storeu_pd(box + 6 * c + 4, hi_yz);
-#else
-    double lo[3] = {kInf, kInf, kInf}, hi[3] = {-kInf, -kInf, -kInf};
-    for (int32_t i = cl.touch_begin; i < cl.touch_end; ++i) {
-      const double* b = own + 6 * static_cast<size_t>(touch[i]);
-      for (int k = 0; k < 3; ++k) {
-        lo[k] = b[k] < lo[k] ? b[k] : lo[k];
-        hi[k] = b[3 + k] > hi[k] ? b[3 + k] : hi[k];
-      }
-    }
+  for (size_t o = 0; o < nobject; ++o) {
+    const __m128d* acc = object_acc[o];
+    double b[8][2];
+    for (int k = 0; k < 8; ++k) _mm_storeu_pd(b[k], acc[k]);
     for (int k = 0; k < 3; ++k) {
-      box[6 * c + static_cast<size_t>(k)] = lo[k];
-      box[6 * c + 3 + static_cast<size_t>(k)] = hi[k];
+      const int lane = k < 2 ? k : 0;
+      node_lo[o][k] = std::min(node_lo[o][k], b[k < 2 ? 0 : 1][lane]);
+      node_hi[o][k] = std::max(node_hi[o][k], b[k < 2 ? 2 : 3][lane]);
+      query_lo[o][k] = std::min(query_lo[o][k], b[k < 2 ? 4 : 5][lane]);
+      query_hi[o][k] = std::max(query_hi[o][k], b[k < 2 ? 6 : 7][lane]);
     }
+  }
 #endif
+  for (int32_t v : scene.unowned_nodes) {
+    const size_t o = static_cast<size_t>(scene.vertex_object[static_cast<size_t>(v)]);
+    valid_out[v] = load_node(positions[o] + 3 * static_cast<size_t>(v - scene.objects[o].vertex_offset),
+                             dst + 3 * static_cast<size_t>(v));
   }
   // The region: the union, over ordered pairs (a, b), of box(a's query vertices) and
   // box(b's nodes) intersected; a vertex of a inside a tet of b lies in both.
@@ -470,21 +606,46 @@ void build_region_of_interest(const CollisionScene& scene, CollisionState& state
   std::memset(state.fine_tets.data(), 0, static_cast<size_t>(ncell) * sizeof(uint32_t));
   std::memset(state.fine_levels.data(), 0, static_cast<size_t>(ncell));
 
-  // Clusters that meet the region; their query vertices inside it mark their cells.
+  // Clusters that meet the region; their query vertices inside it mark their cells. Group by
+  // group (CollisionScene::cluster_groups): the group's box, the union of the own boxes of its
+  // touch list, holds its clusters' tet boxes and own boxes, so a group missing the region is
+  // skipped whole and only the clusters of the other groups get their tet box this frame.
   uint32_t* fine_vertices = state.fine_vertices.data();
   int64_t* active_tets = state.active_tets.data();
   for (size_t o = 0; o < nobject; ++o) active_tets[o] = 0;
-  for (size_t c = 0; c < nc; ++c) {
-    if (!detail::boxes_overlap(rlo, rhi, box + 6 * c) && !detail::boxes_overlap(rlo, rhi, own + 6 * c)) continue;
-    state.active_clusters[static_cast<size_t>(state.nactive++)] = static_cast<int32_t>(c);
-    const CollisionScene::Cluster& cl = scene.clusters[c];
-    active_tets[cl.object] += cl.tet_end - cl.tet_begin;
-    const uint32_t bit = uint32_t(1) << cl.object;
-    for (int32_t i = cl.query_begin; i < cl.query_end; ++i) {
-      const int32_t v = scene.cluster_queries[static_cast<size_t>(i)];
-      const double* p = x + 3 * static_cast<size_t>(v);
-      if (!valid[v] || !detail::boxes_overlap(p, p, rlo, rhi)) continue;
-      fine_vertices[detail::fine_cell(state, p)] |= bit;
+  const int32_t* touch = scene.cluster_touch.data();
+  int32_t* query_cell = state.query_fine_cell.data();
+  const int32_t* group_touch = scene.group_touch.data();
+  double* group_box = state.group_box.data();
+  uint8_t* group_near = state.group_near.data();
+  for (size_t g = 0; g < scene.cluster_groups.size(); ++g) {
+    const CollisionScene::ClusterGroup& gr = scene.cluster_groups[g];
+    union_of_own_boxes(own, group_touch, gr.touch_begin, gr.touch_end, group_box + 6 * g);
+    group_near[g] = detail::boxes_overlap(rlo, rhi, group_box + 6 * g);
+  }
+  // The clusters of the groups that meet the region, in cluster order (the order of the
+  // hashed tets and of the contacts does not depend on the grouping).
+  const int32_t* cluster_group = scene.cluster_group.data();
+  {
+    for (size_t c = 0; c < nc; ++c) {
+      if (!group_near[cluster_group[c]]) continue;
+      const CollisionScene::Cluster& cl = scene.clusters[c];
+      union_of_own_boxes(own, touch, cl.touch_begin, cl.touch_end, box + 6 * c);
+      if (!detail::boxes_overlap(rlo, rhi, box + 6 * c) && !detail::boxes_overlap(rlo, rhi, own + 6 * c)) continue;
+      state.active_clusters[static_cast<size_t>(state.nactive++)] = static_cast<int32_t>(c);
+      active_tets[cl.object] += cl.tet_end - cl.tet_begin;
+      const uint32_t bit = uint32_t(1) << cl.object;
+      for (int32_t i = cl.query_begin; i < cl.query_end; ++i) {
+        const int32_t v = scene.cluster_queries[static_cast<size_t>(i)];
+        const double* p = x + 3 * static_cast<size_t>(v);
+        if (!valid[v] || !detail::boxes_overlap(p, p, rlo, rhi)) {
+          query_cell[i] = -1;
+          continue;
+        }
+        const size_t cell = detail::fine_cell(state, p);
+        query_cell[i] = static_cast<int32_t>(cell);  // for query_grid (fewer than 2^24 cells)
+        fine_vertices[cell] |= bit;
+      }
     }
   }
   state.stats.clusters_near = state.nactive;
@@ -640,6 +801,9 @@ CollisionState make_collision_state(const CollisionScene& scene,
   const size_t nc = scene.clusters.size();
   state.cluster_box.assign(6 * nc, 0.0);
   state.cluster_own_box.assign(6 * nc, 0.0);
+  state.group_box.assign(6 * scene.cluster_groups.size(), 0.0);
+  state.group_near.assign(scene.cluster_groups.size(), 0);
+  state.query_fine_cell.assign(scene.cluster_queries.size(), -1);
   state.active_clusters.assign(nc, 0);
   state.fine_vertices.assign(static_cast<size_t>(capacity.max_grid_cells), 0u);
   state.fine_tets.assign(static_cast<size_t>(capacity.max_grid_cells), 0u);
@@ -684,13 +848,16 @@ void detect(const CollisionScene& scene, CollisionState& state, const double* co
   std::fill(state.object_entries.begin(), state.object_entries.end(), int64_t(0));
   std::fill(state.object_candidates.begin(), state.object_candidates.end(), int64_t(0));
   for (size_t o = 0; o < scene.objects.size(); ++o) state.active_tets[o] = scene.objects[o].ntet;
-  load_positions(scene, state, positions);
+  // With the region of interest, build_region_of_interest loads the positions in its pass over
+  // the nodes; otherwise load_positions does.
+  const bool roi = method != Method::brute_force && state.capacity.region_of_interest;
+  if (!roi) load_positions(scene, state, positions);
   VESSEL_PROFILE_MARK(1);
   VESSEL_PROFILE_MARK(2);
   if (method == Method::brute_force) {
     detect_brute_force(scene, state);
   } else {
-    if (state.capacity.region_of_interest) build_region_of_interest(scene, state);
+    if (roi) build_region_of_interest(scene, state, positions);
     VESSEL_PROFILE_MARK(3);
     if (method == Method::adaptive_hash) {
       hash_tets_adaptive(scene, state);

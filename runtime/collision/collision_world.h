@@ -72,6 +72,9 @@ struct SceneOptions {
   // Tets per cluster of the two-level culling (CollisionScene::clusters): clusters are grown on
   // the mesh topology, so they stay compact however the mesh deforms.
   int cluster_tets = 32;
+  // Clusters (of one object) per group: a group whose box misses the region of
+  // interest skips its clusters' tet boxes (CollisionScene::cluster_groups).
+  int group_clusters = 16;
 };
 
 // Immutable after make_collision_scene (MuJoCo-style model): topology and pairs.
@@ -126,6 +129,19 @@ struct CollisionScene {
   std::vector<int32_t> cluster_nodes;      // owned nodes, cluster by cluster (each node at most once)
   std::vector<int32_t> cluster_queries;    // query vertices, cluster by cluster (nquery)
   std::vector<int32_t> cluster_touch;      // clusters owning the nodes of each cluster's tets
+  std::vector<int32_t> unowned_nodes;      // global nodes owned by no cluster (in no tet, not queried)
+  // Groups of up to SceneOptions::group_clusters clusters of one object, grown breadth-first
+  // over the touch lists (compact). A group's touch list holds its clusters and the clusters of
+  // their touch lists, each once, so the union of their own boxes (the group box) holds every
+  // tet box and own box of its clusters.
+  struct ClusterGroup {
+    int32_t cluster_begin = 0, cluster_end = 0;  // range in group_clusters
+    int32_t touch_begin = 0, touch_end = 0;      // range in group_touch
+  };
+  std::vector<ClusterGroup> cluster_groups;  // (ngroup)
+  std::vector<int32_t> group_clusters;       // clusters, group by group (each cluster once; ncluster)
+  std::vector<int32_t> cluster_group;        // group of each cluster (ncluster)
+  std::vector<int32_t> group_touch;          // the groups' touch lists, group by group
 };
 
 // Builds the scene; throws vessel::InputError on an index out of range, a bad pair, or more
@@ -245,7 +261,12 @@ struct CollisionState {
   // Two-level culling (see detect_common.h "region of interest").
   std::vector<double> cluster_own_box;       // box of each cluster's valid owned nodes, lo xyz, hi xyz,
                                              // mm (ncluster x 6); lo > hi when it has none
-  std::vector<double> cluster_box;           // its tet box: union of its touch list's own boxes (ncluster x 6)
+  std::vector<double> cluster_box;           // its tet box: union of its touch list's own boxes (ncluster x 6);
+                                             // written only for clusters of groups meeting the region
+  std::vector<int32_t> query_fine_cell;      // fine cell of each query vertex, by cluster_queries index, or -1
+                                             // (not valid, outside the region); written for active clusters
+  std::vector<double> group_box;             // each group's box: union of its touch list's own boxes (ngroup x 6)
+  std::vector<uint8_t> group_near;           // 1 when the group's box meets the region this frame (ngroup)
   std::vector<int32_t> active_clusters;      // clusters whose box meets the region this frame (ncluster)
   int32_t nactive = 0;
   // The fine grid over the region: power-of-two cells, per cell the objects with query vertices

@@ -120,11 +120,23 @@ inline int64_t wrap32(int64_t c) { return static_cast<int32_t>(static_cast<uint3
 //  4. A query vertex in R looks itself up only if its cell is marked by a partner's hashed tet,
 //     and only at the grid levels recorded there (Eitz and Lixu's "levels in use", per cell).
 
+// The delta term delta_x + 2 delta_y + 4 delta_z (mod 8) of each 6-bit delta field, tabulated
+// (one load per hashed tet instead of seven shifts, masks and adds).
+struct LevelDeltaTerms {
+  uint8_t term[64];
+  constexpr LevelDeltaTerms() : term() {
+    for (uint32_t d = 0; d < 64; ++d) term[d] = static_cast<uint8_t>(((d & 3u) + 2 * (d >> 2 & 3u) + 4 * (d >> 4 & 3u)) & 7u);
+  }
+};
+inline constexpr LevelDeltaTerms kLevelDeltaTerms{};
 // Bit of a grid's level code (spatial_hash.h adaptive_level_code: level + 64 and the per-axis
 // deltas; 0 for the uniform grid) in fine_levels: the level plus delta_x + 2 delta_y + 4 delta_z,
 // modulo 8, so neighbouring levels and the per-axis grids of one level (deltas 0 or 1) get
 // different bits. Codes sharing a bit only add lookups.
 inline uint8_t level_code_bit(uint32_t level_code) {
+  return static_cast<uint8_t>(1u << ((level_code + kLevelDeltaTerms.term[level_code >> 7 & 63u]) & 7u));
+}
+inline uint8_t level_code_bit_reference(uint32_t level_code) {  // the formula, for the test
   const uint32_t d = level_code >> 7;
   return static_cast<uint8_t>(1u << ((level_code + (d & 3u) + 2 * (d >> 2 & 3u) + 4 * (d >> 4 & 3u)) & 7u));
 }
@@ -299,6 +311,8 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   uint64_t* node_fine = state.node_fine.data();
 
   int64_t visited = 0;
+  uint32_t last_code = ~0u;  // grid code of the last hashed tet (~0: none; codes are < 2^18)
+  uint8_t last_level_bit = 0;
   // Tet t (global nodes n) of object o passed the culling; box [lo, hi]; with `mark`, its fine
   // cells f0..f1 get the object's tet mark and the level's bit. Inlined at every call site
   // (GCC and Clang otherwise call it, spilling the loop's state).
@@ -318,7 +332,13 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     for (int k = 0; k < 4; ++k) h.nodes[k] = n[k];
     const uint32_t lc = level_code(block, o);
     const uint32_t code = grid_code(lc, o);
-    grids[128 * o + (lc & 127u)] |= uint64_t(1) << (lc >> 7);
+    // Consecutive tets (of one cluster) mostly share their grid: mark the grid in use and
+    // derive its fine-grid bit only when the code changes.
+    if (code != last_code) {
+      last_code = code;
+      grids[128 * o + (lc & 127u)] |= uint64_t(1) << (lc >> 7);
+      last_level_bit = level_code_bit(lc);
+    }
     ++histogram[block.cells <= 8 ? static_cast<size_t>(block.cells) : (block.cells <= 64 ? 9u : 10u)];
     const int64_t first = total;
     total += block.cells;
@@ -379,7 +399,7 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     }
     if (mark) {
       const uint32_t bit = uint32_t(1) << o;
-      const uint8_t level = level_code_bit(lc);
+      const uint8_t level = last_level_bit;
       if (f1[0] - f0[0] <= 1 && f1[1] - f0[1] <= 1 && f1[2] - f0[2] <= 1) {
         // At most 2 cells per axis: the 8 corners (some twice; OR is idempotent), no loops.
         const int64_t base = f0[0] * stride_x + f0[1] * dim_z + f0[2];

@@ -213,6 +213,7 @@ void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptiv
       continue;
     }
     const int32_t* cluster_queries = scene.cluster_queries.data();
+    const int32_t* query_cell = state.query_fine_cell.data();
     for (int32_t i = 0; i < state.nactive; ++i) {
       const size_t c = static_cast<size_t>(state.active_clusters[static_cast<size_t>(i)]);
       const CollisionScene::Cluster& cl = scene.clusters[c];
@@ -222,12 +223,11 @@ void query_grid(const CollisionScene& scene, CollisionState& state, bool adaptiv
       if (!detail::boxes_overlap(state.region_lo, state.region_hi, box) ||
           !detail::fine_box_marked(state, fine_tets, box, box + 3, partners))
         continue;
+      // Each vertex's fine cell, from the region stage (-1: not valid or outside the region).
       for (int32_t k = cl.query_begin; k < cl.query_end; ++k) {
-        const int32_t v = cluster_queries[k];
-        const double* p = x + 3 * static_cast<size_t>(v);
-        if (!valid[v] || !detail::boxes_overlap(p, p, state.region_lo, state.region_hi)) continue;
-        const size_t cell = detail::fine_cell(state, p);
-        if (fine_tets[cell] & partners) lookup(v, fine_levels[cell]);
+        const int32_t cell = query_cell[k];
+        if (cell < 0) continue;
+        if (fine_tets[cell] & partners) lookup(cluster_queries[k], fine_levels[cell]);
       }
     }
   }

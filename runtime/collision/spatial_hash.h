@@ -239,12 +239,15 @@ inline TetGridBlock extent_tet_block(const double* lo, const double* hi) {
 // The smallest e with 2^e > x's successor, i.e. 2^e >= x(1 + 2^-52) for normal x >= 0 (+inf and
 // 0 included: 2^e is then huge or tiny): a power of two that bounds x even when x is a rounded
 // difference, so a box of that rounded extent covers at most 2 cells of that size per axis.
+// Branch-free: the successor's bits are bits + 1, and the ceil log2 of a double with bits B (a
+// non-negative finite or infinite value) is ((B + 2^52 - 1) >> 52) - 1023 (the exponent, plus
+// one when the mantissa is not zero), so together ((bits + 2^52) >> 52) - 1023. The sign bit
+// is masked, so -0 counts as +0.
 inline int ceil_log2_above(double x) {
   uint64_t bits;
   std::memcpy(&bits, &x, sizeof bits);
-  ++bits;  // the next double up (x >= 0)
-  const int e = static_cast<int>((bits >> 52) & 2047) - 1023;
-  return (bits & ((uint64_t(1) << 52) - 1)) ? e + 1 : e;
+  bits &= ~(uint64_t(1) << 63);
+  return static_cast<int>((bits + (uint64_t(1) << 52)) >> 52) - 1023;
 }
 
 // The per-axis rule LevelRule::axis (ours, not the paper's): anisotropic cells. The cells of an
@@ -269,7 +272,8 @@ __attribute__((always_inline)) inline TetGridBlock axis_tet_block(const double* 
                                                                   const double* inv_cell) {
   const double s0 = (hi[0] - lo[0]) * inv_scaled[0], s1 = (hi[1] - lo[1]) * inv_scaled[1],
                s2 = (hi[2] - lo[2]) * inv_scaled[2];  // extents in scaled cells
-  const double smax = s0 > s1 ? (s0 > s2 ? s0 : s2) : (s1 > s2 ? s1 : s2);
+  double smax = s0 > s1 ? s0 : s1;  // two maxsd (the nested form compiled to compares and blends)
+  smax = smax > s2 ? smax : s2;
   if (!(smax > 0.0)) return TetGridBlock{};  // all four nodes coincide: contains nothing
   int top = ceil_log2_above(smax);
   top = top < kMinLevel ? kMinLevel : (top > kMaxLevel ? kMaxLevel : top);

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
 #include <new>
 #include <set>
 #include <utility>
@@ -665,6 +666,28 @@ TEST(CollisionSpatialHash, QuantizedBoxTestIsConservative) {
   EXPECT_GT(rejected_outside, outside * 8 / 10);  // 7-bit steps reject most points outside
 }
 
+// The tabulated level bit equals its formula for every 13-bit level code, and the branch-free
+// ceil log2 bounds its argument's successor tightly.
+TEST(CollisionSpatialHash, LevelBitTableAndCeilLog2) {
+  for (uint32_t code = 0; code < 8192; ++code) ASSERT_EQ(detail::level_code_bit(code), detail::level_code_bit_reference(code)) << code;
+  for (double x : {0.0, -0.0, 1e-310, 0.25, 0.5, 0.75, 1.0, 1.0000000000000002, 3.0, 4.0, 1e300,
+                   std::numeric_limits<double>::infinity()}) {
+    const int e = ceil_log2_above(x);
+    if (x == 0.0) {
+      EXPECT_EQ(e, -1022);
+      continue;
+    }
+    if (std::isinf(x)) {
+      EXPECT_GT(e, 1023);
+      continue;
+    }
+    EXPECT_GT(std::ldexp(1.0, e), x) << x;              // 2^e > x (bounds even the successor)
+    if (x >= std::numeric_limits<double>::min()) {
+      EXPECT_LE(std::ldexp(1.0, e - 1), x) << x;  // the smallest such (normal x)
+    }
+  }
+}
+
 // The clusters of the two-level culling partition the tets and the query vertices, own each
 // node of a tet once, and their per-frame boxes contain their tets' boxes.
 TEST(CollisionSpatialHash, ClustersPartitionTheMeshAndBoundTheirTets) {
@@ -673,7 +696,24 @@ TEST(CollisionSpatialHash, ClustersPartitionTheMeshAndBoundTheirTets) {
     const Scene scene = collision_scenes::make_named_scene("tube-self-fold");
     SceneOptions options;
     options.cluster_tets = cluster_tets;
+    options.group_clusters = cluster_tets == 7 ? 1 : (cluster_tets == 32 ? 16 : 3);
     const CollisionScene cs = collision_scenes::make_scene(scene, options);
+    // The groups partition the clusters, each group within one object.
+    std::vector<int> group_seen(cs.clusters.size(), 0);
+    int32_t next_member = 0;
+    for (const auto& gr : cs.cluster_groups) {
+      EXPECT_EQ(gr.cluster_begin, next_member);
+      EXPECT_GT(gr.cluster_end, gr.cluster_begin);
+      EXPECT_LE(gr.cluster_end - gr.cluster_begin, options.group_clusters);
+      for (int32_t m = gr.cluster_begin; m < gr.cluster_end; ++m) {
+        const int32_t c = cs.group_clusters[static_cast<size_t>(m)];
+        ++group_seen[static_cast<size_t>(c)];
+        EXPECT_EQ(cs.clusters[static_cast<size_t>(c)].object, cs.clusters[static_cast<size_t>(cs.group_clusters[static_cast<size_t>(gr.cluster_begin)])].object);
+      }
+      next_member = gr.cluster_end;
+    }
+    EXPECT_EQ(next_member, static_cast<int32_t>(cs.clusters.size()));
+    for (int n : group_seen) EXPECT_EQ(n, 1);
     std::vector<int> tet_seen(static_cast<size_t>(cs.ntet), 0), query_seen(static_cast<size_t>(cs.nvertex), 0);
     std::vector<int> owner(static_cast<size_t>(cs.nvertex), -1);
     for (size_t c = 0; c < cs.clusters.size(); ++c) {
@@ -708,17 +748,53 @@ TEST(CollisionSpatialHash, ClustersPartitionTheMeshAndBoundTheirTets) {
     for (int f = 0; f < scene.frames; f += 3) {
       scene.pose(f, x);
       const auto p = pointers(x);
+      // Poison one node (every third frame): the region pass loads the positions, validity included.
+      if (f % 9 == 3) x[0](f % x[0].rows(), 1) = std::numeric_limits<double>::quiet_NaN();
       detect(cs, st, p.data(), Method::adaptive_hash);
       detect(cs, brute, p.data(), Method::brute_force);
       EXPECT_EQ(contact_set(st), contact_set(brute)) << "frame " << f;
-      for (size_t c = 0; c < cs.clusters.size(); ++c) {
-        const auto& cl = cs.clusters[c];
-        const double* b = st.cluster_box.data() + 6 * c;
-        for (int32_t i = cl.tet_begin; i < cl.tet_end; ++i)
-          for (int k = 0; k < 4; ++k) {
-            const double* q = st.positions.data() + 3 * static_cast<size_t>(cs.cluster_tet_nodes[4 * static_cast<size_t>(i) + k]);
-            for (int a = 0; a < 3; ++a) ASSERT_TRUE(b[a] <= q[a] && q[a] <= b[3 + a]);
-          }
+      for (size_t o = 0; o < cs.objects.size(); ++o)
+        for (int32_t v = 0; v < cs.objects[o].nvertex; ++v) {
+          const size_t g = static_cast<size_t>(cs.objects[o].vertex_offset + v);
+          const bool finite = std::isfinite(x[o](v, 0)) && std::isfinite(x[o](v, 1)) && std::isfinite(x[o](v, 2));
+          ASSERT_EQ(st.vertex_valid[g], finite ? 1 : 0) << "vertex " << g;
+          for (int k = 0; k < 3; ++k)
+            if (finite) {
+              ASSERT_EQ(st.positions[3 * g + static_cast<size_t>(k)], x[o](v, k));
+            }
+        }
+      // Group boxes hold their clusters' tets and owned nodes; the tet box of each cluster
+      // found near the region (the only ones written this frame) holds its tets.
+      if (!st.roi_active) continue;
+      std::vector<char> active(cs.clusters.size(), 0);
+      for (int32_t i = 0; i < st.nactive; ++i) active[static_cast<size_t>(st.active_clusters[static_cast<size_t>(i)])] = 1;
+      auto inside = [&](const double* b, int32_t v) {
+        const double* q = st.positions.data() + 3 * static_cast<size_t>(v);
+        for (int a = 0; a < 3; ++a)
+          if (!(b[a] <= q[a] && q[a] <= b[3 + a])) return false;
+        return true;
+      };
+      for (size_t g = 0; g < cs.cluster_groups.size(); ++g) {
+        const auto& gr = cs.cluster_groups[g];
+        const double* gb = st.group_box.data() + 6 * g;
+        for (int32_t m = gr.cluster_begin; m < gr.cluster_end; ++m) {
+          const int32_t c = cs.group_clusters[static_cast<size_t>(m)];
+          const auto& cl = cs.clusters[static_cast<size_t>(c)];
+          const double* b = st.cluster_box.data() + 6 * static_cast<size_t>(c);
+          for (int32_t i = cl.tet_begin; i < cl.tet_end; ++i)
+            for (int k = 0; k < 4; ++k) {
+              const int32_t v = cs.cluster_tet_nodes[4 * static_cast<size_t>(i) + k];
+              if (!st.vertex_valid[static_cast<size_t>(v)]) continue;
+              ASSERT_TRUE(inside(gb, v)) << "group " << g;
+              if (active[static_cast<size_t>(c)]) {
+                ASSERT_TRUE(inside(b, v)) << "cluster " << c;
+              }
+            }
+          for (int32_t i = cl.node_begin; i < cl.node_end; ++i)
+            if (st.vertex_valid[static_cast<size_t>(cs.cluster_nodes[static_cast<size_t>(i)])]) {
+              ASSERT_TRUE(inside(gb, cs.cluster_nodes[static_cast<size_t>(i)])) << "group " << g;
+            }
+        }
       }
     }
   }
@@ -769,6 +845,48 @@ TEST(CollisionSpatialHash, PackedNodeMinMaxMatchesPortable) {
   }
 }
 
+// With the region of interest the positions are loaded by the region pass: every node, those
+// owned by no cluster (in no tet, not queried) included, with its validity.
+TEST(CollisionSpatialHash, RegionPassLoadsEveryPosition) {
+  CollisionObjectDesc a, b;
+  a.name = "a";
+  a.nvertex = 5;  // a tet and a loose node
+  a.tets.resize(1, 4);
+  a.tets << 0, 1, 2, 3;
+  a.query = QueryVertices::boundary;  // the loose node is neither in a tet nor queried
+  b.name = "b";
+  b.nvertex = 4;
+  b.tets = a.tets;
+  const CollisionScene cs = make_collision_scene({a, b}, {{0, 1}});
+  ASSERT_EQ(cs.unowned_nodes.size(), 1u);
+  EXPECT_EQ(cs.unowned_nodes[0], 4);
+  MatrixX3d xa(5, 3), xb(4, 3);
+  xa << 0, 0, 0, 2, 0, 0, 0, 2, 0, 0, 0, 2, 7, 7, 7;
+  xb << 0.2, 0.2, 0.2, 3, 0.1, 0.1, 0.1, 3, 0.1, 0.1, 0.1, 3;
+  CollisionState st = make_collision_state(cs, {xa.data(), xb.data()});
+  CollisionState brute = make_collision_state(cs, {xa.data(), xb.data()});
+  for (int round = 0; round < 3; ++round) {
+    if (round == 1) xa(4, 0) = std::numeric_limits<double>::quiet_NaN();
+    if (round == 2) xb(1, 2) = std::numeric_limits<double>::infinity();
+    detect(cs, st, {xa.data(), xb.data()}, Method::adaptive_hash);
+    detect(cs, brute, {xa.data(), xb.data()}, Method::brute_force);
+    EXPECT_EQ(contact_set(st), contact_set(brute)) << "round " << round;
+    EXPECT_GT(st.ncontact, 0) << "round " << round;
+    EXPECT_TRUE(st.roi_active);  // the region pass did the loading
+    auto coord = [&](int v, int k) { return v < 5 ? xa(v, k) : xb(v - 5, k); };
+    for (int v = 0; v < 9; ++v) {
+      const bool finite = std::isfinite(coord(v, 0)) && std::isfinite(coord(v, 1)) && std::isfinite(coord(v, 2));
+      EXPECT_EQ(st.vertex_valid[static_cast<size_t>(v)], finite ? 1 : 0) << "round " << round << " vertex " << v;
+      for (int k = 0; k < 3; ++k) {
+        const double want = coord(v, k);
+        if (std::isfinite(want)) {
+          EXPECT_EQ(st.positions[3 * static_cast<size_t>(v) + static_cast<size_t>(k)], want);
+        }
+      }
+    }
+  }
+}
+
 TEST(CollisionSpatialHash, BadSceneInputIsRejected) {
   CollisionObjectDesc d;
   d.name = "broken";
@@ -785,6 +903,16 @@ TEST(CollisionSpatialHash, BadSceneInputIsRejected) {
   d.nvertex = 4;
   EXPECT_THROW(make_collision_scene({d}, {{0, 1}}), InputError);
   EXPECT_NO_THROW(make_collision_scene({d}, {{0, 0}}));
+  for (int bad : {0, -3}) {
+    SceneOptions options;
+    options.group_clusters = bad;
+    try {
+      make_collision_scene({d}, {{0, 0}}, options, "test.vpkg");
+      FAIL() << "expected InputError";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("group_clusters must be positive"), std::string::npos) << e.what();
+    }
+  }
 }
 
 }  // namespace
