@@ -32,6 +32,7 @@
 #include <cstring>
 #include <vector>
 
+#include "runtime/avx2_clone.h"
 #include "runtime/deformable_centerline.h"
 #include "runtime/kernels/angular_spring.h"
 #include "runtime/kernels/profile_ldlt.h"
@@ -82,14 +83,8 @@ int32_t build_pattern(const CenterlineModel& model, const double* node_inv_mass,
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
 
-// The solve with the factor below also gets an AVX2 clone chosen at load time (GCC/Clang
-// function multi-versioning, x86-64 ELF only), as the reconstruction's loops do. No FMA in it
-// (the target is avx2 alone), so both clones perform the same IEEE operations: the same bits.
-#if defined(__x86_64__) && defined(__ELF__) && (defined(__GNUC__) || defined(__clang__))
-#define VESSEL_AVX2_CLONE __attribute__((target_clones("avx2", "default")))
-#else
-#define VESSEL_AVX2_CLONE
-#endif
+// The solve with the factor below also gets an AVX2 clone (runtime/avx2_clone.h), as the
+// reconstruction's loops do: the same bits as the SSE2 one.
 
 #if defined(__GNUC__) || defined(__clang__)
 // kernels::block_profile_ldlt_solve with the three components of a block row as the lanes of one

@@ -6,18 +6,12 @@
 #include <cstring>
 
 #include "common/spoke_geometry.h"
+#include "runtime/avx2_clone.h"
 #include "runtime/deformable_centerline.h"
 #include "runtime/kernels/spoke_reconstruction.h"
 
-// The two flat loops below (spoke ends, crossing candidates) also get an AVX2 clone, chosen at
-// load time (GCC/Clang function multi-versioning, x86-64 ELF only): 4 doubles per instruction
-// instead of SSE2's 2. No FMA in that clone (the target is avx2 alone), so both clones perform
-// the same IEEE operations and give the same bits on every machine.
-#if defined(__x86_64__) && defined(__ELF__) && (defined(__GNUC__) || defined(__clang__))
-#define VESSEL_AVX2_CLONE __attribute__((target_clones("avx2", "default")))
-#else
-#define VESSEL_AVX2_CLONE
-#endif
+// The two flat loops below (spoke ends, crossing candidates) also get an AVX2 clone
+// (runtime/avx2_clone.h): the same bits as the SSE2 one.
 #if defined(__GNUC__) || defined(__clang__)
 #define VESSEL_ALWAYS_INLINE inline __attribute__((always_inline))
 #else
