@@ -382,7 +382,15 @@ void assemble_stiffness(const CenterlineModel& model, CenterlineState& state) {
     block[4] += model.return_stiffness[a];
     block[8] += model.return_stiffness[a];
   }
-  state.factor_position = state.position;
+  double* reference = state.factor_spring_vector.data();  // row-major
+  auto keep_vector = [&](int32_t row, int32_t i, int32_t j) {
+    for (int q = 0; q < 3; ++q) reference[3 * row + q] = x[3 * i + q] - x[3 * j + q];
+  };
+  for (int32_t s = 0; s < model.nspring; ++s) keep_vector(s, ends[2 * s], ends[2 * s + 1]);
+  if (state.dal_active) {
+    const int32_t* dal = state.dal_spring_nodes.data();
+    for (int32_t s = 0; s < state.ndal_spring; ++s) keep_vector(model.nspring + s, dal[2 * s], dal[2 * s + 1]);
+  }
 }
 
 // The factor of M (1 + h' d) + h'² K into state.solver_envelope.
@@ -447,23 +455,21 @@ void update_refresh_tolerances(const CenterlineModel& model, CenterlineState& st
 
 bool jacobian_is_stale(const CenterlineModel& model, const CenterlineState& state) {
   const double* x = state.position.data();
-  const double* xf = state.factor_position.data();
+  const double* reference = state.factor_spring_vector.data();
   const double* tol2 = state.refresh_tolerance2.data();
-  auto moved = [&](int32_t i, int32_t j, double tolerance2) {
-    double d2 = 0;
-    for (int q = 0; q < 3; ++q) {
-      const double d = (x[3 * i + q] - x[3 * j + q]) - (xf[3 * i + q] - xf[3 * j + q]);
-      d2 += d * d;
-    }
-    return !(d2 <= tolerance2);  // NaN counts as moved
+  auto moved = [&](int32_t row, int32_t i, int32_t j) {
+    const double* r = reference + 3 * row;
+    const double d0 = (x[3 * i] - x[3 * j]) - r[0], d1 = (x[3 * i + 1] - x[3 * j + 1]) - r[1],
+                 d2 = (x[3 * i + 2] - x[3 * j + 2]) - r[2];
+    return !(d0 * d0 + d1 * d1 + d2 * d2 <= tol2[row]);  // NaN counts as moved
   };
   const int32_t* ends = model.spring_atoms.data();
   for (int32_t s = 0; s < model.nspring; ++s)
-    if (moved(ends[2 * s], ends[2 * s + 1], tol2[s])) return true;
+    if (moved(s, ends[2 * s], ends[2 * s + 1])) return true;
   if (state.dal_active) {
     const int32_t* dal = state.dal_spring_nodes.data();
     for (int32_t s = 0; s < state.ndal_spring; ++s)
-      if (moved(dal[2 * s], dal[2 * s + 1], tol2[model.nspring + s])) return true;
+      if (moved(model.nspring + s, dal[2 * s], dal[2 * s + 1])) return true;
   }
   return false;
 }

@@ -622,7 +622,7 @@ CenterlineState make_centerline_state(const CenterlineModel& model) {
   s.node_mass.setZero(nnode);
   s.refresh_tolerance2.setZero(model.nspring + model.ndal_spring_capacity);
   s.bdf2_shift.setZero(nnode, 3);
-  s.factor_position.setZero(nnode, 3);
+  s.factor_spring_vector.setZero(model.nspring + model.ndal_spring_capacity, 3);
   s.previous_position.setZero(nnode, 3);
   s.previous_velocity.setZero(nnode, 3);
   s.stepped_position.setZero(nnode, 3);

@@ -278,9 +278,11 @@ struct CenterlineState {
   VectorXd refresh_tolerance2;
   double refresh_tolerance_h = 0;
   MatrixX3d bdf2_shift;       // scratch: w = (x − x₋)/3 of the step, mm (natom + nvirtual_capacity) x 3
-  MatrixX3d factor_position;  // node positions K was assembled at, mm (natom + nvirtual_capacity) x 3
+  // x_i − x_j of each spring, then each DAL spring, when K was assembled (the stale test's
+  // reference), mm ((nspring + ndal_spring_capacity) x 3)
+  MatrixX3d factor_spring_vector;
   double factor_h = 0;        // h' of the factor M (1 + h' d) + h'² K (h, or 2h/3 for BDF2), s
-  bool factor_valid = false;  // solver_envelope holds the factor of K at factor_position and factor_h
+  bool factor_valid = false;  // solver_envelope holds the factor of K at factor_spring_vector and factor_h
   MatrixX3d previous_position;  // x_{n-1} for BDF2, mm (natom + nvirtual_capacity) x 3
   MatrixX3d previous_velocity;  // v_{n-1}, mm/s (same)
   MatrixX3d stepped_position;   // x_n as the last implicit step left it (anything else restarts BDF2) (same)
