@@ -4,6 +4,9 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#if defined(__x86_64__)
+#include <emmintrin.h>
+#endif
 
 #include "common/spoke_geometry.h"
 #include "runtime/avx2_clone.h"
@@ -31,53 +34,77 @@ inline void set_row(MatrixX3d& m, Eigen::Index i, const Vec3& v) {
   m(i, 0) = v[0]; m(i, 1) = v[1]; m(i, 2) = v[2];
 }
 
-// One axis's frame for the advanced reconstruction: hub B, tangent frame (t, tn, tb) and the bend
-// (kn, kb, bend = pi − theta_i) of kernels::angular_room.
+// One axis's frame for the advanced reconstruction: hub B, tangent frame (t, tn, tb) and the
+// change of the bend vector since rest (dkn, dkb) = bend (kn, kb) − bend0 (kn0, kb0) in the
+// tangent frame (kernels::angular_room: room(φ) − room0(φ) = −(cos φ dkn + sin φ dkb)).
 struct AxisFrame {
   double hub[3], t[3], tn[3], tb[3];
-  double kn, kb, bend;
+  double dkn, dkb;
 };
 
-// kernels::spoke_advanced_small_change for a run of n spokes of one axis, written as one loop
-// over flat arrays (restrict: nothing aliases) so that it vectorises: the same operations in the
-// same order as the kernel applied to B + coef_n tn + coef_b tb + coef_t t, so the result is
-// the same to the last bit. small[i] = 1.0 where the formula holds (|delta| < 0.1 and
-// |beta0 ratio| <= pi/2), else 0.0 (the caller then uses the full kernel).
-// kKnownSmall: the caller has shown (axis_is_small_change) that the formula holds for every
-// spoke of the run: no tests and no flags (small is not written), and n is a multiple of 4 (the caller
-// rounds the run up into the next axis's spokes, whose own run overwrites them afterwards), so
-// there is no scalar remainder loop (an axis has ~31 spokes: 3 of them went through it).
-// (The body is a template inlined into two plain clone-versioned functions below: clang does not
+// The small-change rotation's Taylor coefficients (kernels::sincos_small).
+using kernels::kSmallSin3, kernels::kSmallSin5, kernels::kSmallSin7;
+using kernels::kSmallCos2, kernels::kSmallCos4, kernels::kSmallCos6;
+
+// The small-change form of kernels::spoke_advanced for a run of n spokes of one axis, written as
+// one loop over flat arrays (restrict: nothing aliases) so that it vectorises:
+//   δ = β − β0 = β0 (room/room0 − 1) = −(β0/room0) (cos φ dkn + sin φ dkb)
+// (exact algebra on kernels::angular_room, with no π − ... cancellation), sin δ and cos δ by
+// the kernel's Taylor polynomials in Horner form, then (cos β, sin β) r = (cos β0, sin β0) r
+// rotated by δ, C = B + radial (cos φ tn + sin φ tb) + r sin β t. 27 multiplications per
+// spoke (32 in the form before session 9, which differed from this one by round-off only).
+// small[i] = 1.0 where the formula holds (|δ| < 0.1 and |β0 + δ| <= π/2), else 0.0 (the caller
+// then uses the full kernel).
+// kRun: which form.
+//  - flagged: the flags are written (the general case);
+//  - known_small: the caller has shown (axis_is_small_change) that the formula holds for every
+//    spoke of the run: no tests and no flags (small is not written), and n is a multiple of 4
+//    (the caller rounds the run up into the next axis's spokes, whose own run overwrites them
+//    afterwards), so there is no scalar remainder loop (an axis has ~31 spokes: 3 of them went
+//    through it);
+//  - tiny: as known_small, and every |δ| of the axis is below 1e-9 (bound in axis_spoke_run): then
+//    the polynomials give sin δ = δ and cos δ = 1 exactly (δ²/2 < 5e-19 is below half an ulp of 1,
+//    δ³/6 below half an ulp of δ), so the run skips them with the same bits (17 multiplications
+//    per spoke). Rings normal to the centerline (the artificial vessel: β0 = 0 up to round-off on
+//    34 of its 36 axes) take this form.
+// (The body is a template inlined into plain clone-versioned functions below: clang does not
 // multiversion function templates.)
-template <bool kKnownSmall>
+enum class SpokeRun { flagged, known_small, tiny };
+
+template <SpokeRun kRun>
 VESSEL_ALWAYS_INLINE void small_change_run_body(int32_t n, const AxisFrame& f, const double* __restrict cos_phi,
                                                 const double* __restrict sin_phi, const double* __restrict inv_room0,
                                                 const double* __restrict beta0, const double* __restrict rc0,
                                                 const double* __restrict rs0, double* __restrict end_x,
                                                 double* __restrict end_y, double* __restrict end_z,
                                                 double* __restrict small) {
-  constexpr double i6 = 1.0 / 6, i20 = 1.0 / 20, i42 = 1.0 / 42, i12 = 1.0 / 12, i30 = 1.0 / 30;
-  const double kn = f.kn, kb = f.kb, bend = f.bend;
+  const double dkn = f.dkn, dkb = f.dkb;
   const double bx = f.hub[0], by = f.hub[1], bz = f.hub[2];
   const double tx = f.t[0], ty = f.t[1], tz = f.t[2];
   const double nx = f.tn[0], ny = f.tn[1], nz = f.tn[2];
   const double mx = f.tb[0], my = f.tb[1], mz = f.tb[2];
-  if constexpr (kKnownSmall) n &= ~int32_t(3);
+  if constexpr (kRun != SpokeRun::flagged) n &= ~int32_t(3);
   for (int32_t i = 0; i < n; ++i) {
-    const double ratio = (kernels::kSpokePi - bend * (cos_phi[i] * kn + sin_phi[i] * kb)) * inv_room0[i];
-    const double delta = beta0[i] * (ratio - 1.0);
-    const double d2 = delta * delta;
-    const double sd = delta * (1.0 - d2 * i6 * (1.0 - d2 * i20 * (1.0 - d2 * i42)));
-    const double cd = 1.0 - 0.5 * d2 * (1.0 - d2 * i12 * (1.0 - d2 * i30));
-    const double radial = rc0[i] * cd - rs0[i] * sd;
+    const double delta = -(beta0[i] * inv_room0[i]) * (cos_phi[i] * dkn + sin_phi[i] * dkb);  // kernels::spoke_elevation_change
+    double radial, ct;
+    if constexpr (kRun == SpokeRun::tiny) {
+      radial = rc0[i] - rs0[i] * delta;  // rc0 cos δ − rs0 sin δ with (sin δ, cos δ) = (δ, 1)
+      ct = rs0[i] + rc0[i] * delta;
+    } else {
+      // kernels::sincos_small, written out (the vectoriser is given the loop body whole)
+      const double d2 = delta * delta;
+      const double sd = delta + (delta * d2) * (kSmallSin3 + d2 * (kSmallSin5 + d2 * kSmallSin7));
+      const double cd = 1.0 + d2 * (kSmallCos2 + d2 * (kSmallCos4 + d2 * kSmallCos6));
+      radial = rc0[i] * cd - rs0[i] * sd;
+      ct = rs0[i] * cd + rc0[i] * sd;
+    }
     const double cn = radial * cos_phi[i];
     const double cb = radial * sin_phi[i];
-    const double ct = rs0[i] * cd + rc0[i] * sd;
     end_x[i] = bx + cn * nx + cb * mx + ct * tx;
     end_y[i] = by + cn * ny + cb * my + ct * ty;
     end_z[i] = bz + cn * nz + cb * mz + ct * tz;
-    if constexpr (!kKnownSmall)
-      small[i] = (std::abs(delta) < 0.1 ? 1.0 : 0.0) * (std::abs(beta0[i] * ratio) <= 0.5 * kernels::kSpokePi ? 1.0 : 0.0);
+    if constexpr (kRun == SpokeRun::flagged)
+      small[i] = (std::abs(delta) < 0.1 ? 1.0 : 0.0) * (std::abs(beta0[i] + delta) <= 0.5 * kernels::kSpokePi ? 1.0 : 0.0);
   }
 }
 
@@ -87,7 +114,8 @@ VESSEL_AVX2_CLONE void advanced_small_change_run(int32_t n, const AxisFrame& f, 
                                                 const double* __restrict rs0, double* __restrict end_x,
                                                 double* __restrict end_y, double* __restrict end_z,
                                                 double* __restrict small) {
-  small_change_run_body<false>(n, f, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y, end_z, small);
+  small_change_run_body<SpokeRun::flagged>(n, f, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y, end_z,
+                                           small);
 }
 
 VESSEL_AVX2_CLONE void advanced_small_change_run_known_small(
@@ -95,7 +123,17 @@ VESSEL_AVX2_CLONE void advanced_small_change_run_known_small(
     const double* __restrict inv_room0, const double* __restrict beta0, const double* __restrict rc0,
     const double* __restrict rs0, double* __restrict end_x, double* __restrict end_y, double* __restrict end_z,
     double* __restrict small) {
-  small_change_run_body<true>(n, f, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y, end_z, small);
+  small_change_run_body<SpokeRun::known_small>(n, f, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y,
+                                               end_z, small);
+}
+
+VESSEL_AVX2_CLONE void advanced_tiny_change_run(
+    int32_t n, const AxisFrame& f, const double* __restrict cos_phi, const double* __restrict sin_phi,
+    const double* __restrict inv_room0, const double* __restrict beta0, const double* __restrict rc0,
+    const double* __restrict rs0, double* __restrict end_x, double* __restrict end_y, double* __restrict end_z,
+    double* __restrict small) {
+  small_change_run_body<SpokeRun::tiny>(n, f, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y, end_z,
+                                        small);
 }
 
 // Does the small-change formula hold for every spoke of axis g (advanced_small_change_run's
@@ -108,15 +146,18 @@ inline bool axis_is_small_change(const CenterlineModel& model, const CenterlineS
          ratio * (kernels::kSpokePi + std::abs(state.axis_k(g, 2))) <= 0.5 * kernels::kSpokePi * (1.0 - 1e-9);
 }
 
-// Column 0 of state.axis_scratch (free after update_spoke_axes): |bend k − bend0 k0| of each
+// Columns 0-2 of state.axis_scratch (free after update_spoke_axes): |bend k − bend0 k0| of each
 // axis, the change of its bend vector since rest in its tangent frame, which bounds the change
-// of every spoke's angular room (axis_is_small_change, no_crossing_possible_impl).
+// of every spoke's angular room (axis_is_small_change, no_crossing_possible_impl), and the
+// change's two components (dkn, dkb), from which the spoke runs compute each spoke's δ.
 void axis_bend_changes(const CenterlineModel& model, CenterlineState& state) {
   for (int32_t g = 0; g < model.naxis; ++g) {
     const double bend = state.axis_k(g, 2);
     const double dn = bend * state.axis_k(g, 0) - model.axis_crossing_bound(g, 4);
     const double db = bend * state.axis_k(g, 1) - model.axis_crossing_bound(g, 5);
     state.axis_scratch(g, 0) = std::sqrt(dn * dn + db * db);
+    state.axis_scratch(g, 1) = dn;
+    state.axis_scratch(g, 2) = db;
   }
 }
 
@@ -252,15 +293,13 @@ void update_spoke_axes_reference(const CenterlineModel& model, CenterlineState& 
   }
 }
 
-void update_spoke_axes(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism) {
-  // Exactly at rest (reset, snap to rest): the Eigen form, so that a resting centerline's frames
-  // keep their bits (see update_atom_frames_reference). 3 natom compares, exit at the first moved atom.
-  if (centerline_exactly_at_rest(model, state)) {
-    update_spoke_axes_reference(model, state, mechanism);
-    return;
-  }
+namespace {
+
+// update_spoke_axes's axes [first, last) in plain doubles (session 7's form), the atom frames
+// already updated. The lanes below do the same operations, so both give the same bits.
+void update_spoke_axes_plain(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism,
+                             int32_t first, int32_t last) {
   using kernels::Quat4;
-  update_atom_frames(model, state);
   // Spoke axes: turn with the hub's frame, then by the smallest rotation onto the axis's own
   // current direction (u for the basic mechanism, the bisector tangent for the advanced one).
   // Plain doubles and the kernels' Quat4 helpers (no Eigen temporaries), in two passes over the
@@ -273,7 +312,7 @@ void update_spoke_axes(const CenterlineModel& model, CenterlineState& state, Rec
   const bool basic = mechanism == Reconstruction::basic;
   // Pass 1: u = unit(A − B); advanced: v = unit(D − B) (else −u), t = unit(v − u) (else qa t0),
   // k = u + v, |k|, |v − u| and qa t0 into the scratch row (q t0 x3, k x3, |k|, |v − u|).
-  for (int32_t g = 0; g < model.naxis; ++g) {
+  for (int32_t g = first; g < last; ++g) {
     const int32_t hb = model.axis_atoms(g, 0), ha = model.axis_atoms(g, 1), hd = model.axis_atoms(g, 2);
     const double* b = x + 3 * hb;
     double a[3], d[3];
@@ -302,7 +341,7 @@ void update_spoke_axes(const CenterlineModel& model, CenterlineState& state, Rec
   }
   // Pass 2: the axis frame qg = T(qa t0 → t) qa (basic: T(qa u0 → u) qa), its rotation matrix,
   // tn = qg tn0 and the bend (kn, kb, π − θ_i).
-  for (int32_t g = 0; g < model.naxis; ++g) {
+  for (int32_t g = first; g < last; ++g) {
     const int32_t hb = model.axis_atoms(g, 0);
     const Quat4 qa{rotation[4 * hb], rotation[4 * hb + 1], rotation[4 * hb + 2], rotation[4 * hb + 3]};
     Quat4 qg;
@@ -336,6 +375,194 @@ void update_spoke_axes(const CenterlineModel& model, CenterlineState& state, Rec
     }
     kernels::quat_matrix(qg, &state.axis_rotation(g, 0));
   }
+}
+
+}  // namespace
+
+#if defined(__GNUC__) || defined(__clang__)
+#define VESSEL_AXIS_LANES 1
+
+namespace {
+
+// Four axes at a time for the advanced mechanism (session 9): the axes are independent, so each
+// of the plain form's operations is done on four axes at once, as a lane of a 4-double GCC/Clang
+// vector (two SSE2 registers in the default clone, one AVX register in the AVX2 clone; no FMA).
+// Each lane does the plain form's IEEE operations in its order (and the square roots are the
+// correctly rounded sqrtpd), so the frames are update_spoke_axes_plain's bit for bit, all but the
+// bend angle, which comes from a rational atan instead of libm's atan2 (within ~1 ulp; test
+// MMReconstruction.AxisLanesAreThePlainAxes). Rare cases take the plain form for their
+// axis: a subsection or the tangent shorter than 1e-12 (or NaN), the turn onto t a half-turn.
+typedef double AxisLanes __attribute__((vector_size(32)));
+typedef long long AxisMask __attribute__((vector_size(32)));
+
+// (Results through references: a 32-byte vector returned by value changes the ABI between the
+// clones, -Wpsabi.)
+VESSEL_ALWAYS_INLINE void lanes_sqrt(const AxisLanes& v, AxisLanes& out) {
+#if defined(__x86_64__)
+  // sqrtpd on each half (std::sqrt would not vectorise: errno).
+  const __m128d lo = _mm_sqrt_pd(_mm_set_pd(v[1], v[0])), hi = _mm_sqrt_pd(_mm_set_pd(v[3], v[2]));
+  out = AxisLanes{lo[0], lo[1], hi[0], hi[1]};
+#else
+  out = AxisLanes{std::sqrt(v[0]), std::sqrt(v[1]), std::sqrt(v[2]), std::sqrt(v[3])};
+#endif
+}
+
+struct LaneQuat {
+  AxisLanes x, y, z, w;
+};
+
+// kernels::quat_rotate, kernels::quat_mul and kernels::quat_matrix on lanes: the same expressions.
+VESSEL_ALWAYS_INLINE void lanes_rotate(const LaneQuat& q, const AxisLanes* v, AxisLanes* out) {
+  const AxisLanes cx = 2.0 * (q.y * v[2] - q.z * v[1]), cy = 2.0 * (q.z * v[0] - q.x * v[2]),
+                  cz = 2.0 * (q.x * v[1] - q.y * v[0]);
+  out[0] = v[0] + q.w * cx + (q.y * cz - q.z * cy);
+  out[1] = v[1] + q.w * cy + (q.z * cx - q.x * cz);
+  out[2] = v[2] + q.w * cz + (q.x * cy - q.y * cx);
+}
+
+VESSEL_ALWAYS_INLINE LaneQuat lanes_mul(const LaneQuat& a, const LaneQuat& b) {
+  return {a.w * b.x + b.w * a.x + (a.y * b.z - a.z * b.y), a.w * b.y + b.w * a.y + (a.z * b.x - a.x * b.z),
+          a.w * b.z + b.w * a.z + (a.x * b.y - a.y * b.x), a.w * b.w - (a.x * b.x + a.y * b.y + a.z * b.z)};
+}
+
+VESSEL_ALWAYS_INLINE void lanes_matrix(const LaneQuat& q, AxisLanes* r) {
+  const AxisLanes tx = 2.0 * q.x, ty = 2.0 * q.y, tz = 2.0 * q.z;
+  const AxisLanes twx = tx * q.w, twy = ty * q.w, twz = tz * q.w;
+  const AxisLanes txx = tx * q.x, txy = ty * q.x, txz = tz * q.x;
+  const AxisLanes tyy = ty * q.y, tyz = tz * q.y, tzz = tz * q.z;
+  r[0] = 1.0 - (tyy + tzz), r[1] = txy - twz, r[2] = txz + twy;
+  r[3] = txy + twz, r[4] = 1.0 - (txx + tzz), r[5] = tyz - twx;
+  r[6] = txz - twy, r[7] = tyz + twx, r[8] = 1.0 - (txx + tyy);
+}
+
+// Every axis of the advanced mechanism, four at a time (the last group repeats its last axis in
+// the unused lanes); atom frames already updated.
+VESSEL_AVX2_CLONE void advanced_axes_lanes(const CenterlineModel& model, CenterlineState& state) {
+  const double* x = state.position.data();              // row-major (n x 3)
+  const double* rotation = state.atom_rotation.data();  // row-major (natom x 4)
+  const double* rest_t = model.axis_rest_t.data();      // row-major (naxis x 3)
+  const double* rest_tn = model.axis_rest_tn.data();    // row-major (naxis x 3)
+  for (int32_t first = 0; first < model.naxis; first += 4) {
+    const int32_t count = std::min<int32_t>(4, model.naxis - first);
+    // Gather: the subsections A − B and D − B (mirrored neighbours as in the plain form), the
+    // hub's frame qa and the rest tangent frame.
+    AxisLanes ab[3], db[3], t0[3], tn0[3];
+    LaneQuat qa;
+    for (int l = 0; l < 4; ++l) {
+      const int32_t g = first + std::min(l, count - 1);
+      const int32_t hb = model.axis_atoms(g, 0), ha = model.axis_atoms(g, 1), hd = model.axis_atoms(g, 2);
+      const double* b = x + 3 * hb;
+      double a[3], d[3];
+      for (int c = 0; c < 3; ++c) a[c] = ha >= 0 ? x[3 * ha + c] : 2.0 * b[c] - (hd >= 0 ? x[3 * hd + c] : b[c]);
+      for (int c = 0; c < 3; ++c) d[c] = hd >= 0 ? x[3 * hd + c] : 2.0 * b[c] - a[c];
+      for (int c = 0; c < 3; ++c) {
+        ab[c][l] = a[c] - b[c];
+        db[c][l] = d[c] - b[c];
+        t0[c][l] = rest_t[3 * g + c];
+        tn0[c][l] = rest_tn[3 * g + c];
+      }
+      const double* q = rotation + 4 * hb;
+      qa.x[l] = q[0], qa.y[l] = q[1], qa.z[l] = q[2], qa.w[l] = q[3];
+    }
+    // u = unit(A − B), v = unit(D − B), t = unit(v − u), k = u + v (update_spoke_axes_plain's
+    // pass 1 without its fallbacks: a lane that would take one is redone by the plain form).
+    AxisLanes ab_length;
+    lanes_sqrt(ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2], ab_length);
+    const AxisLanes ab_inv = 1.0 / ab_length;
+    const AxisLanes u[3] = {ab[0] * ab_inv, ab[1] * ab_inv, ab[2] * ab_inv};
+    AxisLanes db_length;
+    lanes_sqrt(db[0] * db[0] + db[1] * db[1] + db[2] * db[2], db_length);
+    const AxisLanes db_inv = 1.0 / db_length;
+    const AxisLanes v[3] = {db[0] * db_inv, db[1] * db_inv, db[2] * db_inv};
+    AxisLanes qt0[3];
+    lanes_rotate(qa, t0, qt0);
+    const AxisLanes w[3] = {v[0] - u[0], v[1] - u[1], v[2] - u[2]};
+    AxisLanes w_length;
+    lanes_sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2], w_length);
+    const AxisLanes w_inv = 1.0 / w_length;
+    const AxisLanes t[3] = {w[0] * w_inv, w[1] * w_inv, w[2] * w_inv};
+    const AxisLanes k[3] = {u[0] + v[0], u[1] + v[1], u[2] + v[2]};
+    AxisLanes k_length;
+    lanes_sqrt(k[0] * k[0] + k[1] * k[1] + k[2] * k[2], k_length);
+    // Pass 2: qg = T(qa t0 → t) qa (kernels::smallest_rotation_q), tn = qg tn0, tb = t x tn and
+    // the bend direction (k·tn, k·tb)/|k| (zero where |k| <= 1e-12).
+    const AxisLanes cosine = qt0[0] * t[0] + qt0[1] * t[1] + qt0[2] * t[2];
+    const AxisLanes sx = qt0[1] * t[2] - qt0[2] * t[1], sy = qt0[2] * t[0] - qt0[0] * t[2],
+                    sz = qt0[0] * t[1] - qt0[1] * t[0];
+    const AxisLanes s2 = sx * sx + sy * sy + sz * sz;
+    const AxisLanes sw = 1.0 + cosine;
+    AxisLanes s_root;
+    lanes_sqrt(sw * sw + s2, s_root);
+    const AxisLanes s_inv = 1.0 / s_root;
+    const LaneQuat qg = lanes_mul(LaneQuat{sx * s_inv, sy * s_inv, sz * s_inv, sw * s_inv}, qa);
+    AxisLanes tn[3];
+    lanes_rotate(qg, tn0, tn);
+    const AxisLanes tb[3] = {t[1] * tn[2] - t[2] * tn[1], t[2] * tn[0] - t[0] * tn[2], t[0] * tn[1] - t[1] * tn[0]};
+    const AxisMask bent = k_length > 1e-12;
+    const AxisLanes k_inv = 1.0 / k_length;
+    const AxisLanes kn = (AxisLanes)((AxisMask)((k[0] * tn[0] + k[1] * tn[1] + k[2] * tn[2]) * k_inv) & bent);
+    const AxisLanes kb = (AxisLanes)((AxisMask)((k[0] * tb[0] + k[1] * tb[1] + k[2] * tb[2]) * k_inv) & bent);
+    // The bend π − θ_i = 2 atan(|k| / |v − u|) (|k| = 2 sin(bend/2), |v − u| = 2 cos(bend/2)), by
+    // kernels::atan_rational where |k| <= 0.66 |v − u| (bends up to 66°: every axis of both
+    // vessels; the plain form's std::atan2 otherwise), within ~1 ulp of 2 atan2(|k|, |v − u|).
+    const AxisLanes half_tan = k_length / w_length;
+    AxisLanes half_bend;
+    kernels::atan_rational(half_tan, half_bend);
+    AxisLanes r[9];
+    lanes_matrix(qg, r);
+    const AxisMask plain = ~((ab_length > 1e-12) & (db_length > 1e-12) & (w_length > 1e-12)) |
+                           ((cosine < 0.0) & (s2 < 1e-24));
+    // Scatter.
+    for (int l = 0; l < count; ++l) {
+      const int32_t g = first + l;
+      if (plain[l] != 0) {
+        update_spoke_axes_plain(model, state, Reconstruction::advanced, g, g + 1);
+        continue;
+      }
+      double* ug = &state.axis_u(g, 0);
+      double* tg = &state.axis_t(g, 0);
+      double* ng = &state.axis_tn(g, 0);
+      for (int c = 0; c < 3; ++c) ug[c] = u[c][l], tg[c] = t[c][l], ng[c] = tn[c][l];
+      double* kg = &state.axis_k(g, 0);
+      kg[0] = kn[l], kg[1] = kb[l];
+      kg[2] = !(k_length[l] > 1e-12)   ? 0.0
+              : half_tan[l] <= 0.66 ? 2.0 * half_bend[l]
+                                    : 2.0 * std::atan2(k_length[l], w_length[l]);
+      double* rg = &state.axis_rotation(g, 0);
+      for (int c = 0; c < 9; ++c) rg[c] = r[c][l];
+    }
+  }
+}
+
+}  // namespace
+#else
+#define VESSEL_AXIS_LANES 0
+#endif
+
+void update_spoke_axes_plain(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism) {
+  if (centerline_exactly_at_rest(model, state)) {
+    update_spoke_axes_reference(model, state, mechanism);
+    return;
+  }
+  update_atom_frames(model, state);
+  update_spoke_axes_plain(model, state, mechanism, 0, model.naxis);
+}
+
+void update_spoke_axes(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism) {
+  // Exactly at rest (reset, snap to rest): the Eigen form, so that a resting centerline's frames
+  // keep their bits (see update_atom_frames_reference). 3 natom compares, exit at the first moved atom.
+  if (centerline_exactly_at_rest(model, state)) {
+    update_spoke_axes_reference(model, state, mechanism);
+    return;
+  }
+  update_atom_frames(model, state);
+#if VESSEL_AXIS_LANES
+  if (mechanism == Reconstruction::advanced) {
+    advanced_axes_lanes(model, state);
+    return;
+  }
+#endif
+  update_spoke_axes_plain(model, state, mechanism, 0, model.naxis);
 }
 
 namespace {
@@ -380,7 +607,8 @@ inline void full_spoke_end(const CenterlineModel& model, const CenterlineState& 
   cx = p[0], cy = p[1], cz = p[2];
 }
 
-// The run of axis g's spokes through advanced_small_change_run(_known_small) into the spoke
+// The run of axis g's spokes through advanced_small_change_run(_known_small) or
+// advanced_tiny_change_run into the spoke
 // end scratch. Returns true when the known-small form ran (every flag 1.0; the flags are not
 // written then), false when the flags of [offsets[g], offsets[g + 1]) are set.
 inline bool axis_spoke_run(const CenterlineModel& model, CenterlineState& state, int32_t g) {
@@ -394,9 +622,8 @@ inline bool axis_spoke_run(const CenterlineModel& model, CenterlineState& state,
   }
   const Vec3 tb = Vec3(frame.t[0], frame.t[1], frame.t[2]).cross(Vec3(frame.tn[0], frame.tn[1], frame.tn[2]));
   for (int c = 0; c < 3; ++c) frame.tb[c] = tb[c];
-  frame.kn = state.axis_k(g, 0);
-  frame.kb = state.axis_k(g, 1);
-  frame.bend = state.axis_k(g, 2);
+  frame.dkn = state.axis_scratch(g, 1);  // axis_bend_changes
+  frame.dkb = state.axis_scratch(g, 2);
   const double* cos_phi = model.spoke_cos_phi.data() + s;
   const double* sin_phi = model.spoke_sin_phi.data() + s;
   const double* inv_room0 = model.spoke_inv_room0.data() + s;
@@ -409,8 +636,13 @@ inline bool axis_spoke_run(const CenterlineModel& model, CenterlineState& state,
   double* small = state.spoke_small_change.data() + s;
   const int32_t padded = (end - s + 3) & ~int32_t(3);
   if (s + padded <= model.nspoke && axis_is_small_change(model, state, g)) {
-    advanced_small_change_run_known_small(padded, frame, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y,
-                                          end_z, small);
+    // |δ| <= (max |β0| / min room0) |bend k − bend0 k0| for every spoke (axis_is_small_change)
+    if (model.axis_crossing_bound(g, 3) * state.axis_scratch(g, 0) < 1e-9)
+      advanced_tiny_change_run(padded, frame, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y, end_z,
+                               small);
+    else
+      advanced_small_change_run_known_small(padded, frame, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x,
+                                            end_y, end_z, small);
     return true;
   }
   advanced_small_change_run(end - s, frame, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y, end_z, small);

@@ -27,6 +27,12 @@ void update_spoke_axes(const CenterlineModel& model, CenterlineState& state, Rec
 // The same axes by the Eigen quaternion form (before session 7), equal up to round-off; used on
 // a centerline exactly at rest and as the tests' reference.
 void update_spoke_axes_reference(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism);
+// The same axes in plain doubles, one axis at a time (session 7's form): update_spoke_axes
+// computes the advanced mechanism's axes four at a time (vector lanes, the same operations), and
+// the tests check that the two agree bit for bit, all but the bend angle (axis_k column 2: a
+// rational atan in the lanes, libm's atan2 here; within a few ulp). At rest both use the
+// reference form.
+void update_spoke_axes_plain(const CenterlineModel& model, CenterlineState& state, Reconstruction mechanism);
 
 // False when a bound over each pair of neighbouring axes of the surface lines shows that no two
 // consecutive spokes of a line can pass kernels::spokes_cross's necessary test for the spokes

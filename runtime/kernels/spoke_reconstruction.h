@@ -137,18 +137,57 @@ inline Vec3 spoke_advanced(const Vec3& hub, const Vec3& t, const Vec3& tn, const
   return hub + (r * cb) * (cos_phi * tn + sin_phi * tb) + (r * sb) * t;
 }
 
+/// Taylor coefficients of sin δ and cos δ for the small-change form below (sin to δ⁷, cos to δ⁶:
+/// error below 3e-15 and 2.5e-13 for |δ| < 0.1), for Horner's form.
+constexpr double kSmallSin3 = -1.0 / 6, kSmallSin5 = 1.0 / 120, kSmallSin7 = -1.0 / 5040;
+constexpr double kSmallCos2 = -1.0 / 2, kSmallCos4 = 1.0 / 24, kSmallCos6 = -1.0 / 720;
+
+/// sin δ and cos δ for |δ| < 0.1 by those polynomials: sd = δ + δ³(s3 + δ²(s5 + δ² s7)),
+/// cd = 1 + δ²(c2 + δ²(c4 + δ² c6)) (7 multiplications; the reconstruction's spoke runs do the
+/// same operations, surface_reconstruction.cpp). For |δ| < 1e-8 they are exactly (δ, 1).
+inline void sincos_small(double delta, double& sd, double& cd) {
+  const double d2 = delta * delta;
+  sd = delta + (delta * d2) * (kSmallSin3 + d2 * (kSmallSin5 + d2 * kSmallSin7));
+  cd = 1.0 + d2 * (kSmallCos2 + d2 * (kSmallCos4 + d2 * kSmallCos6));
+}
+
 /// The advanced mechanism's spoke from its rest elevation's exact cos/sin, for the common case of
-/// a small change delta = beta − beta0 (|delta| < 0.1, error < 1e-13): rotates (cos beta0,
-/// sin beta0) by delta with short Taylor polynomials instead of evaluating sin/cos of beta.
+/// a small change delta = beta − beta0 (|delta| < 0.1, error < 1e-13 r): rotates (cos beta0,
+/// sin beta0) by delta with sincos_small instead of evaluating sin/cos of beta.
 /// r_cos0 = r cos beta0, r_sin0 = r sin beta0; w = cos phi tn + sin phi tb.
 inline Vec3 spoke_advanced_small_change(const Vec3& hub, const Vec3& t, const Vec3& w, double r_cos0,
                                         double r_sin0, double delta) {
-  const double d2 = delta * delta;
-  // Multiplications by reciprocal constants (a division would not be folded without -ffast-math).
-  constexpr double i6 = 1.0 / 6, i20 = 1.0 / 20, i42 = 1.0 / 42, i12 = 1.0 / 12, i30 = 1.0 / 30;
-  const double sd = delta * (1.0 - d2 * i6 * (1.0 - d2 * i20 * (1.0 - d2 * i42)));
-  const double cd = 1.0 - 0.5 * d2 * (1.0 - d2 * i12 * (1.0 - d2 * i30));
+  double sd, cd;
+  sincos_small(delta, sd, cd);
   return hub + (r_cos0 * cd - r_sin0 * sd) * w + (r_sin0 * cd + r_cos0 * sd) * t;
+}
+
+/// The change of a spoke's elevation, delta = beta − beta0 of spoke_advanced before its clamp,
+/// from the change (dkn, dkb) = bend (kn, kb) − bend0 (kn0, kb0) of the bend vector since rest:
+/// angular_room(φ) − room0(φ) = −(cos φ dkn + sin φ dkb) exactly, so
+///   delta = beta0 (room/room0 − 1) = −(beta0 inv_room0) (cos φ dkn + sin φ dkb)
+/// without the cancellation of room/room0 − 1.
+inline double spoke_elevation_change(double beta0, double inv_room0, double cos_phi, double sin_phi, double dkn,
+                                     double dkb) {
+  return -(beta0 * inv_room0) * (cos_phi * dkn + sin_phi * dkb);
+}
+
+/// atan x for 0 <= x <= 0.66 by the rational form of Cephes' atan.c (S. L. Moshier):
+/// x + x³ P(x²)/Q(x²), within 1 ulp of std::atan there (test). T is double or a vector of
+/// doubles (GCC/Clang vector extension): the reconstruction evaluates it four axes at a time for
+/// the bend angle 2 atan(|u + v| / |v − u|). (Result through a reference: see -Wpsabi.)
+template <typename T>
+inline void atan_rational(const T& x, T& out) {
+  constexpr double p0 = -8.750608600031904122785e-1, p1 = -1.615753718733365076637e1,
+                   p2 = -7.500855792314704667340e1, p3 = -1.228866684490136173410e2,
+                   p4 = -6.485021904942025371773e1;
+  constexpr double q0 = 2.485846490142306297962e1, q1 = 1.650270098316988542046e2,
+                   q2 = 4.328810604912902668951e2, q3 = 4.853903996359136964868e2,
+                   q4 = 1.945506571482613964425e2;
+  const T z = x * x;
+  const T p = (((p0 * z + p1) * z + p2) * z + p3) * z + p4;
+  const T q = ((((z + q0) * z + q1) * z + q2) * z + q3) * z + q4;
+  out = x + x * z * p / q;
 }
 
 /// The crossing test of the advanced mechanism ("neighbouring spokes intersect"). Spokes B1C1 and

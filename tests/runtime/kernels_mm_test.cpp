@@ -2,6 +2,8 @@
 // Every force is checked against a central finite difference of its energy.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <random>
 
 #include <Eigen/Eigenvalues>
@@ -240,6 +242,96 @@ TEST(SpokeReconstruction, PolynomialSinCos) {
     worst = std::max({worst, std::abs(s - std::sin(x)), std::abs(c - std::cos(x))});
   }
   EXPECT_LT(worst, 1e-11);
+}
+
+TEST(SpokeReconstruction, SmallChangeSinCos) {
+  // sincos_small (the spoke runs' polynomials, Horner form) against std::sin/cos over the range
+  // the runs use it for (|δ| < 0.1), and exactly (δ, 1) below 1e-8 (the runs' tiny form relies on it).
+  double worst = 0;
+  for (int i = -2000; i <= 2000; ++i) {
+    const double d = 0.1 * i / 2000.0;
+    double s, c;
+    sincos_small(d, s, c);
+    worst = std::max({worst, std::abs(s - std::sin(d)), std::abs(c - std::cos(d))});
+  }
+  EXPECT_LT(worst, 3e-13);
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<double> exponent(-30.0, -8.0);
+  for (int trial = 0; trial < 2000; ++trial) {
+    const double d = (trial % 2 ? -1.0 : 1.0) * std::pow(10.0, exponent(rng));
+    double s, c;
+    sincos_small(d, s, c);
+    ASSERT_EQ(s, d) << d;
+    ASSERT_EQ(c, 1.0) << d;
+  }
+}
+
+TEST(SpokeReconstruction, ElevationChangeIsTheRoomRatioChange) {
+  // spoke_elevation_change = beta0 (room/room0 − 1) of spoke_advanced, written without the
+  // cancellation: agreement to the ratio's round-off.
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> beta(-1.5, 1.5), phi(-3.1, 3.1), unit(-1.0, 1.0), bend(0.0, 1.2);
+  for (int trial = 0; trial < 500; ++trial) {
+    const double b0 = beta(rng), p = phi(rng), cp = std::cos(p), sp = std::sin(p);
+    const double a0 = unit(rng) * kSpokePi, a1 = a0 + 0.3 * unit(rng);
+    const double kn0 = std::cos(a0), kb0 = std::sin(a0), bend0 = bend(rng);
+    const double kn = std::cos(a1), kb = std::sin(a1), bend1 = bend0 + 0.2 * unit(rng);
+    const double inv_room0 = 1.0 / angular_room(cp, sp, kn0, kb0, bend0);
+    const double expected = b0 * (angular_room(cp, sp, kn, kb, bend1) * inv_room0 - 1.0);
+    const double delta = spoke_elevation_change(b0, inv_room0, cp, sp, bend1 * kn - bend0 * kn0, bend1 * kb - bend0 * kb0);
+    EXPECT_NEAR(delta, expected, 1e-14) << trial;
+  }
+}
+
+TEST(SpokeReconstruction, SmallChangeSpokeIsTheFullKernel) {
+  // spoke_advanced_small_change from the rest elevation's cos/sin and δ against spoke_advanced
+  // (which evaluates sin/cos of beta0 + δ by the degree-15/16 polynomials), |δ| < 0.1.
+  std::mt19937 rng(19);
+  std::uniform_real_distribution<double> beta(-1.2, 1.2), phi(-3.1, 3.1), change(-0.099, 0.099), rad(0.5, 10.0);
+  const Vec3 t = random_unit(rng);
+  const Vec3 tn = t.unitOrthogonal(), tb = t.cross(tn);
+  const Vec3 hub(3.0, -2.0, 7.0);
+  double worst = 0;
+  for (int trial = 0; trial < 500; ++trial) {
+    const double b0 = beta(rng), p = phi(rng), r = rad(rng), d = change(rng);
+    if (std::abs(b0 + d) > 0.5 * kSpokePi) continue;
+    // A room ratio giving this δ: beta0 ratio = beta0 + δ (kn = 1, kb = 0, the bend chosen).
+    const double inv_room0 = 1.0 / kSpokePi;
+    const double bend = b0 != 0.0 ? -kSpokePi * d / (b0 * std::cos(p)) : 0.0;
+    if (std::abs(std::cos(p)) < 0.2 || std::abs(bend) > 1.0 || b0 == 0.0) continue;
+    const Vec3 full = spoke_advanced(hub, t, tn, tb, r, std::cos(p), std::sin(p), b0, inv_room0, 1.0, 0.0, bend);
+    const double delta = spoke_elevation_change(b0, inv_room0, std::cos(p), std::sin(p), bend, 0.0);
+    const Vec3 w = std::cos(p) * tn + std::sin(p) * tb;
+    const Vec3 small = spoke_advanced_small_change(hub, t, w, r * std::cos(b0), r * std::sin(b0), delta);
+    worst = std::max(worst, (small - full).norm() / r);
+  }
+  EXPECT_LT(worst, 1e-12);
+}
+
+TEST(SpokeReconstruction, RationalAtanIsWithinAnUlpOfStdAtan) {
+  // atan_rational on [0, 0.66] (the reconstruction's bend angle, four axes at a time) against
+  // std::atan: at most 1 ulp apart; also through a 4-double vector (the form the lanes use).
+  double worst_ulps = 0;
+  for (int i = 0; i <= 66000; ++i) {
+    const double x = 0.66 * i / 66000.0;
+    double a;
+    atan_rational(x, a);
+    const double e = std::atan(x);
+    if (e > 0) worst_ulps = std::max(worst_ulps, std::abs(a - e) / (std::nextafter(e, 2.0) - e));
+    else EXPECT_EQ(a, 0.0);
+  }
+  EXPECT_LE(worst_ulps, 1.0);
+#if defined(__GNUC__) || defined(__clang__)
+  typedef double Lanes __attribute__((vector_size(32)));
+  const Lanes x = {0.0, 1e-9, 0.3, 0.66};
+  Lanes a;
+  atan_rational(x, a);
+  for (int l = 0; l < 4; ++l) {
+    double scalar;
+    atan_rational(x[l], scalar);
+    EXPECT_EQ(a[l], scalar) << l;
+  }
+#endif
 }
 
 TEST(SpokeReconstruction, AdvancedKeepsDegreeRatioInThePlaneOfTheBend) {

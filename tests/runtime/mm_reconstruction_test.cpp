@@ -5,11 +5,13 @@
 // consecutive spokes of a surface line (see runtime/surface_reconstruction.h).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <random>
 
 #include "common/spoke_geometry.h"
+#include "runtime/kernels/spoke_reconstruction.h"
 #include "runtime/mm_model.h"
 #include "runtime/surface_reconstruction.h"
 #include "tests/runtime/mm_fixtures.h"
@@ -200,6 +202,88 @@ TEST(MMReconstruction, FastAxesAgreeWithTheReferenceForm) {
     }
   }
   EXPECT_EQ(compared, 48);
+}
+
+TEST(MMReconstruction, AxisLanesAreThePlainAxes) {
+  // update_spoke_axes computes the advanced axes four at a time (vector lanes doing the plain
+  // form's operations): the same frames as update_spoke_axes_plain bit for bit, and the bend
+  // angle (a rational atan instead of atan2) within a few ulp. Straight, curved and Y centerlines
+  // (axis counts not multiples of 4, mirrored neighbours), gentle to sharp bends (> 66°: atan2),
+  // and a degenerate subsection (two atoms at one point: the plain form's fallback for that axis).
+  std::mt19937 rng(13);
+  mm_test::RingOptions ro;
+  ro.ring_points = 16;
+  const mm_test::CenterlineFixture fixtures[3] = {mm_test::straight_centerline(22, 2.5, 4.0),
+                                                  mm_test::curved_centerline(), mm_test::y_centerline()};
+  int compared = 0;
+  for (const auto& fx : fixtures) {
+    const CenterlineModel m = build_centerline_model(mm_test::make_fixture_package(fx, ro));
+    CenterlineState s = make_centerline_state(m);
+    for (double turn : {0.01, 0.3, 1.2, 2.5, -1.0}) {
+      for (double noise : {0.0, 0.05, 0.6}) {
+        deform(m, s, std::abs(turn), noise, rng);
+        if (turn < 0) s.position.row(2) = s.position.row(3);  // a zero-length subsection
+        CenterlineState lanes = s, plain = s;
+        update_spoke_axes(m, lanes, Reconstruction::advanced);
+        update_spoke_axes_plain(m, plain, Reconstruction::advanced);
+        const std::string what = "natom " + std::to_string(m.natom) + " turn " + std::to_string(turn) + " noise " +
+                                 std::to_string(noise);
+        EXPECT_TRUE(lanes.atom_rotation == plain.atom_rotation) << what;
+        EXPECT_TRUE(lanes.axis_u == plain.axis_u) << what;
+        EXPECT_TRUE(lanes.axis_t == plain.axis_t) << what;
+        EXPECT_TRUE(lanes.axis_tn == plain.axis_tn) << what;
+        EXPECT_TRUE(lanes.axis_rotation == plain.axis_rotation) << what;
+        EXPECT_TRUE(lanes.axis_k.leftCols(2) == plain.axis_k.leftCols(2)) << what;
+        EXPECT_LT(max_difference(lanes.axis_k.col(2), plain.axis_k.col(2)), 4e-16 * kernels::kSpokePi) << what;
+        EXPECT_TRUE(lanes.axis_k.allFinite()) << what;
+        ++compared;
+      }
+    }
+  }
+  EXPECT_EQ(compared, 45);
+}
+
+TEST(MMReconstruction, SpokeRunsAgreeWithTheFullKernel) {
+  // The advanced reconstruction's spoke runs (small-change rotation by δ from the bend change,
+  // the tiny form without polynomials where every |δ| of an axis is below 1e-9, the flagged form
+  // with the full kernel for large changes) against kernels::spoke_advanced for every spoke, from
+  // the same axes. Rings normal to a straight centerline (β0 = 0: the tiny form) and tilted ones
+  // on the curved and Y centerlines (β0 ≠ 0), gentle to sharp bends.
+  std::mt19937 rng(23);
+  mm_test::RingOptions ro;
+  ro.ring_points = 20;
+  const mm_test::CenterlineFixture fixtures[3] = {mm_test::straight_centerline(21, 2.5, 4.0),
+                                                  mm_test::curved_centerline(), mm_test::y_centerline()};
+  int compared = 0;
+  for (const auto& fx : fixtures) {
+    const CenterlineModel m = build_centerline_model(mm_test::make_fixture_package(fx, ro));
+    CenterlineState s = make_centerline_state(m);
+    for (double turn : {0.0, 0.02, 0.3, 1.5}) {
+      for (double noise : {1e-4, 0.05}) {
+        deform(m, s, turn, noise, rng);
+        reconstruct_surface(m, s, Reconstruction::advanced, false);
+        double worst = 0;
+        for (int32_t i = 0; i < m.nspoke; ++i) {
+          const int32_t g = m.spoke_axis[i];
+          const Vec3 t = s.axis_t.row(g).transpose(), tn = s.axis_tn.row(g).transpose();
+          // kernels::spoke_advanced with libm's sin/cos (the kernel's own degree-15 polynomials
+          // are off by up to 1e-11 r near π/2: the cap centres' spokes)
+          const double room = kernels::angular_room(m.spoke_cos_phi[i], m.spoke_sin_phi[i], s.axis_k(g, 0),
+                                                    s.axis_k(g, 1), s.axis_k(g, 2));
+          const double beta = std::clamp(m.spoke_beta0[i] * room * m.spoke_inv_room0[i], -M_PI / 2, M_PI / 2);
+          const Vec3 c = s.position.row(m.axis_atoms(g, 0)).transpose() +
+                         m.spoke_r[i] * (std::cos(beta) * (m.spoke_cos_phi[i] * tn + m.spoke_sin_phi[i] * t.cross(tn)) +
+                                         std::sin(beta) * t);
+          worst = std::max(worst, (c - s.surface_base.row(m.spoke_vertex[i]).transpose()).norm());
+        }
+        // Runs: the small-change form (< 1e-13 r); sharp bends may need the full kernel (< 1e-11 r).
+        const double tolerance = turn < 1.0 ? 1e-12 : 5e-11;
+        EXPECT_LT(worst, tolerance) << "natom " << m.natom << " turn " << turn << " noise " << noise;
+        ++compared;
+      }
+    }
+  }
+  EXPECT_EQ(compared, 24);
 }
 
 TEST(MMReconstruction, CrossingGuardSkipsOnlyScansThatFindNothing) {
