@@ -428,7 +428,8 @@ void factorize(const CenterlineModel& model, CenterlineState& state, double hp) 
 // the tolerance on |Δ(x_i − x_j)|/l0 is strain · min(1, m/(k h'²)), m the lighter node's mass:
 // `strain` for the vessel's springs at 1 ms, much less for very stiff springs or large steps
 // (measured: tests/runtime/mm_centerline_test.cpp StiffnessRatioOf1e4BetweenSprings kept
-// ringing with the plain strain rule).
+// ringing with the plain strain rule). The DAL's springs have their own, looser strain
+// (MMOptions::dal_jacobian_refresh_strain).
 //
 // The tolerances depend only on the springs, the node masses and h', so they are computed once
 // per pattern and h' (update_refresh_tolerances) and the test per step is a squared distance
@@ -436,19 +437,21 @@ void factorize(const CenterlineModel& model, CenterlineState& state, double hp) 
 void update_refresh_tolerances(const CenterlineModel& model, CenterlineState& state, double strain, double hp) {
   const double* im = state.node_inv_mass.data();
   const double h2 = hp * hp;
-  auto tolerance2 = [&](int32_t i, int32_t j, double l0, double k) {
+  auto tolerance2 = [&](int32_t i, int32_t j, double l0, double k, double strain_limit) {
     const double stiffness = k * h2 * std::max(im[i], im[j]);
-    const double tolerance = strain * l0 * (stiffness > 1.0 ? 1.0 / stiffness : 1.0);
+    const double tolerance = strain_limit * l0 * (stiffness > 1.0 ? 1.0 / stiffness : 1.0);
     return tolerance * tolerance;
   };
   double* tol2 = state.refresh_tolerance2.data();
   const int32_t* ends = model.spring_atoms.data();
   for (int32_t s = 0; s < model.nspring; ++s)
-    tol2[s] = tolerance2(ends[2 * s], ends[2 * s + 1], model.spring_rest_length[s], model.spring_stiffness[s]);
+    tol2[s] = tolerance2(ends[2 * s], ends[2 * s + 1], model.spring_rest_length[s], model.spring_stiffness[s], strain);
   if (state.dal_active) {
+    const double dal_strain = std::max(0.0, model.options.dal_jacobian_refresh_strain);
     const int32_t* dal = state.dal_spring_nodes.data();
     for (int32_t s = 0; s < state.ndal_spring; ++s)
-      tol2[model.nspring + s] = tolerance2(dal[2 * s], dal[2 * s + 1], state.dal_rest_length[s], model.dal_spring_stiffness);
+      tol2[model.nspring + s] =
+          tolerance2(dal[2 * s], dal[2 * s + 1], state.dal_rest_length[s], model.dal_spring_stiffness, dal_strain);
   }
   state.refresh_tolerance_h = hp;
 }

@@ -61,6 +61,12 @@ struct MMOptions {
   // Stability.TimeStepsFrom1e4To1over30 then saw 2.1% between dt = 1e-4 and 1e-3 s.)
   bool centerline_bdf2 = true;
   double jacobian_refresh_strain = 0.1;
+  // The same rule for the DAL's springs, looser: the DAL's lines parallel to the centerline
+  // turned past 0.1 in 443 of the 444 refactorizations of Table 1's 1,000 GF(400) updates. At 0.3
+  // there are 167 (the median update is then a non-refactorizing one with margin: 11.4 against
+  // 12.0 µs), and against the substepped reference (MMImplicit.AgreesWith...) the rise's rms error
+  // goes from 0.563 to 0.615 mm of 8.98 and the held one from 0.02 % to 0.10 % (session 9).
+  double dal_jacobian_refresh_strain = 0.3;
   // Longest implicit step, s: a longer call is split into equal steps no longer than this. One
   // linearised step over ~10 ms flings a new DAL's virtual atoms out of its plane (the planar
   // truss has no out-of-plane stiffness at rest length, so only their mass holds them): measured
@@ -303,7 +309,8 @@ struct CenterlineState {
   MatrixX3d axis_k;   // (k·tn, k·tb, π − θ_i): bend direction in the tangent frame (naxis x 3)
   MatrixX9dMM axis_rotation;  // rotation since rest of the frame the mechanism uses, row-major (naxis x 9)
   // Scratch of the reconstruction: update_spoke_axes between its two passes (qa t0, k = u + v,
-  // |k|, |v − u|), then column 0 = |bend k − bend0 k0| for the small-change and crossing bounds (naxis x 8)
+  // |k|, |v − u|), then column 0 = |bend k − bend0 k0| for the small-change and crossing bounds and
+  // columns 1-2 its (n, b) components for the spokes' elevation change (naxis x 8)
   Eigen::Matrix<double, Eigen::Dynamic, 8, Eigen::RowMajor> axis_scratch;
 
   MatrixX3d surface_base;   // reconstruction of the surface from the centerline, mm (nvert x 3)

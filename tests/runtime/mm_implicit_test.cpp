@@ -135,13 +135,16 @@ TEST(MMImplicit, AgreesWithTheSubsteppedCenterlineOnTheArtificialVessel) {
     const char* name;
     bool bdf2;
     double refresh_strain;
+    double dal_refresh_strain;
   };
-  for (const Variant& variant : {Variant{"BDF2, lagged Jacobian (default)", true, 0.1},
-                                 Variant{"BDF2, Jacobian every step", true, 0.0},
-                                 Variant{"backward Euler, lagged Jacobian", false, 0.1}}) {
+  for (const Variant& variant : {Variant{"BDF2, lagged Jacobian (default)", true, 0.1, 0.3},
+                                 Variant{"BDF2, lagged Jacobian, the DAL's at 0.1 (before session 9)", true, 0.1, 0.1},
+                                 Variant{"BDF2, Jacobian every step", true, 0.0, 0.0},
+                                 Variant{"backward Euler, lagged Jacobian", false, 0.1, 0.3}}) {
     MMOptions mm;
     mm.centerline_bdf2 = variant.bdf2;
     mm.jacobian_refresh_strain = variant.refresh_strain;
+    mm.dal_jacobian_refresh_strain = variant.dal_refresh_strain;
     const PushRun implicit = run_push(CenterlineIntegrator::implicit_euler, dt, hold, release, mm);
     ASSERT_EQ(implicit.surfaces.size(), nall);
     EXPECT_EQ(implicit.resets, 0);
