@@ -237,12 +237,24 @@ inline void tet_box_of_nodes(const CollisionState& state, const int32_t* n, doub
   const double* b = node_position(state, n[1]);
   const double* c = node_position(state, n[2]);
   const double* d = node_position(state, n[3]);
+#if defined(__SSE2__)
+  // x and y in one lane pair, z alone: the scalar expressions below lane by lane, with the
+  // operands in the same order (minpd(u, v) is u < v ? u : v, maxpd(v, u) is v > u ? v : u),
+  // so even the sign of a zero is the same.
+  const __m128d a_xy = _mm_loadu_pd(a), b_xy = _mm_loadu_pd(b), c_xy = _mm_loadu_pd(c), d_xy = _mm_loadu_pd(d);
+  const __m128d a_z = _mm_load_sd(a + 2), b_z = _mm_load_sd(b + 2), c_z = _mm_load_sd(c + 2), d_z = _mm_load_sd(d + 2);
+  _mm_storeu_pd(lo, _mm_min_pd(_mm_min_pd(a_xy, b_xy), _mm_min_pd(c_xy, d_xy)));
+  _mm_storeu_pd(hi, _mm_max_pd(_mm_max_pd(d_xy, c_xy), _mm_max_pd(b_xy, a_xy)));
+  _mm_store_sd(lo + 2, _mm_min_sd(_mm_min_sd(a_z, b_z), _mm_min_sd(c_z, d_z)));
+  _mm_store_sd(hi + 2, _mm_max_sd(_mm_max_sd(d_z, c_z), _mm_max_sd(b_z, a_z)));
+#else
   for (int k = 0; k < 3; ++k) {
     const double ab_lo = a[k] < b[k] ? a[k] : b[k], ab_hi = a[k] < b[k] ? b[k] : a[k];
     const double cd_lo = c[k] < d[k] ? c[k] : d[k], cd_hi = c[k] < d[k] ? d[k] : c[k];
     lo[k] = ab_lo < cd_lo ? ab_lo : cd_lo;
     hi[k] = ab_hi < cd_hi ? cd_hi : ab_hi;
   }
+#endif
 }
 inline void tet_box(const CollisionScene& scene, const CollisionState& state, int32_t t,
                     double* lo, double* hi) {
@@ -283,6 +295,35 @@ constexpr int64_t kMaxCellsPerAxis = int64_t(1) << 14;
 // cell_bucket): a table of 2^bits buckets takes the top `bits` of them.
 inline uint32_t pending_hash(uint64_t h) { return static_cast<uint32_t>((h * 0x9E3779B97F4A7C15ull) >> 32); }
 
+// The quantized sides of a tet's box in its block (cell_hash.h quantize_in_cell): q_lo[k] in the
+// lowest cell of axis k, q_hi[k] in the highest, from the same products t = x * inv as the
+// cells. SSE2 pairs where available: each operation (subtract, exact scaling by 128, max with 0,
+// min with 127, truncation) is the scalar one lane by lane, so the steps are the same.
+__attribute__((always_inline)) inline void quantized_sides(const double* lo, const double* hi, const TetGridBlock& b,
+                                                           uint64_t* q_lo, uint64_t* q_hi) {
+#if defined(__SSE2__)
+  const __m128d steps = _mm_set1_pd(kQuantSteps), zero = _mm_setzero_pd(), top = _mm_set1_pd(127.0);
+  auto quantize2 = [&](double t0, double t1, double c0, double c1, uint64_t& q0, uint64_t& q1) {
+    __m128d v = _mm_mul_pd(_mm_sub_pd(_mm_set_pd(t1, t0), _mm_set_pd(c1, c0)), steps);
+    v = _mm_min_pd(_mm_max_pd(v, zero), top);
+    const __m128i i = _mm_cvttpd_epi32(v);
+    q0 = static_cast<uint64_t>(_mm_cvtsi128_si32(i));
+    q1 = static_cast<uint64_t>(_mm_cvtsi128_si32(_mm_shuffle_epi32(i, 1)));
+  };
+  const double c_lo[3] = {static_cast<double>(b.lowest[0]), static_cast<double>(b.lowest[1]), static_cast<double>(b.lowest[2])};
+  double c_hi[3];
+  for (int k = 0; k < 3; ++k) c_hi[k] = static_cast<double>(b.lowest[k] + b.count[k] - 1);
+  quantize2(lo[0] * b.inv[0], lo[1] * b.inv[1], c_lo[0], c_lo[1], q_lo[0], q_lo[1]);
+  quantize2(lo[2] * b.inv[2], hi[2] * b.inv[2], c_lo[2], c_hi[2], q_lo[2], q_hi[2]);
+  quantize2(hi[0] * b.inv[0], hi[1] * b.inv[1], c_hi[0], c_hi[1], q_hi[0], q_hi[1]);
+#else
+  for (int k = 0; k < 3; ++k) {
+    q_lo[k] = quantize_in_cell(lo[k] * b.inv[k], static_cast<double>(b.lowest[k]));
+    q_hi[k] = quantize_in_cell(hi[k] * b.inv[k], static_cast<double>(b.lowest[k] + b.count[k] - 1));
+  }
+#endif
+}
+
 // Shared tet-hashing stage: `rule(lo, hi, object)` gives a tet's TetGridBlock (with its grid's
 // factors per axis, the same doubles query_grid multiplies vertices by) and `level_code(block, object)`
 // its grid's level code (spatial_hash.h adaptive_level_code, or 0 for the uniform grid). Visits
@@ -319,10 +360,11 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   auto hash_one = [&](int32_t t, const int32_t* n, uint32_t o, const double* lo, const double* hi, bool mark,
                       const int64_t* f0, const int64_t* f1) __attribute__((always_inline)) {
     const TetGridBlock block = rule(lo, hi, o);
-    if (block.cells == 0) return;
-    if (block.count[0] > kMaxCellsPerAxis || block.count[1] > kMaxCellsPerAxis ||
-        block.count[2] > kMaxCellsPerAxis) {
-      overflowed = true;
+    // Dropped: no cells, or too many on an axis (flagged; its cell count may have wrapped).
+    const bool too_many = (block.count[0] > kMaxCellsPerAxis) | (block.count[1] > kMaxCellsPerAxis) |
+                          (block.count[2] > kMaxCellsPerAxis);
+    if (too_many | (block.cells == 0)) {
+      overflowed = overflowed | too_many;
       return;
     }
     const int32_t item = nhashed++;
@@ -343,7 +385,38 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     const int64_t first = total;
     total += block.cells;
     object_entries[o] += block.cells;
-    if (total <= scratch) {
+    const int32_t nx = static_cast<int32_t>(block.count[0]), ny = static_cast<int32_t>(block.count[1]),
+                  nz = static_cast<int32_t>(block.count[2]);
+    if (total <= scratch && (nx | ny | nz) <= 2) {
+      // The usual block, 1 or 2 cells per axis: each axis's two cells' terms (key, hash, box
+      // bytes) once, then the up to 8 entries in the general path's order (x, then y, then z).
+      // The same values as below: a lone cell gets both quantized sides, the low cell of two
+      // the low side and 127, the high cell 0 and the high side.
+      uint64_t kt[3][2], ht[3][2], wt[3][2], q_lo_fast[3], q_hi_fast[3];
+      const uint64_t primes[3] = {kTeschnerPrime1, kTeschnerPrime2, kTeschnerPrime3};
+      quantized_sides(lo, hi, block, q_lo_fast, q_hi_fast);
+      for (int k = 0; k < 3; ++k) {
+        const int64_t c0 = block.lowest[k];
+        const uint64_t u0 = static_cast<uint64_t>(wrap32(c0)), u1 = static_cast<uint64_t>(wrap32(c0 + 1));
+        const bool two = block.count[k] == 2;
+        ht[k][0] = u0 * primes[k];
+        ht[k][1] = u1 * primes[k];
+        kt[k][0] = (u0 & kKeyCoordinateMask) << ((2 - k) * kKeyCoordinateBits);
+        kt[k][1] = (u1 & kKeyCoordinateMask) << ((2 - k) * kKeyCoordinateBits);
+        wt[k][0] = axis_bytes(k, q_lo_fast[k], two ? 127u : q_hi_fast[k]);
+        wt[k][1] = axis_bytes(k, 0u, q_hi_fast[k]);
+      }
+      const uint64_t hc = uint64_t(code) * kLevelPrime, kc = key_code_term(code);
+      CollisionState::PendingEntry* out = pending + first;
+      for (int32_t dx = 0; dx < nx; ++dx) {
+        const uint64_t hx = hc ^ ht[0][dx], kx = kc | kt[0][dx], wx = wt[0][dx];
+        for (int32_t dy = 0; dy < ny; ++dy) {
+          const uint64_t hxy = hx ^ ht[1][dy], kxy = kx | kt[1][dy], wxy = wx | wt[1][dy];
+          for (int32_t dz = 0; dz < nz; ++dz, ++out)
+            *out = {kxy | kt[2][dz], wxy | wt[2][dz], pending_hash(hxy ^ ht[2][dz]), item};
+        }
+      }
+    } else if (total <= scratch) {
       // The entries, written straight into the pending array: per (cell, tet) its key, the box
       // word and the bucket hash (cell_hash.h cell_key / cell_bucket term by term, each axis's
       // terms once). The box is quantized in its lowest and highest cell per axis
@@ -354,8 +427,6 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
         q_lo[k] = quantize_in_cell(lo[k] * block.inv[k], static_cast<double>(block.lowest[k]));
         q_hi[k] = quantize_in_cell(hi[k] * block.inv[k], static_cast<double>(block.lowest[k] + block.count[k] - 1));
       }
-      const int32_t nx = static_cast<int32_t>(block.count[0]), ny = static_cast<int32_t>(block.count[1]),
-                    nz = static_cast<int32_t>(block.count[2]);
       auto axis_word = [&](int k, int32_t j, int32_t count) {
         return axis_bytes(k, j == 0 ? q_lo[k] : 0u, j == count - 1 ? q_hi[k] : 127u);
       };

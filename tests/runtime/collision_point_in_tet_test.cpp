@@ -124,6 +124,60 @@ TEST(PointInTet, ClosedTetPolicy) {
   EXPECT_FALSE(point_in_closed_tet(face_axis, a, b, c, flat_d));
 }
 
+// point_in_closed_tet_exact (the four volumes from differences to p, shared cross products)
+// answers exactly as the sequential four orientation tests and as 128-bit integer arithmetic:
+// on dyadic points on and next to faces, edges and nodes (where the filter gives up), on flat
+// and inverted tets, and on general points.
+TEST(PointInTet, SharedDifferenceTestMatchesTheSequentialOne) {
+  std::mt19937_64 rng(17);
+  std::uniform_int_distribution<int64_t> big(-(int64_t(1) << 30), int64_t(1) << 30);
+  std::uniform_int_distribution<int64_t> weight(-1, 9), jitter(-1, 1);
+  std::uniform_int_distribution<int> expo(0, 60), kind(0, 5);
+  int inside = 0, outside = 0, on_boundary = 0;
+  for (int trial = 0; trial < 300000; ++trial) {
+    Dyadic q;  // the tet a, b, c, d
+    for (int i = 0; i < 4; ++i)
+      for (int k = 0; k < 3; ++k) q.n[i][k] = 8 * big(rng);
+    const int shape = kind(rng);
+    if (shape == 0)  // flat: d in the plane of a, b, c
+      for (int k = 0; k < 3; ++k) q.n[3][k] = q.n[0][k] + (q.n[1][k] - q.n[0][k]) / 2 + (q.n[2][k] - q.n[0][k]) / 4;
+    if (shape == 1) std::swap(q.n[1], q.n[2]);  // inverted
+    // p = a + (s (b - a) + t (c - a) + u (d - a)) / 8, exactly, plus sometimes one unit off:
+    // on a node, an edge, a face, inside or outside.
+    const int64_t s = weight(rng), t = weight(rng), u = shape == 2 ? 0 : weight(rng);
+    const bool off = trial % 4 == 0;
+    int64_t pn[3];
+    for (int k = 0; k < 3; ++k)
+      pn[k] = q.n[0][k] + (s * (q.n[1][k] - q.n[0][k]) + t * (q.n[2][k] - q.n[0][k]) + u * (q.n[3][k] - q.n[0][k])) / 8 +
+              (off ? jitter(rng) : 0);
+    const int e = expo(rng);
+    to_doubles(q, e);
+    double p[3];
+    for (int k = 0; k < 3; ++k) p[k] = std::ldexp(static_cast<double>(pn[k]), -e);
+    const int r0 = reference_sign(q.n[0], q.n[1], q.n[2], pn), r1 = reference_sign(q.n[0], q.n[1], pn, q.n[3]);
+    const int r2 = reference_sign(q.n[0], pn, q.n[2], q.n[3]), r3 = reference_sign(pn, q.n[1], q.n[2], q.n[3]);
+    const bool pos = r0 > 0 || r1 > 0 || r2 > 0 || r3 > 0, neg = r0 < 0 || r1 < 0 || r2 < 0 || r3 < 0;
+    const bool expected = pos != neg;
+    ASSERT_EQ(point_in_closed_tet_exact(p, q.x[0], q.x[1], q.x[2], q.x[3]), expected) << "trial " << trial;
+    ASSERT_EQ(point_in_closed_tet_exact_sequential(p, q.x[0], q.x[1], q.x[2], q.x[3]), expected) << "trial " << trial;
+    if (!expected) ++outside;
+    else if (r0 == 0 || r1 == 0 || r2 == 0 || r3 == 0) ++on_boundary;
+    else ++inside;
+  }
+  EXPECT_GT(inside, 5000);
+  EXPECT_GT(outside, 10000);
+  EXPECT_GT(on_boundary, 10000);
+  // General (rounded) points around unit-size tets.
+  std::uniform_real_distribution<double> unit(-1.0, 2.0);
+  for (int trial = 0; trial < 200000; ++trial) {
+    double x[5][3];
+    for (auto& pt : x)
+      for (double& v : pt) v = unit(rng);
+    ASSERT_EQ(point_in_closed_tet_exact(x[4], x[0], x[1], x[2], x[3]),
+              point_in_closed_tet_exact_sequential(x[4], x[0], x[1], x[2], x[3]));
+  }
+}
+
 // Points on the shared face of two tets are in both; points just off it are in exactly one.
 TEST(PointInTet, SharedFaceBelongsToBoth) {
   std::mt19937_64 rng(9);

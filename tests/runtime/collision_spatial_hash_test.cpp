@@ -845,6 +845,58 @@ TEST(CollisionSpatialHash, PackedNodeMinMaxMatchesPortable) {
   }
 }
 
+// The SSE2 forms of the per-tet helpers give the scalar formulas' values bit for bit: the tet
+// box (min / max, the sign of a zero included), the quantized sides of a box in its block
+// (cell_hash.h quantize_in_cell, with sides far outside the block and infinite products) and
+// the exact point-in-box test.
+TEST(CollisionSpatialHash, SimdTetHelpersMatchTheScalarFormulas) {
+  std::srand(23);
+  auto coordinate = [] {
+    const int pick = std::rand() % 8;
+    if (pick == 0) return 0.0;
+    if (pick == 1) return -0.0;
+    if (pick == 2) return static_cast<double>(std::rand() % 5 - 2);  // repeated values
+    return (std::rand() / static_cast<double>(RAND_MAX) - 0.5) * 8.0;
+  };
+  CollisionState state;
+  state.positions.resize(15);
+  const int32_t nodes[4] = {0, 1, 2, 3};
+  for (int trial = 0; trial < 200000; ++trial) {
+    for (double& x : state.positions) x = coordinate();
+    double lo[3], hi[3];
+    detail::tet_box_of_nodes(state, nodes, lo, hi);
+    const double* x = state.positions.data();
+    for (int k = 0; k < 3; ++k) {
+      const double a = x[k], b = x[3 + k], c = x[6 + k], d = x[9 + k];
+      const double ab_lo = a < b ? a : b, ab_hi = a < b ? b : a, cd_lo = c < d ? c : d, cd_hi = c < d ? d : c;
+      const double lo_ref = ab_lo < cd_lo ? ab_lo : cd_lo, hi_ref = ab_hi < cd_hi ? cd_hi : ab_hi;
+      ASSERT_EQ(std::signbit(lo[k]), std::signbit(lo_ref)) << trial;
+      ASSERT_EQ(std::signbit(hi[k]), std::signbit(hi_ref)) << trial;
+      ASSERT_EQ(lo[k], lo_ref) << trial;
+      ASSERT_EQ(hi[k], hi_ref) << trial;
+    }
+    const double* p = x + 12;
+    bool in_box = true;
+    for (int k = 0; k < 3; ++k) in_box = in_box && !(p[k] < lo[k] || p[k] > hi[k]);
+    ASSERT_EQ(point_in_box_of_tet(p, x, x + 3, x + 6, x + 9), in_box) << trial;
+    // A block from the box's low cell (or, shifted, away from it) at a random factor (1e308:
+    // infinite products), 1 to 3 cells per axis.
+    TetGridBlock block;
+    for (int k = 0; k < 3; ++k) {
+      block.inv[k] = trial % 97 == 0 ? 1e308 : std::ldexp(1.0, std::rand() % 9 - 4) * 1.3;
+      block.lowest[k] = floor_to_cell(lo[k] * block.inv[k]) + (trial % 3 == 0 ? std::rand() % 5 - 2 : 0);
+      block.count[k] = 1 + std::rand() % 3;
+    }
+    uint64_t q_lo[3], q_hi[3];
+    detail::quantized_sides(lo, hi, block, q_lo, q_hi);
+    for (int k = 0; k < 3; ++k) {
+      ASSERT_EQ(q_lo[k], quantize_in_cell(lo[k] * block.inv[k], static_cast<double>(block.lowest[k]))) << trial;
+      ASSERT_EQ(q_hi[k], quantize_in_cell(hi[k] * block.inv[k], static_cast<double>(block.lowest[k] + block.count[k] - 1)))
+          << trial;
+    }
+  }
+}
+
 // With the region of interest the positions are loaded by the region pass: every node, those
 // owned by no cluster (in no tet, not queried) included, with its validity.
 TEST(CollisionSpatialHash, RegionPassLoadsEveryPosition) {
