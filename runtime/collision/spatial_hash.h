@@ -74,17 +74,18 @@ inline uint32_t adaptive_level_code(const TetGridBlock& b) {
   return static_cast<uint32_t>(b.level + 64) | axis_delta_bits(b.delta);
 }
 
-// The block of cells that [lo, hi] (mm) covers in the grid of factor inv (cell = 1 / inv mm),
-// labelled `level`: the cells a vertex of the box would look itself up in (floor(x * inv)).
-// The cells of [lo, hi] in b's grid (factors b.inv): b.lowest, count and cells, with
-// floor_to_cell's cells. When no product reaches floor_to_cell's clamp, plain floors
-// (truncation corrected) give the same cells with one magnitude test instead of six clamps.
 // a * b modulo 2^64 (no signed overflow): a block with more than 2^14 cells on an axis is
 // dropped (and the frame flagged) by the caller before its cell count is used, but a huge
 // exploded tet may have counts whose product does not fit.
 inline int64_t wrapping_product(int64_t a, int64_t b) {
   return static_cast<int64_t>(static_cast<uint64_t>(a) * static_cast<uint64_t>(b));
 }
+
+// The block of cells that [lo, hi] (mm) covers in the grid of factor inv (cell = 1 / inv mm),
+// labelled `level`: the cells a vertex of the box would look itself up in (floor(x * inv)).
+// The cells of [lo, hi] in b's grid (factors b.inv): b.lowest, count and cells, with
+// floor_to_cell's cells. When no product reaches floor_to_cell's clamp, plain floors
+// (truncation corrected) give the same cells with one magnitude test instead of six clamps.
 __attribute__((always_inline)) inline void set_block_cells(const double* lo, const double* hi, TetGridBlock& b) {
   double t_lo[3], t_hi[3], magnitude = 0.0;
   for (int k = 0; k < 3; ++k) {
