@@ -407,33 +407,9 @@ VESSEL_ALWAYS_INLINE void lanes_sqrt(const AxisLanes& v, AxisLanes& out) {
 #endif
 }
 
-struct LaneQuat {
+struct LaneQuat {  // one quaternion per lane, for the kernels' quat_* templates
   AxisLanes x, y, z, w;
 };
-
-// kernels::quat_rotate, kernels::quat_mul and kernels::quat_matrix on lanes: the same expressions.
-VESSEL_ALWAYS_INLINE void lanes_rotate(const LaneQuat& q, const AxisLanes* v, AxisLanes* out) {
-  const AxisLanes cx = 2.0 * (q.y * v[2] - q.z * v[1]), cy = 2.0 * (q.z * v[0] - q.x * v[2]),
-                  cz = 2.0 * (q.x * v[1] - q.y * v[0]);
-  out[0] = v[0] + q.w * cx + (q.y * cz - q.z * cy);
-  out[1] = v[1] + q.w * cy + (q.z * cx - q.x * cz);
-  out[2] = v[2] + q.w * cz + (q.x * cy - q.y * cx);
-}
-
-VESSEL_ALWAYS_INLINE LaneQuat lanes_mul(const LaneQuat& a, const LaneQuat& b) {
-  return {a.w * b.x + b.w * a.x + (a.y * b.z - a.z * b.y), a.w * b.y + b.w * a.y + (a.z * b.x - a.x * b.z),
-          a.w * b.z + b.w * a.z + (a.x * b.y - a.y * b.x), a.w * b.w - (a.x * b.x + a.y * b.y + a.z * b.z)};
-}
-
-VESSEL_ALWAYS_INLINE void lanes_matrix(const LaneQuat& q, AxisLanes* r) {
-  const AxisLanes tx = 2.0 * q.x, ty = 2.0 * q.y, tz = 2.0 * q.z;
-  const AxisLanes twx = tx * q.w, twy = ty * q.w, twz = tz * q.w;
-  const AxisLanes txx = tx * q.x, txy = ty * q.x, txz = tz * q.x;
-  const AxisLanes tyy = ty * q.y, tyz = tz * q.y, tzz = tz * q.z;
-  r[0] = 1.0 - (tyy + tzz), r[1] = txy - twz, r[2] = txz + twy;
-  r[3] = txy + twz, r[4] = 1.0 - (txx + tzz), r[5] = tyz - twx;
-  r[6] = txz - twy, r[7] = tyz + twx, r[8] = 1.0 - (txx + tyy);
-}
 
 // Every axis of the advanced mechanism, four at a time (the last group repeats its last axis in
 // the unused lanes); atom frames already updated.
@@ -475,7 +451,7 @@ VESSEL_AVX2_CLONE void advanced_axes_lanes(const CenterlineModel& model, Centerl
     const AxisLanes db_inv = 1.0 / db_length;
     const AxisLanes v[3] = {db[0] * db_inv, db[1] * db_inv, db[2] * db_inv};
     AxisLanes qt0[3];
-    lanes_rotate(qa, t0, qt0);
+    kernels::quat_rotate(qa, t0, qt0);
     const AxisLanes w[3] = {v[0] - u[0], v[1] - u[1], v[2] - u[2]};
     AxisLanes w_length;
     lanes_sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2], w_length);
@@ -494,9 +470,9 @@ VESSEL_AVX2_CLONE void advanced_axes_lanes(const CenterlineModel& model, Centerl
     AxisLanes s_root;
     lanes_sqrt(sw * sw + s2, s_root);
     const AxisLanes s_inv = 1.0 / s_root;
-    const LaneQuat qg = lanes_mul(LaneQuat{sx * s_inv, sy * s_inv, sz * s_inv, sw * s_inv}, qa);
+    const LaneQuat qg = kernels::quat_mul(LaneQuat{sx * s_inv, sy * s_inv, sz * s_inv, sw * s_inv}, qa);
     AxisLanes tn[3];
-    lanes_rotate(qg, tn0, tn);
+    kernels::quat_rotate(qg, tn0, tn);
     const AxisLanes tb[3] = {t[1] * tn[2] - t[2] * tn[1], t[2] * tn[0] - t[0] * tn[2], t[0] * tn[1] - t[1] * tn[0]};
     const AxisMask bent = k_length > 1e-12;
     const AxisLanes k_inv = 1.0 / k_length;
@@ -509,7 +485,7 @@ VESSEL_AVX2_CLONE void advanced_axes_lanes(const CenterlineModel& model, Centerl
     AxisLanes half_bend;
     kernels::atan_rational(half_tan, half_bend);
     AxisLanes r[9];
-    lanes_matrix(qg, r);
+    kernels::quat_matrix(qg, r);
     const AxisMask plain = ~((ab_length > 1e-12) & (db_length > 1e-12) & (w_length > 1e-12)) |
                            ((cosine < 0.0) & (s2 < 1e-24));
     // Scatter.

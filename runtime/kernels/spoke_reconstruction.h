@@ -47,15 +47,22 @@ struct Quat4 {
   double x, y, z, w;
 };
 
+// quat_mul, quat_rotate and quat_matrix are templates on the quaternion (Quat4, or one of four
+// lanes per component: surface_reconstruction.cpp's axes four at a time) and its scalar, so that
+// both forms run the same expressions, hence the same bits. Always inlined: the lane form passes
+// 32-byte vectors, whose by-value ABI differs between the AVX2 and default clones.
+
 /// Hamilton product a b (apply b, then a): Eigen's a * b.
-inline Quat4 quat_mul(const Quat4& a, const Quat4& b) {
+template <class Quat>
+[[gnu::always_inline]] inline Quat quat_mul(const Quat& a, const Quat& b) {
   return {a.w * b.x + b.w * a.x + (a.y * b.z - a.z * b.y), a.w * b.y + b.w * a.y + (a.z * b.x - a.x * b.z),
           a.w * b.z + b.w * a.z + (a.x * b.y - a.y * b.x), a.w * b.w - (a.x * b.x + a.y * b.y + a.z * b.z)};
 }
 
 /// q v q⁻¹ for a unit q: v + w c + q.vec x c with c = 2 q.vec x v (Eigen's q * v).
-inline void quat_rotate(const Quat4& q, const double* v, double* out) {
-  const double cx = 2.0 * (q.y * v[2] - q.z * v[1]), cy = 2.0 * (q.z * v[0] - q.x * v[2]),
+template <class Quat, class Scalar>
+[[gnu::always_inline]] inline void quat_rotate(const Quat& q, const Scalar* v, Scalar* out) {
+  const Scalar cx = 2.0 * (q.y * v[2] - q.z * v[1]), cy = 2.0 * (q.z * v[0] - q.x * v[2]),
                cz = 2.0 * (q.x * v[1] - q.y * v[0]);
   out[0] = v[0] + q.w * cx + (q.y * cz - q.z * cy);
   out[1] = v[1] + q.w * cy + (q.z * cx - q.x * cz);
@@ -63,11 +70,12 @@ inline void quat_rotate(const Quat4& q, const double* v, double* out) {
 }
 
 /// The rotation matrix of a unit q, row-major (Eigen's toRotationMatrix, the same expressions).
-inline void quat_matrix(const Quat4& q, double* r) {
-  const double tx = 2.0 * q.x, ty = 2.0 * q.y, tz = 2.0 * q.z;
-  const double twx = tx * q.w, twy = ty * q.w, twz = tz * q.w;
-  const double txx = tx * q.x, txy = ty * q.x, txz = tz * q.x;
-  const double tyy = ty * q.y, tyz = tz * q.y, tzz = tz * q.z;
+template <class Quat, class Scalar>
+[[gnu::always_inline]] inline void quat_matrix(const Quat& q, Scalar* r) {
+  const Scalar tx = 2.0 * q.x, ty = 2.0 * q.y, tz = 2.0 * q.z;
+  const Scalar twx = tx * q.w, twy = ty * q.w, twz = tz * q.w;
+  const Scalar txx = tx * q.x, txy = ty * q.x, txz = tz * q.x;
+  const Scalar tyy = ty * q.y, tyz = tz * q.y, tzz = tz * q.z;
   r[0] = 1.0 - (tyy + tzz), r[1] = txy - twz, r[2] = txz + twy;
   r[3] = txy + twz, r[4] = 1.0 - (txx + tzz), r[5] = tyz - twx;
   r[6] = txz - twy, r[7] = tyz + twx, r[8] = 1.0 - (txx + tyy);
