@@ -140,6 +140,14 @@ inline bool point_in_closed_tet_exact(const double* p, const double* a, const do
     positive = _mm_movemask_pd(_mm_cmpgt_pd(det, bound));
     negative = _mm_movemask_pd(_mm_cmpgt_pd(_mm_sub_pd(_mm_setzero_pd(), det), bound));
   };
+  // A lane the filter left undecided gets orient3d_exact_sign(u, v, w, x) in bit `lane`.
+  auto settle = [](int& positive, int& negative, int lane, const double* u, const double* v, const double* w,
+                   const double* x) {
+    if (((positive | negative) >> lane) & 1) return;
+    const int s = orient3d_exact_sign(u, v, w, x);
+    positive |= (s > 0) << lane;
+    negative |= (s < 0) << lane;
+  };
   const __m128d px = _mm_set1_pd(p[0]), py = _mm_set1_pd(p[1]), pz = _mm_set1_pd(p[2]);
   // Lanes (c, d) and (a, b) of each coordinate minus p: (C, D) and (A, B).
   const __m128d cdx = _mm_sub_pd(_mm_set_pd(d[0], c[0]), px), cdy = _mm_sub_pd(_mm_set_pd(d[1], c[1]), py),
@@ -153,16 +161,8 @@ inline bool point_in_closed_tet_exact(const double* p, const double* a, const do
   // Signs of the orientations: bit 0 orient(a, b, c, p) (negated lane 0), bit 1 orient(a, b, p, d).
   int positive = (neg1 & 1) | (pos1 & 2), negative = (pos1 & 1) | (neg1 & 2);
   if ((positive | negative) != 3) {  // undecided: the exact sign
-    if (!((positive | negative) & 1)) {
-      const int s = orient3d_exact_sign(a, b, c, p);
-      positive |= s > 0;
-      negative |= s < 0;
-    }
-    if (!((positive | negative) & 2)) {
-      const int s = orient3d_exact_sign(a, b, p, d);
-      positive |= (s > 0) << 1;
-      negative |= (s < 0) << 1;
-    }
+    settle(positive, negative, 0, a, b, c, p);
+    settle(positive, negative, 1, a, b, p, d);
   }
   if (positive && negative) return false;
   // Pair 2: X = (A, B), Y = C, Z = D: det[A; C; D] = -orient(a, p, c, d), det[B; C; D] = orient(p, b, c, d).
@@ -171,16 +171,8 @@ inline bool point_in_closed_tet_exact(const double* p, const double* a, const do
            _mm_unpackhi_pd(cdx, cdx), _mm_unpackhi_pd(cdy, cdy), _mm_unpackhi_pd(cdz, cdz), pos2, neg2);
   int positive2 = (neg2 & 1) | (pos2 & 2), negative2 = (pos2 & 1) | (neg2 & 2);
   if ((positive2 | negative2) != 3) {
-    if (!((positive2 | negative2) & 1)) {
-      const int s = orient3d_exact_sign(a, p, c, d);
-      positive2 |= s > 0;
-      negative2 |= s < 0;
-    }
-    if (!((positive2 | negative2) & 2)) {
-      const int s = orient3d_exact_sign(p, b, c, d);
-      positive2 |= (s > 0) << 1;
-      negative2 |= (s < 0) << 1;
-    }
+    settle(positive2, negative2, 0, a, p, c, d);
+    settle(positive2, negative2, 1, p, b, c, d);
   }
   const bool any_positive = (positive | positive2) != 0, any_negative = (negative | negative2) != 0;
   return any_positive != any_negative;  // no two opposite signs, and not all zero
