@@ -346,6 +346,24 @@ bool load_changed(const MassSpringState& st, LocalPatchState& p, const LocalPatc
   return true;
 }
 
+// Whether the full-surface step is expected to cost less than a patch step over `count` nodes
+// (LocalPatchOptions::compare_work). Work in units of one full force evaluation with its
+// linearisation (Integrator, runtime/README.md: ~3.0e6 instructions on the artificial surface,
+// one CG iteration ~0.8e6, i.e. 0.27 of it); a patch step over every node costs ~1.28 x the full
+// step (its loops go through index lists: 459 against 359 us measured). The CG counts are the
+// last ones seen for each kind: under a trembling probe the patch (block Jacobi, held boundary)
+// needed ~8 iterations where the full step's two-level preconditioner needed 2, so half-awake
+// patches cost more than the full step. A settled patch (a few per cent of the nodes) wins
+// whatever its last count, so the rule always returns to the patch.
+bool full_step_is_cheaper(const LocalPatchOptions& o, const LocalPatchState& p, int32_t count, int32_t nnode) {
+  if (!o.compare_work || nnode <= 0) return false;
+  constexpr double kCgIterationPerEvaluation = 0.27, kPatchListOverhead = 1.28;
+  const double fraction = double(count) / double(nnode);
+  const double patch = kPatchListOverhead * fraction * (1.0 + kCgIterationPerEvaluation * p.last_patch_cg);
+  const double full = 1.0 + kCgIterationPerEvaluation * p.last_full_cg;
+  return full < patch;
+}
+
 }  // namespace
 
 LocalPatchTopology build_local_patch_topology(const MassSpringSystem& sys) {
@@ -409,6 +427,7 @@ void reset_local_patch_state(LocalPatchState& p) {
   p.nawake = p.nfrontier = p.nactive_spring = p.nactive_term = 0;
   p.nreference = 0;
   p.last_full = false;
+  p.last_patch_cg = p.last_full_cg = 0;
 }
 
 void advance_local_patch(const MassSpringSystem& sys, const LocalPatchTopology& topo, const LocalPatchOptions& options,
@@ -429,12 +448,15 @@ void advance_local_patch(const MassSpringSystem& sys, const LocalPatchTopology& 
     count = 0;
     for (int32_t i = 0; i < sys.nnode; ++i) count += (p.awake[size_t(i)] = is_free(sys, st, i));
   }
-  if (count > p.capacity || p.capacity == 0) {
-    // Too large a patch: the full step, after which every free node counts as awake.
+  const bool over_capacity = count > p.capacity || p.capacity == 0;
+  if (over_capacity || full_step_is_cheaper(options, p, count, sys.nnode)) {
+    // Too large or too costly a patch: the full step, after which every free node counts as awake.
     advance_mass_spring(sys, st, settings, dt, stats);
     for (int32_t i = 0; i < sys.nnode; ++i) p.awake[size_t(i)] = is_free(sys, st, i);
     p.nawake = 0;
     ++p.full_steps;
+    if (!over_capacity) ++p.work_full_steps;
+    p.last_full_cg = stats.last_cg_iterations;
     p.last_full = true;
     return;
   }
@@ -459,6 +481,7 @@ void advance_local_patch(const MassSpringSystem& sys, const LocalPatchTopology& 
     patch_implicit_euler_step(sys, st, p, h, settings, stats);
     patch_guard(sys, st, p, settings, stats);
   }
+  p.last_patch_cg = stats.last_cg_iterations;
 }
 
 }  // namespace vessel::runtime

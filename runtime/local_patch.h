@@ -28,7 +28,9 @@
 // held boundary does not have. With every free node awake and the full step's coarse
 // correction off it gives the full step bit for bit (tests/runtime/mm_local_patch_test.cpp). More awake nodes than the capacity (max_awake_fraction
 // of the nodes, fixed when the state is made; 0 = always) → the full-surface step runs instead
-// (runtime/integrator.h) and every free node counts as awake for the next step. The semi-implicit
+// (runtime/integrator.h) and every free node counts as awake for the next step; so does a patch
+// that is expected to cost more than the full step (compare_work: its size and the CG counts last
+// seen for each kind of step, counted work, no clock, so the choice is deterministic). The semi-implicit
 // integrator and the warm start always run the full step.
 //
 // Model / State split (STYLE.md section 1): LocalPatchTopology is built once from the
@@ -63,6 +65,10 @@ struct LocalPatchOptions {
   // Infinity: never (the patch then only grows from its core, one ring per step).
   double resync_load_fraction = 0.01;
   double max_awake_fraction = 0.6;   // capacity, fraction of the nodes; beyond it the full step runs
+  // Below the capacity, run the full step instead when it is expected to be cheaper: a patch of a
+  // fraction a of the nodes that last needed k_p CG iterations (block Jacobi) against the full step
+  // that last needed k_f (two-level), in units of one full force evaluation (full_step_is_cheaper).
+  bool compare_work = true;
 };
 
 inline LocalPatchOptions disabled_local_patch() {
@@ -103,6 +109,9 @@ struct LocalPatchState {
   int32_t nawake = 0, nfrontier = 0, nactive_spring = 0, nactive_term = 0;
 
   bool last_full = false;          // the last step ran the full-surface step
+  int32_t last_patch_cg = 0;       // CG iterations of the last patch step that integrated (compare_work)
+  int32_t last_full_cg = 0;        // CG iterations of the last full step (compare_work)
+  int64_t work_full_steps = 0;     // full steps chosen by compare_work below the capacity (never reset)
   int64_t patch_steps = 0;         // steps integrated as a patch (never reset)
   int64_t full_steps = 0;          // steps that ran the full-surface step (capacity, integrator) (never reset)
   int64_t resyncs = 0;             // steps that woke every node because the load changed (never reset)

@@ -5,7 +5,7 @@
 // patch, runtime/local_patch.h), which is what the patch approximates.
 //
 //   vessel-bench haptic [--json FILE] [--dt S] [--budget-us US] [--data DIR] [--aorta PACKAGE] [--no-aorta]
-//                       [--warm-start] [--block-jacobi] [--patch-capacity F] [--patch-resync F]
+//                       [--warm-start] [--block-jacobi] [--patch-capacity F] [--patch-resync F] [--no-work-rule]
 //
 // Runs, each alone over the whole probe (timing), then the two MM-Model runs side by side
 // (error, untimed):
@@ -141,7 +141,7 @@ double mm_error(const Model& model, const Model& reference, double dt, Run& mm) 
 
 // Overrides of the defaults, for experiments (negative = the default).
 struct Overrides {
-  bool warm_start = false, block_jacobi = false;
+  bool warm_start = false, block_jacobi = false, no_work_rule = false;
   double patch_capacity = -1, patch_resync = -1;
 };
 
@@ -152,6 +152,7 @@ VesselReport run_vessel(const std::string& vessel, const Package& package, doubl
   options.cg_coarse_correction = !overrides.block_jacobi;
   if (overrides.patch_capacity >= 0) options.mm.local_patch.max_awake_fraction = overrides.patch_capacity;
   if (overrides.patch_resync >= 0) options.mm.local_patch.resync_load_fraction = overrides.patch_resync;
+  if (overrides.no_work_rule) options.mm.local_patch.compare_work = false;
   options.build_volume_ms = false;  // not part of this report (2-10 ms per update)
   const Model model = runtime::build_model(package, options, vessel);
   runtime::ModelOptions full = options;
@@ -232,6 +233,8 @@ int run_haptic(int argc, char** argv) {
   app.add_option("--patch-resync", overrides.patch_resync,
                  "MM local patch: load change that wakes every node, fraction (default: MMOptions)")
       ->check(CLI::NonNegativeNumber);
+  app.add_flag("--no-work-rule", overrides.no_work_rule,
+               "MM local patch: a patch step whenever it fits the capacity, even where the full step is cheaper");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -96,6 +96,7 @@ TEST(MMLocalPatch, EveryNodeAwakeGivesTheFullStepBitForBit) {
   all.wake_force_mN = 0.0;
   all.wake_distance_mm = 0.0;
   all.max_awake_fraction = 1.0;
+  all.compare_work = false;  // a patch step on every update, even where the full step is cheaper
   State patched;
   const Comparison c = compare(scenes::small_tube_package(), {10.0, 20, 150}, 250, all, &patched, true);
   EXPECT_TRUE(c.bitwise_equal) << "largest difference " << c.surface_error << " mm";
@@ -139,6 +140,7 @@ int32_t awake_after(const Package& package, double force_mN, int steps) {
   ModelOptions options = patch_options(true);
   options.mm.local_patch.resync_load_fraction = std::numeric_limits<double>::infinity();
   options.mm.local_patch.max_awake_fraction = 1.0;
+  options.mm.local_patch.compare_work = false;  // the patch itself, however large it grows
   const Model model = build_model(package, options);
   const PokePoint at(model);
   State state = make_state(model);
@@ -172,6 +174,48 @@ TEST(MMLocalPatch, FallsBackToTheFullStepAtCapacityAndComesBack) {
   EXPECT_FALSE(patched.mm_patch.last_full);
   EXPECT_LE(patched.mm_patch.max_awake, patched.mm_patch.capacity);
   EXPECT_LT(c.surface_error, 0.02 * c.peak_mm);
+}
+
+// Under the trainer's probe (press and tremor, scenes::probe_*), a half-awake patch needs several
+// block-Jacobi iterations where the full step's two-level CG needs two, so the work rule
+// (LocalPatchOptions::compare_work) runs full steps there; once the probe is lifted the patch
+// takes over again. Within 1% of the full step throughout, with fewer CG iterations than the patch
+// without the rule.
+TEST(MMLocalPatch, WorkRuleRunsTheFullStepWhereItIsCheaperAndComesBack) {
+  const Package package = scenes::artificial_vessel_package();
+  ModelOptions with_rule = patch_options(true), without_rule = patch_options(true), full_options = patch_options(false);
+  without_rule.mm.local_patch.compare_work = false;
+  const Model a = build_model(package, with_rule), b = build_model(package, without_rule),
+              full_model = build_model(package, full_options);
+  State sa = make_state(a), sb = make_state(b), sf = make_state(full_model);
+  const std::vector<int32_t> path = scenes::probe_path(a);
+  Inputs inputs;
+  inputs.model = ModelKind::mm;
+  double peak = 0, error = 0, error_without = 0;
+  int64_t cg_tremor_a = 0, cg_tremor_b = 0;
+  const int tremor_end = 600, lifted = 900;  // the probe's tremor ends at 0.6 s; lifted at once
+  for (int k = 0; k < 1500; ++k) {
+    if (k < lifted) scenes::apply_probe(a, path, std::min(k, tremor_end - 1) * 1e-3, inputs);
+    else inputs.clear_forces();
+    const int64_t ca = sa.stats.cg_iterations, cb = sb.stats.cg_iterations;
+    step(a, sa, inputs, 1e-3);
+    step(b, sb, inputs, 1e-3);
+    step(full_model, sf, inputs, 1e-3);
+    if (k >= 100 && k < tremor_end) cg_tremor_a += sa.stats.cg_iterations - ca, cg_tremor_b += sb.stats.cg_iterations - cb;
+    peak = std::max(peak, (sf.surface - full_model.surface_rest).rowwise().norm().maxCoeff());
+    error = std::max(error, (sa.surface - sf.surface).rowwise().norm().maxCoeff());
+    error_without = std::max(error_without, (sb.surface - sf.surface).rowwise().norm().maxCoeff());
+  }
+  std::printf("peak %.4f mm, error %.5f mm (%.2f%%; without the rule %.5f mm); tremor CG %lld with the rule, %lld without; "
+              "work-rule full steps %lld, patch steps %lld\n",
+              peak, error, 100 * error / peak, error_without, (long long)cg_tremor_a, (long long)cg_tremor_b,
+              (long long)sa.mm_patch.work_full_steps, (long long)sa.mm_patch.patch_steps);
+  EXPECT_GT(sa.mm_patch.work_full_steps, 0);
+  EXPECT_EQ(sb.mm_patch.work_full_steps, 0);
+  EXPECT_LT(cg_tremor_a, cg_tremor_b);
+  EXPECT_LT(error, 0.01 * peak);
+  EXPECT_TRUE(sa.mm_local.asleep);  // back to the patch, then asleep at rest
+  EXPECT_FALSE(sa.mm_patch.last_full);
 }
 
 TEST(MMLocalPatch, ReleaseReturnsExactlyToRest) {
