@@ -387,7 +387,10 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     object_entries[o] += block.cells;
     const int32_t nx = static_cast<int32_t>(block.count[0]), ny = static_cast<int32_t>(block.count[1]),
                   nz = static_cast<int32_t>(block.count[2]);
-    if (total <= scratch && (nx | ny | nz) <= 2) {
+    // (nx - 1) | (ny - 1) | (nz - 1) <= 1: every axis has 1 or 2 cells (nx | ny | nz <= 2,
+    // used until session 10, sent every block mixing 1 and 2 cells per axis to the general
+    // path below: the same entries, at about three times the instructions).
+    if (total <= scratch && ((nx - 1) | (ny - 1) | (nz - 1)) <= 1) {
       // The usual block, 1 or 2 cells per axis: each axis's two cells' terms (key, hash, box
       // bytes) once, then the up to 8 entries in the general path's order (x, then y, then z).
       // The same values as below: a lone cell gets both quantized sides, the low cell of two
