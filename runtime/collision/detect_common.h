@@ -201,6 +201,57 @@ __attribute__((always_inline)) inline void packed_min_max(uint64_t a, uint64_t b
   packed_min_max_portable(a, b, c, d, lo, hi);
 #endif
 }
+// A tet's block of fine cells from its four nodes' packed cells (packed_fine_node): per axis
+// the lane-wise minimum and maximum. `small` (at most 2 cells per axis, the usual case): the
+// index of the lowest cell (base) and the index steps to the highest cell per axis (ox, oy,
+// oz: 0 or one row / slab / cell), so the up to 8 cells are base plus sums of the steps;
+// always the packed lowest and highest cells (lo, hi; cells() unpacks them). False when a
+// node is not valid.
+struct FineTetBlock {
+  int64_t base, ox, oy, oz;
+  uint64_t lo, hi;  // the packed lowest and highest cells
+  bool small;
+  // The lowest (f0) and highest (f1) cell per axis.
+  void cells(int64_t* f0, int64_t* f1) const {
+    for (int k = 0; k < 3; ++k) {
+      f0[k] = static_cast<int64_t>(lo >> (16 * k) & 0xffff);
+      f1[k] = static_cast<int64_t>(hi >> (16 * k) & 0xffff);
+    }
+  }
+};
+__attribute__((always_inline)) inline bool fine_tet_block(uint64_t a, uint64_t b, uint64_t c, uint64_t d,
+                                                          int64_t stride_x, int64_t dim_z, FineTetBlock& fb) {
+#if defined(__SSE2__)
+  // The lanes stay in one register: the spans and the "at most 2 cells" test of all three
+  // axes are one subtraction and one compare, and each coordinate one pextrw.
+  const __m128i va = _mm_cvtsi64_si128(static_cast<long long>(a)), vb = _mm_cvtsi64_si128(static_cast<long long>(b));
+  const __m128i vc = _mm_cvtsi64_si128(static_cast<long long>(c)), vd = _mm_cvtsi64_si128(static_cast<long long>(d));
+  const __m128i lo = _mm_min_epi16(_mm_min_epi16(va, vb), _mm_min_epi16(vc, vd));
+  const __m128i hi = _mm_max_epi16(_mm_max_epi16(va, vb), _mm_max_epi16(vc, vd));
+  if (_mm_extract_epi16(hi, 3) != 0) return false;  // a node is not valid
+  const __m128i span = _mm_sub_epi16(hi, lo);     // lanes 0..2: cells per axis - 1 (lane 3: 0)
+  const int64_t x0 = _mm_extract_epi16(lo, 0), y0 = _mm_extract_epi16(lo, 1), z0 = _mm_extract_epi16(lo, 2);
+  fb.small = (_mm_movemask_epi8(_mm_cmpgt_epi16(span, _mm_set1_epi16(1))) & 0x3F) == 0;
+  fb.base = x0 * stride_x + y0 * dim_z + z0;
+  fb.ox = static_cast<int64_t>(_mm_extract_epi16(span, 0)) * stride_x;
+  fb.oy = static_cast<int64_t>(_mm_extract_epi16(span, 1)) * dim_z;
+  fb.oz = _mm_extract_epi16(span, 2);
+  fb.lo = static_cast<uint64_t>(_mm_cvtsi128_si64(lo));
+  fb.hi = static_cast<uint64_t>(_mm_cvtsi128_si64(hi));
+  return true;
+#else
+  packed_min_max_portable(a, b, c, d, fb.lo, fb.hi);
+  if (fb.hi >> 48) return false;
+  int64_t f0[3], f1[3];
+  fb.cells(f0, f1);
+  fb.small = f1[0] - f0[0] <= 1 && f1[1] - f0[1] <= 1 && f1[2] - f0[2] <= 1;
+  fb.base = f0[0] * stride_x + f0[1] * dim_z + f0[2];
+  fb.ox = (f1[0] - f0[0]) * stride_x;
+  fb.oy = (f1[1] - f0[1]) * dim_z;
+  fb.oz = f1[2] - f0[2];
+  return true;
+#endif
+}
 // Whether any fine cell of the box [lo, hi] (clamped to the region) has a bit of `mask` in
 // `marks` (one word per cell).
 inline bool fine_box_marked(const CollisionState& s, const uint32_t* marks, const double* lo, const double* hi,
@@ -355,10 +406,10 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
   uint32_t last_code = ~0u;  // grid code of the last hashed tet (~0: none; codes are < 2^18)
   uint8_t last_level_bit = 0;
   // Tet t (global nodes n) of object o passed the culling; box [lo, hi]; with `mark`, its fine
-  // cells f0..f1 get the object's tet mark and the level's bit. Inlined at every call site
+  // cells (fb) get the object's tet mark and the level's bit. Inlined at every call site
   // (GCC and Clang otherwise call it, spilling the loop's state).
   auto hash_one = [&](int32_t t, const int32_t* n, uint32_t o, const double* lo, const double* hi, bool mark,
-                      const int64_t* f0, const int64_t* f1) __attribute__((always_inline)) {
+                      const FineTetBlock* fb) __attribute__((always_inline)) {
     const TetGridBlock block = rule(lo, hi, o);
     // Dropped: no cells, or too many on an axis (flagged; its cell count may have wrapped).
     const bool too_many = (block.count[0] > kMaxCellsPerAxis) | (block.count[1] > kMaxCellsPerAxis) |
@@ -474,10 +525,9 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     if (mark) {
       const uint32_t bit = uint32_t(1) << o;
       const uint8_t level = last_level_bit;
-      if (f1[0] - f0[0] <= 1 && f1[1] - f0[1] <= 1 && f1[2] - f0[2] <= 1) {
+      if (fb->small) {
         // At most 2 cells per axis: the 8 corners (some twice; OR is idempotent), no loops.
-        const int64_t base = f0[0] * stride_x + f0[1] * dim_z + f0[2];
-        const int64_t ox = (f1[0] - f0[0]) * stride_x, oy = (f1[1] - f0[1]) * dim_z, oz = f1[2] - f0[2];
+        const int64_t base = fb->base, ox = fb->ox, oy = fb->oy, oz = fb->oz;
         const int64_t cells[8] = {base, base + oz, base + oy, base + oy + oz,
                                   base + ox, base + ox + oz, base + ox + oy, base + ox + oy + oz};
         for (int64_t c : cells) {
@@ -485,6 +535,8 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
           fine_levels[c] |= level;
         }
       } else {
+        int64_t f0[3], f1[3];
+        fb->cells(f0, f1);
         for (int64_t ix = f0[0]; ix <= f1[0]; ++ix)
           for (int64_t iy = f0[1]; iy <= f1[1]; ++iy) {
             const size_t row = static_cast<size_t>(ix * stride_x + iy * dim_z);
@@ -502,29 +554,26 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     if (!(enabled[t] & valid[n[0]] & valid[n[1]] & valid[n[2]] & valid[n[3]])) return;
     double lo[3], hi[3];
     tet_box_of_nodes(state, n, lo, hi);
-    hash_one(t, n, o, lo, hi, false, nullptr, nullptr);
+    hash_one(t, n, o, lo, hi, false, nullptr);
   };
   // With it: the tet's fine cells from its nodes' packed cells (two SIMD min / max, no
   // doubles), hashed only if they cover a partner's vertex mark.
   auto process_roi = [&](int32_t t, const int32_t* n, uint32_t o, uint32_t partners) __attribute__((always_inline)) {
     ++visited;
     if (!enabled[t]) return;
-    uint64_t plo, phi;
-    packed_min_max(node_fine[n[0]], node_fine[n[1]], node_fine[n[2]], node_fine[n[3]], plo, phi);
-    if (phi >> 48) return;  // a node is not valid
-    const int64_t f0[3] = {static_cast<int64_t>(plo & 0xffff), static_cast<int64_t>(plo >> 16 & 0xffff),
-                           static_cast<int64_t>(plo >> 32 & 0xffff)};
-    const int64_t f1[3] = {static_cast<int64_t>(phi & 0xffff), static_cast<int64_t>(phi >> 16 & 0xffff),
-                           static_cast<int64_t>(phi >> 32 & 0xffff)};
+    FineTetBlock fb;
+    if (!fine_tet_block(node_fine[n[0]], node_fine[n[1]], node_fine[n[2]], node_fine[n[3]], stride_x, dim_z, fb))
+      return;  // a node is not valid
     uint32_t marks = 0;
-    if (f1[0] - f0[0] <= 1 && f1[1] - f0[1] <= 1 && f1[2] - f0[2] <= 1) {
+    if (fb.small) {
       // At most 2 cells per axis (the usual case): the 8 corners, some read twice, no loops.
-      const int64_t base = f0[0] * stride_x + f0[1] * dim_z + f0[2];
-      const int64_t ox = (f1[0] - f0[0]) * stride_x, oy = (f1[1] - f0[1]) * dim_z, oz = f1[2] - f0[2];
+      const int64_t base = fb.base, ox = fb.ox, oy = fb.oy, oz = fb.oz;
       marks = fine_vertices[base] | fine_vertices[base + oz] | fine_vertices[base + oy] |
               fine_vertices[base + oy + oz] | fine_vertices[base + ox] | fine_vertices[base + ox + oz] |
               fine_vertices[base + ox + oy] | fine_vertices[base + ox + oy + oz];
     } else {
+      int64_t f0[3], f1[3];
+      fb.cells(f0, f1);
       for (int64_t ix = f0[0]; ix <= f1[0]; ++ix)
         for (int64_t iy = f0[1]; iy <= f1[1]; ++iy) {
           const uint32_t* row = fine_vertices + ix * stride_x + iy * dim_z;
@@ -534,7 +583,7 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     if (!(marks & partners)) return;
     double lo[3], hi[3];
     tet_box_of_nodes(state, n, lo, hi);
-    hash_one(t, n, o, lo, hi, true, f0, f1);
+    hash_one(t, n, o, lo, hi, true, &fb);
   };
 
   for (size_t o = 0; o < scene.objects.size(); ++o) {

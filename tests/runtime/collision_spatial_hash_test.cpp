@@ -845,6 +845,63 @@ TEST(CollisionSpatialHash, PackedNodeMinMaxMatchesPortable) {
   }
 }
 
+// The per-tet culling's fine block (fine_tet_block: SSE2 lanes where available) against the
+// formulas on the portable min / max: validity, "at most 2 cells per axis", the lowest cell's
+// index and the steps (or the lowest and highest cells), on nodes spread over 1..3 cells per
+// axis (all near one cell) and over the whole 15-bit range.
+TEST(CollisionSpatialHash, FineTetBlockMatchesTheFormulas) {
+  std::srand(12);
+  const int64_t stride_x = 700 * 300, dim_z = 300;
+  int small = 0, wide = 0, invalid = 0;
+  for (int trial = 0; trial < 200000; ++trial) {
+    const bool near = trial % 2 == 0;
+    const uint64_t corner[3] = {static_cast<uint64_t>(std::rand() % 32000), static_cast<uint64_t>(std::rand() % 32000),
+                                static_cast<uint64_t>(std::rand() % 32000)};
+    auto node = [&] {
+      uint64_t w = 0;
+      for (int k = 0; k < 3; ++k)
+        w |= (near ? std::min<uint64_t>(corner[k] + static_cast<uint64_t>(std::rand() % 3), 32767)
+                   : static_cast<uint64_t>(std::rand() % 32768)) << (16 * k);
+      return w | static_cast<uint64_t>(std::rand() % 50 == 0) << 48;
+    };
+    const uint64_t a = node(), b = node(), c = node(), d = node();
+    uint64_t lo = 0, hi = 0;
+    detail::packed_min_max_portable(a, b, c, d, lo, hi);
+    detail::FineTetBlock fb{};
+    const bool valid = detail::fine_tet_block(a, b, c, d, stride_x, dim_z, fb);
+    ASSERT_EQ(valid, (hi >> 48) == 0) << trial;
+    if (!valid) {
+      ++invalid;
+      continue;
+    }
+    int64_t f0[3], f1[3];
+    for (int k = 0; k < 3; ++k) {
+      f0[k] = static_cast<int64_t>(lo >> (16 * k) & 0xffff);
+      f1[k] = static_cast<int64_t>(hi >> (16 * k) & 0xffff);
+    }
+    const bool is_small = f1[0] - f0[0] <= 1 && f1[1] - f0[1] <= 1 && f1[2] - f0[2] <= 1;
+    ASSERT_EQ(fb.small, is_small) << trial;
+    if (is_small) {
+      ++small;
+      ASSERT_EQ(fb.base, f0[0] * stride_x + f0[1] * dim_z + f0[2]) << trial;
+      ASSERT_EQ(fb.ox, (f1[0] - f0[0]) * stride_x) << trial;
+      ASSERT_EQ(fb.oy, (f1[1] - f0[1]) * dim_z) << trial;
+      ASSERT_EQ(fb.oz, f1[2] - f0[2]) << trial;
+    } else {
+      ++wide;
+    }
+    int64_t g0[3], g1[3];
+    fb.cells(g0, g1);
+    for (int k = 0; k < 3; ++k) {
+      ASSERT_EQ(g0[k], f0[k]) << trial;
+      ASSERT_EQ(g1[k], f1[k]) << trial;
+    }
+  }
+  EXPECT_GT(small, 3000);
+  EXPECT_GT(wide, 10000);
+  EXPECT_GT(invalid, 1000);
+}
+
 // The SSE2 forms of the per-tet helpers give the scalar formulas' values bit for bit: the tet
 // box (min / max, the sign of a zero included), the quantized sides of a box in its block
 // (cell_hash.h quantize_in_cell, with sides far outside the block and infinite products) and
