@@ -262,6 +262,30 @@ inline bool fine_box_marked(const CollisionState& s, const uint32_t* marks, cons
     f1[k] = fine_coordinate(s, hi[k], k);
   }
   const int64_t stride_x = s.fine_dims[1] * s.fine_dims[2], stride_y = s.fine_dims[2];
+#if defined(__SSE2__)
+  // Four cells per load. A row (f0[2]..f1[2]) is read as whole vectors from f0[2] and a last
+  // vector of the four cells ending at f1[2], overlapping the others (OR is idempotent); a row
+  // of fewer than four cells takes that last vector with the cells before f0[2] masked out. So
+  // exactly the box's cells are tested, slab by slab as below. The last vector of the first row
+  // must not start before the array (only at the grid's corner; then the scalar loop).
+  if (f0[0] * stride_x + f0[1] * stride_y + f1[2] >= 3) {
+    const int64_t n = f1[2] - f0[2] + 1;
+    alignas(16) static constexpr int32_t kKeepLast[8] = {0, 0, 0, 0, -1, -1, -1, -1};
+    const __m128i keep = _mm_loadu_si128(reinterpret_cast<const __m128i*>(kKeepLast + (n >= 4 ? 4 : n)));
+    const __m128i wanted = _mm_set1_epi32(static_cast<int32_t>(mask)), zero = _mm_setzero_si128();
+    for (int64_t ix = f0[0]; ix <= f1[0]; ++ix) {
+      __m128i any = zero;
+      for (int64_t iy = f0[1]; iy <= f1[1]; ++iy) {
+        const uint32_t* row = marks + ix * stride_x + iy * stride_y;
+        for (int64_t iz = f0[2]; iz + 4 <= f1[2]; iz += 4)
+          any = _mm_or_si128(any, _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + iz)));
+        any = _mm_or_si128(any, _mm_and_si128(keep, _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + f1[2] - 3))));
+      }
+      if (_mm_movemask_epi8(_mm_cmpeq_epi32(_mm_and_si128(any, wanted), zero)) != 0xFFFF) return true;
+    }
+    return false;
+  }
+#endif
   for (int64_t ix = f0[0]; ix <= f1[0]; ++ix) {
     uint32_t any = 0;  // over one slab of constant x, then stop at the first marked slab
     for (int64_t iy = f0[1]; iy <= f1[1]; ++iy) {

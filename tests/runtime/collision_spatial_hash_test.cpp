@@ -845,6 +845,46 @@ TEST(CollisionSpatialHash, PackedNodeMinMaxMatchesPortable) {
   }
 }
 
+// The cluster-level mark test (fine_box_marked: four cells per SSE2 load, rows of any length,
+// overlapping last vectors) against a plain loop over the box's cells, on random sparse marks
+// and boxes of 1 to 12 cells per axis, at the grid's corners and margins too.
+TEST(CollisionSpatialHash, FineBoxMarkedMatchesTheCellLoop) {
+  std::srand(13);
+  CollisionState s;
+  s.fine_inv = 0.5;
+  s.fine_dims[0] = 9;
+  s.fine_dims[1] = 11;
+  s.fine_dims[2] = 14;
+  for (int k = 0; k < 3; ++k) {
+    s.region_lo[k] = -3.0;
+    s.region_hi[k] = -3.0 + 2.0 * static_cast<double>(s.fine_dims[k] - 2);
+    s.fine_top[k] = static_cast<double>(s.fine_dims[k] - 1);
+  }
+  const int64_t ncell = s.fine_dims[0] * s.fine_dims[1] * s.fine_dims[2];
+  std::vector<uint32_t> marks(static_cast<size_t>(ncell) + 3);
+  int hits = 0, misses = 0;
+  for (int trial = 0; trial < 20000; ++trial) {
+    for (auto& m : marks) m = std::rand() % 61 == 0 ? 1u << (std::rand() % 3) : 0u;
+    double lo[3], hi[3];
+    for (int k = 0; k < 3; ++k) {
+      const double span = 2.0 * static_cast<double>(s.fine_dims[k]);
+      lo[k] = s.region_lo[k] - 4.0 + (span + 4.0) * (std::rand() / double(RAND_MAX));
+      hi[k] = lo[k] + 24.0 * (std::rand() / double(RAND_MAX)) * (std::rand() / double(RAND_MAX));
+    }
+    const uint32_t mask = 1u << (std::rand() % 3);
+    bool expected = false;
+    for (int64_t ix = detail::fine_coordinate(s, lo[0], 0); ix <= detail::fine_coordinate(s, hi[0], 0); ++ix)
+      for (int64_t iy = detail::fine_coordinate(s, lo[1], 1); iy <= detail::fine_coordinate(s, hi[1], 1); ++iy)
+        for (int64_t iz = detail::fine_coordinate(s, lo[2], 2); iz <= detail::fine_coordinate(s, hi[2], 2); ++iz)
+          expected = expected ||
+                     (marks[static_cast<size_t>((ix * s.fine_dims[1] + iy) * s.fine_dims[2] + iz)] & mask) != 0;
+    ASSERT_EQ(detail::fine_box_marked(s, marks.data(), lo, hi, mask), expected) << trial;
+    (expected ? hits : misses) += 1;
+  }
+  EXPECT_GT(hits, 2000);
+  EXPECT_GT(misses, 2000);
+}
+
 // The per-tet culling's fine block (fine_tet_block: SSE2 lanes where available) against the
 // formulas on the portable min / max: validity, "at most 2 cells per axis", the lowest cell's
 // index and the steps (or the lowest and highest cells), on nodes spread over 1..3 cells per
