@@ -446,7 +446,7 @@ void hash_tets_with_rule(const CollisionScene& scene, CollisionState& state, Rul
     CollisionState::HashedTet& h = hashed[item];
     h.tet = t;
     h.object = static_cast<int32_t>(o);
-    for (int k = 0; k < 4; ++k) h.nodes[k] = n[k];
+    std::memcpy(h.nodes, n, sizeof h.nodes);  // one 16-byte copy
     const uint32_t lc = level_code(block, o);
     const uint32_t code = grid_code(lc, o);
     // Consecutive tets (of one cluster) mostly share their grid: mark the grid in use and
