@@ -268,8 +268,9 @@ inline bool fine_box_marked(const CollisionState& s, const uint32_t* marks, cons
   // of fewer than four cells takes that last vector with the cells before f0[2] masked out. So
   // exactly the box's cells are tested, slab by slab as below. The last vector of the first row
   // must not start before the array (only at the grid's corner; then the scalar loop).
+  const int64_t n = f1[2] - f0[2] + 1;
+  if (n <= 0) return false;  // an empty box (the loops below would not run either)
   if (f0[0] * stride_x + f0[1] * stride_y + f1[2] >= 3) {
-    const int64_t n = f1[2] - f0[2] + 1;
     alignas(16) static constexpr int32_t kKeepLast[8] = {0, 0, 0, 0, -1, -1, -1, -1};
     const __m128i keep = _mm_loadu_si128(reinterpret_cast<const __m128i*>(kKeepLast + (n >= 4 ? 4 : n)));
     const __m128i wanted = _mm_set1_epi32(static_cast<int32_t>(mask)), zero = _mm_setzero_si128();

@@ -847,7 +847,7 @@ TEST(CollisionSpatialHash, PackedNodeMinMaxMatchesPortable) {
 
 // The cluster-level mark test (fine_box_marked: four cells per SSE2 load, rows of any length,
 // overlapping last vectors) against a plain loop over the box's cells, on random sparse marks
-// and boxes of 1 to 12 cells per axis, at the grid's corners and margins too.
+// and boxes of 1 to 12 cells per axis, at the grid's corners and margins too, and empty boxes.
 TEST(CollisionSpatialHash, FineBoxMarkedMatchesTheCellLoop) {
   std::srand(13);
   CollisionState s;
@@ -871,6 +871,7 @@ TEST(CollisionSpatialHash, FineBoxMarkedMatchesTheCellLoop) {
       lo[k] = s.region_lo[k] - 4.0 + (span + 4.0) * (std::rand() / double(RAND_MAX));
       hi[k] = lo[k] + 24.0 * (std::rand() / double(RAND_MAX)) * (std::rand() / double(RAND_MAX));
     }
+    if (trial % 50 == 0) std::swap(lo[2], hi[2]);  // an empty box on z (nothing marked in it)
     const uint32_t mask = 1u << (std::rand() % 3);
     bool expected = false;
     for (int64_t ix = detail::fine_coordinate(s, lo[0], 0); ix <= detail::fine_coordinate(s, hi[0], 0); ++ix)
