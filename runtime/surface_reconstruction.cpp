@@ -625,6 +625,47 @@ inline bool axis_spoke_run(const CenterlineModel& model, CenterlineState& state,
   return false;
 }
 
+// The ends of axis g's spokes whose small-change flag is 0.0, by the full kernel
+// (full_spoke_end), written back into the spoke end scratch, so that the scatters below copy
+// every end the same way (the same values the per-spoke test used to pick).
+void fix_flagged_ends(const CenterlineModel& model, CenterlineState& state, int32_t g, double hx, double hy,
+                      double hz) {
+  const double* small = state.spoke_small_change.data();
+  for (int32_t i = model.axis_spoke_offsets[g]; i < model.axis_spoke_offsets[g + 1]; ++i)
+    if (small[i] == 0.0)
+      full_spoke_end(model, state, g, i, hx, hy, hz, state.spoke_end_x[i], state.spoke_end_y[i], state.spoke_end_z[i]);
+}
+
+// n spoke ends (x, y, z) to their nodes' rows of `base` (and of `mirror`, kMirror), and with
+// their hub to the crossing scan's columns (scan rows bx, by, bz, cx, cy, cz) at each spoke's
+// line entry (none when it is < 0). Every pointer restrict (nothing overlaps), so the loop keeps
+// its values in registers: ~22 instructions per spoke (46 in the loop it replaces, which
+// reloaded through the state after every store).
+template <bool kMirror>
+VESSEL_ALWAYS_INLINE void scatter_ends_with_scan(int32_t n, const double* __restrict ex, const double* __restrict ey,
+                                                 const double* __restrict ez, const int32_t* __restrict vertex,
+                                                 const int32_t* __restrict entry, const double (&hub)[3],
+                                                 double* __restrict base, double* __restrict mirror,
+                                                 double* const (&scan)[6]) {
+  double* __restrict bx = scan[0];
+  double* __restrict by = scan[1];
+  double* __restrict bz = scan[2];
+  double* __restrict cx = scan[3];
+  double* __restrict cy = scan[4];
+  double* __restrict cz = scan[5];
+  const double hx = hub[0], hy = hub[1], hz = hub[2];
+  for (int32_t i = 0; i < n; ++i) {
+    const double px = ex[i], py = ey[i], pz = ez[i];
+    const int32_t v = 3 * vertex[i];
+    base[v] = px, base[v + 1] = py, base[v + 2] = pz;
+    if constexpr (kMirror) mirror[v] = px, mirror[v + 1] = py, mirror[v + 2] = pz;
+    const int32_t j = entry[i];
+    if (j < 0) continue;
+    bx[j] = hx, by[j] = hy, bz[j] = hz;
+    cx[j] = px, cy[j] = py, cz[j] = pz;
+  }
+}
+
 // The advanced reconstruction into surface_base (and `mirror`, when not null).
 void reconstruct_advanced(const CenterlineModel& model, CenterlineState& state, bool respace, double* mirror) {
   // Spokes are sorted by axis: the axis data is loaded once per run of spokes. Per run, one loop
@@ -709,21 +750,16 @@ void reconstruct_advanced(const CenterlineModel& model, CenterlineState& state, 
     const bool known_small = axis_spoke_run(model, state, g);
     const int32_t hub_atom = model.axis_atoms(g, 0);
     const double hx = x[3 * hub_atom], hy = x[3 * hub_atom + 1], hz = x[3 * hub_atom + 2];
-    const int32_t last = axis_offsets[g + 1];
-    for (int32_t i = axis_offsets[g]; i < last; ++i) {
-      double cx = end_x[i], cy = end_y[i], cz = end_z[i];
-      if (!known_small && small[i] == 0.0) full_spoke_end(model, state, g, i, hx, hy, hz, cx, cy, cz);
-      double* out = base + 3 * vertex[i];
-      out[0] = cx, out[1] = cy, out[2] = cz;
-      if (mirror != nullptr) {
-        double* m = mirror + 3 * vertex[i];
-        m[0] = cx, m[1] = cy, m[2] = cz;
-      }
-      const int32_t j = entry[i];
-      if (j < 0) continue;
-      scan_bx[j] = hx, scan_by[j] = hy, scan_bz[j] = hz;
-      scan_cx[j] = cx, scan_cy[j] = cy, scan_cz[j] = cz;
-    }
+    const int32_t first = axis_offsets[g], last = axis_offsets[g + 1];
+    if (!known_small) fix_flagged_ends(model, state, g, hx, hy, hz);
+    const double hub[3] = {hx, hy, hz};
+    double* const scan_rows[6] = {scan_bx, scan_by, scan_bz, scan_cx, scan_cy, scan_cz};
+    if (mirror != nullptr)
+      scatter_ends_with_scan<true>(last - first, end_x + first, end_y + first, end_z + first, vertex + first,
+                                   entry + first, hub, base, mirror, scan_rows);
+    else
+      scatter_ends_with_scan<false>(last - first, end_x + first, end_y + first, end_z + first, vertex + first,
+                                    entry + first, hub, base, nullptr, scan_rows);
   }
   respace_gathered_lines(model, state, mirror);
 }
