@@ -340,6 +340,7 @@ CenterlineModel build_centerline_model(const Package& package, const MMOptions& 
   m.spoke_r_cos_beta0.resize(nspoke);
   m.spoke_r_sin_beta0.resize(nspoke);
   m.spoke_inv_room0.resize(nspoke);
+  m.spoke_delta_gain.resize(nspoke);
   m.vertex_spoke.resize(nvert);
   // Axis g's spokes are [axis_spoke_offsets[g], axis_spoke_offsets[g + 1]) (sorted by axis above).
   m.axis_spoke_offsets = VectorXi::Zero(m.naxis + 1);
@@ -385,6 +386,7 @@ CenterlineModel build_centerline_model(const Package& package, const MMOptions& 
     m.spoke_r_sin_beta0[s] = rr * std::sin(beta0);
     const Vec3& k0 = axis_k0[g];
     m.spoke_inv_room0[s] = 1.0 / kernels::angular_room(m.spoke_cos_phi[s], m.spoke_sin_phi[s], k0[0], k0[1], k0[2]);
+    m.spoke_delta_gain[s] = -(m.spoke_beta0[s] * m.spoke_inv_room0[s]);  // the spoke runs' first product, once
   }
 
   // ---- masses: each atom carries the wall mass of its spokes' nodes ----

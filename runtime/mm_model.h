@@ -213,6 +213,9 @@ struct CenterlineModel {
   VectorXd spoke_r_cos_beta0;  // r cos beta0, mm (nspoke)
   VectorXd spoke_r_sin_beta0;  // r sin beta0, mm (nspoke)
   VectorXd spoke_inv_room0;  // 1/θ_i0(φ), the rest angular room on the spoke's side, 1/rad (nspoke)
+  // −β0/θ_i0(φ) = −(spoke_beta0 spoke_inv_room0), computed once (the same double the spoke runs
+  // formed per update): δ = gain (cos φ dkn + sin φ dkb) (surface_reconstruction.cpp) (nspoke)
+  VectorXd spoke_delta_gain;
 
   // ---- surface lines for the crossing test of the advanced mechanism ----
   int32_t nline = 0;

@@ -51,8 +51,9 @@ using kernels::kSmallCos2, kernels::kSmallCos4, kernels::kSmallCos6;
 //   δ = β − β0 = β0 (room/room0 − 1) = −(β0/room0) (cos φ dkn + sin φ dkb)
 // (exact algebra on kernels::angular_room, with no π − ... cancellation), sin δ and cos δ by
 // the kernel's Taylor polynomials in Horner form, then (cos β, sin β) r = (cos β0, sin β0) r
-// rotated by δ, C = B + radial (cos φ tn + sin φ tb) + r sin β t. 27 multiplications per
-// spoke (32 in the form before session 9, which differed from this one by round-off only).
+// rotated by δ, C = B + radial (cos φ tn + sin φ tb) + r sin β t. −β0/room0 is the model's
+// spoke_delta_gain (the same product, formed once at build), so 26 multiplications per spoke
+// (27 in session 9, 32 before, which differed from this one by round-off only).
 // small[i] = 1.0 where the formula holds (|δ| < 0.1 and |β0 + δ| <= π/2), else 0.0 (the caller
 // then uses the full kernel).
 // kRun: which form.
@@ -64,7 +65,7 @@ using kernels::kSmallCos2, kernels::kSmallCos4, kernels::kSmallCos6;
 //    through it);
 //  - tiny: as known_small, and every |δ| of the axis is below 1e-9 (bound in axis_spoke_run): then
 //    the polynomials give sin δ = δ and cos δ = 1 exactly (δ²/2 < 5e-19 is below half an ulp of 1,
-//    δ³/6 below half an ulp of δ), so the run skips them with the same bits (17 multiplications
+//    δ³/6 below half an ulp of δ), so the run skips them with the same bits (16 multiplications
 //    per spoke). Rings normal to the centerline (the artificial vessel: β0 = 0 up to round-off on
 //    34 of its 36 axes) take this form.
 // (The body is a template inlined into plain clone-versioned functions below: clang does not
@@ -73,7 +74,7 @@ enum class SpokeRun { flagged, known_small, tiny };
 
 template <SpokeRun kRun>
 VESSEL_ALWAYS_INLINE void small_change_run_body(int32_t n, const AxisFrame& f, const double* __restrict cos_phi,
-                                                const double* __restrict sin_phi, const double* __restrict inv_room0,
+                                                const double* __restrict sin_phi, const double* __restrict gain,
                                                 const double* __restrict beta0, const double* __restrict rc0,
                                                 const double* __restrict rs0, double* __restrict end_x,
                                                 double* __restrict end_y, double* __restrict end_z,
@@ -85,7 +86,7 @@ VESSEL_ALWAYS_INLINE void small_change_run_body(int32_t n, const AxisFrame& f, c
   const double mx = f.tb[0], my = f.tb[1], mz = f.tb[2];
   if constexpr (kRun != SpokeRun::flagged) n &= ~int32_t(3);
   for (int32_t i = 0; i < n; ++i) {
-    const double delta = -(beta0[i] * inv_room0[i]) * (cos_phi[i] * dkn + sin_phi[i] * dkb);  // kernels::spoke_elevation_change
+    const double delta = gain[i] * (cos_phi[i] * dkn + sin_phi[i] * dkb);  // kernels::spoke_elevation_change
     double radial, ct;
     if constexpr (kRun == SpokeRun::tiny) {
       radial = rc0[i] - rs0[i] * delta;  // rc0 cos δ − rs0 sin δ with (sin δ, cos δ) = (δ, 1)
@@ -109,30 +110,30 @@ VESSEL_ALWAYS_INLINE void small_change_run_body(int32_t n, const AxisFrame& f, c
 }
 
 VESSEL_AVX2_CLONE void advanced_small_change_run(int32_t n, const AxisFrame& f, const double* __restrict cos_phi,
-                                                const double* __restrict sin_phi, const double* __restrict inv_room0,
+                                                const double* __restrict sin_phi, const double* __restrict gain,
                                                 const double* __restrict beta0, const double* __restrict rc0,
                                                 const double* __restrict rs0, double* __restrict end_x,
                                                 double* __restrict end_y, double* __restrict end_z,
                                                 double* __restrict small) {
-  small_change_run_body<SpokeRun::flagged>(n, f, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y, end_z,
+  small_change_run_body<SpokeRun::flagged>(n, f, cos_phi, sin_phi, gain, beta0, rc0, rs0, end_x, end_y, end_z,
                                            small);
 }
 
 VESSEL_AVX2_CLONE void advanced_small_change_run_known_small(
     int32_t n, const AxisFrame& f, const double* __restrict cos_phi, const double* __restrict sin_phi,
-    const double* __restrict inv_room0, const double* __restrict beta0, const double* __restrict rc0,
+    const double* __restrict gain, const double* __restrict beta0, const double* __restrict rc0,
     const double* __restrict rs0, double* __restrict end_x, double* __restrict end_y, double* __restrict end_z,
     double* __restrict small) {
-  small_change_run_body<SpokeRun::known_small>(n, f, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y,
+  small_change_run_body<SpokeRun::known_small>(n, f, cos_phi, sin_phi, gain, beta0, rc0, rs0, end_x, end_y,
                                                end_z, small);
 }
 
 VESSEL_AVX2_CLONE void advanced_tiny_change_run(
     int32_t n, const AxisFrame& f, const double* __restrict cos_phi, const double* __restrict sin_phi,
-    const double* __restrict inv_room0, const double* __restrict beta0, const double* __restrict rc0,
+    const double* __restrict gain, const double* __restrict beta0, const double* __restrict rc0,
     const double* __restrict rs0, double* __restrict end_x, double* __restrict end_y, double* __restrict end_z,
     double* __restrict small) {
-  small_change_run_body<SpokeRun::tiny>(n, f, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y, end_z,
+  small_change_run_body<SpokeRun::tiny>(n, f, cos_phi, sin_phi, gain, beta0, rc0, rs0, end_x, end_y, end_z,
                                         small);
 }
 
@@ -602,7 +603,7 @@ inline bool axis_spoke_run(const CenterlineModel& model, CenterlineState& state,
   frame.dkb = state.axis_scratch(g, 2);
   const double* cos_phi = model.spoke_cos_phi.data() + s;
   const double* sin_phi = model.spoke_sin_phi.data() + s;
-  const double* inv_room0 = model.spoke_inv_room0.data() + s;
+  const double* gain = model.spoke_delta_gain.data() + s;  // −β0/room0
   const double* beta0 = model.spoke_beta0.data() + s;
   const double* rc0 = model.spoke_r_cos_beta0.data() + s;
   const double* rs0 = model.spoke_r_sin_beta0.data() + s;
@@ -614,14 +615,14 @@ inline bool axis_spoke_run(const CenterlineModel& model, CenterlineState& state,
   if (s + padded <= model.nspoke && axis_is_small_change(model, state, g)) {
     // |δ| <= (max |β0| / min room0) |bend k − bend0 k0| for every spoke (axis_is_small_change)
     if (model.axis_crossing_bound(g, 3) * state.axis_scratch(g, 0) < 1e-9)
-      advanced_tiny_change_run(padded, frame, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y, end_z,
+      advanced_tiny_change_run(padded, frame, cos_phi, sin_phi, gain, beta0, rc0, rs0, end_x, end_y, end_z,
                                small);
     else
-      advanced_small_change_run_known_small(padded, frame, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x,
+      advanced_small_change_run_known_small(padded, frame, cos_phi, sin_phi, gain, beta0, rc0, rs0, end_x,
                                             end_y, end_z, small);
     return true;
   }
-  advanced_small_change_run(end - s, frame, cos_phi, sin_phi, inv_room0, beta0, rc0, rs0, end_x, end_y, end_z, small);
+  advanced_small_change_run(end - s, frame, cos_phi, sin_phi, gain, beta0, rc0, rs0, end_x, end_y, end_z, small);
   return false;
 }
 
