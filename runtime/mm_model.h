@@ -317,9 +317,11 @@ struct CenterlineState {
   Eigen::Matrix<double, Eigen::Dynamic, 8, Eigen::RowMajor> axis_scratch;
 
   MatrixX3d surface_base;   // reconstruction of the surface from the centerline, mm (nvert x 3)
-  // Scratch of the advanced reconstruction, spoke order: the spoke's end C by the small-change
-  // formula, mm, and 1.0 where that formula holds (|delta| < 0.1, |beta| <= pi/2), else 0.0
-  // (the end then comes from the full kernel). Doubles, so that the loop vectorises. (nspoke each)
+  // Scratch of the advanced reconstruction, the spokes of the axis being rebuilt from index 0 (each
+  // axis reuses the start, which stays in L1): the spoke's end C by the small-change formula, mm,
+  // and 1.0 where that formula holds (|delta| < 0.1, |beta| <= pi/2), else 0.0 (the end then
+  // comes from the full kernel). Doubles, so that the loop vectorises. (nspoke each: room for
+  // any axis's run rounded up to 4)
   VectorXd spoke_end_x, spoke_end_y, spoke_end_z, spoke_small_change;
   std::vector<uint8_t> spoke_respaced;  // 1 if the last reconstruction re-spaced this spoke (nspoke)
   // Scratch of the crossing scan, one column per entry j of the flat surface-line arrays

@@ -60,8 +60,8 @@ using kernels::kSmallCos2, kernels::kSmallCos4, kernels::kSmallCos6;
 //  - flagged: the flags are written (the general case);
 //  - known_small: the caller has shown (axis_is_small_change) that the formula holds for every
 //    spoke of the run: no tests and no flags (small is not written), and n is a multiple of 4
-//    (the caller rounds the run up into the next axis's spokes, whose own run overwrites them
-//    afterwards), so there is no scalar remainder loop (an axis has ~31 spokes: 3 of them went
+//    (the caller rounds the run up into the next axis's spokes; the extra ends are never
+//    read), so there is no scalar remainder loop (an axis has ~31 spokes: 3 of them went
 //    through it);
 //  - tiny: as known_small, and every |δ| of the axis is below 1e-9 (bound in axis_spoke_run): then
 //    the polynomials give sin δ = δ and cos δ = 1 exactly (δ²/2 < 5e-19 is below half an ulp of 1,
@@ -607,10 +607,13 @@ inline bool axis_spoke_run(const CenterlineModel& model, CenterlineState& state,
   const double* beta0 = model.spoke_beta0.data() + s;
   const double* rc0 = model.spoke_r_cos_beta0.data() + s;
   const double* rs0 = model.spoke_r_sin_beta0.data() + s;
-  double* end_x = state.spoke_end_x.data() + s;
-  double* end_y = state.spoke_end_y.data() + s;
-  double* end_z = state.spoke_end_z.data() + s;
-  double* small = state.spoke_small_change.data() + s;
+  // The axis's ends (and flags) go to the start of the scratch, for every axis: the scatter
+  // reads them back from L1 (with a slot per spoke, the scratch was 39 kB per update streamed
+  // through the cache on the aorta).
+  double* end_x = state.spoke_end_x.data();
+  double* end_y = state.spoke_end_y.data();
+  double* end_z = state.spoke_end_z.data();
+  double* small = state.spoke_small_change.data();
   const int32_t padded = (end - s + 3) & ~int32_t(3);
   if (s + padded <= model.nspoke && axis_is_small_change(model, state, g)) {
     // |δ| <= (max |β0| / min room0) |bend k − bend0 k0| for every spoke (axis_is_small_change)
@@ -632,9 +635,11 @@ inline bool axis_spoke_run(const CenterlineModel& model, CenterlineState& state,
 void fix_flagged_ends(const CenterlineModel& model, CenterlineState& state, int32_t g, double hx, double hy,
                       double hz) {
   const double* small = state.spoke_small_change.data();
-  for (int32_t i = model.axis_spoke_offsets[g]; i < model.axis_spoke_offsets[g + 1]; ++i)
-    if (small[i] == 0.0)
-      full_spoke_end(model, state, g, i, hx, hy, hz, state.spoke_end_x[i], state.spoke_end_y[i], state.spoke_end_z[i]);
+  const int32_t first = model.axis_spoke_offsets[g];
+  for (int32_t i = first; i < model.axis_spoke_offsets[g + 1]; ++i)
+    if (small[i - first] == 0.0)
+      full_spoke_end(model, state, g, i, hx, hy, hz, state.spoke_end_x[i - first], state.spoke_end_y[i - first],
+                     state.spoke_end_z[i - first]);
 }
 
 // n spoke ends (x, y, z) to their nodes' rows of `base` (and of `mirror`, kMirror), and with
@@ -701,26 +706,26 @@ void reconstruct_advanced(const CenterlineModel& model, CenterlineState& state, 
       if (known_small) {
         const int32_t start = model.axis_vertex_start[g];
         if (start >= 0) {  // consecutive nodes (most axes): one block, interleaved by vector shuffles
-          interleave_ends(last - first, end_x + first, end_y + first, end_z + first, base + 3 * start,
+          interleave_ends(last - first, end_x, end_y, end_z, base + 3 * start,
                           mirror != nullptr ? mirror + 3 * start : nullptr);
           continue;
         }
         for (int32_t i = first; i < last; ++i) {
           double* out = base + 3 * vertex[i];
-          out[0] = end_x[i], out[1] = end_y[i], out[2] = end_z[i];
+          out[0] = end_x[i - first], out[1] = end_y[i - first], out[2] = end_z[i - first];
         }
         if (mirror != nullptr)
           for (int32_t i = first; i < last; ++i) {
             double* out = mirror + 3 * vertex[i];
-            out[0] = end_x[i], out[1] = end_y[i], out[2] = end_z[i];
+            out[0] = end_x[i - first], out[1] = end_y[i - first], out[2] = end_z[i - first];
           }
         continue;
       }
       const int32_t hub_atom = model.axis_atoms(g, 0);
       const double hx = x[3 * hub_atom], hy = x[3 * hub_atom + 1], hz = x[3 * hub_atom + 2];
       for (int32_t i = first; i < last; ++i) {
-        double cx = end_x[i], cy = end_y[i], cz = end_z[i];
-        if (small[i] == 0.0) full_spoke_end(model, state, g, i, hx, hy, hz, cx, cy, cz);
+        double cx = end_x[i - first], cy = end_y[i - first], cz = end_z[i - first];
+        if (small[i - first] == 0.0) full_spoke_end(model, state, g, i, hx, hy, hz, cx, cy, cz);
         double* out = base + 3 * vertex[i];
         out[0] = cx, out[1] = cy, out[2] = cz;
         if (mirror != nullptr) {
@@ -756,10 +761,10 @@ void reconstruct_advanced(const CenterlineModel& model, CenterlineState& state, 
     const double hub[3] = {hx, hy, hz};
     double* const scan_rows[6] = {scan_bx, scan_by, scan_bz, scan_cx, scan_cy, scan_cz};
     if (mirror != nullptr)
-      scatter_ends_with_scan<true>(last - first, end_x + first, end_y + first, end_z + first, vertex + first,
+      scatter_ends_with_scan<true>(last - first, end_x, end_y, end_z, vertex + first,
                                    entry + first, hub, base, mirror, scan_rows);
     else
-      scatter_ends_with_scan<false>(last - first, end_x + first, end_y + first, end_z + first, vertex + first,
+      scatter_ends_with_scan<false>(last - first, end_x, end_y, end_z, vertex + first,
                                     entry + first, hub, base, nullptr, scan_rows);
   }
   respace_gathered_lines(model, state, mirror);
