@@ -25,7 +25,8 @@
 // only when a DAL is built or dropped (CenterlineState::solver_pattern_dirty).
 //
 // Lagged Jacobian: K is re-assembled and the matrix re-factorized only when some spring has moved
-// more than its tolerance since the last assembly (jacobian_is_stale) or h' changed; the forces
+// more than its tolerance since the last assembly (the stale test, done in the force pass:
+// centerline_forces_and_stale_test) or h' changed; the forces
 // f(x) are exact every step, so equilibria are exact. No allocation, no throw.
 #include <algorithm>
 #include <cmath>
@@ -456,27 +457,6 @@ void update_refresh_tolerances(const CenterlineModel& model, CenterlineState& st
   state.refresh_tolerance_h = hp;
 }
 
-bool jacobian_is_stale(const CenterlineModel& model, const CenterlineState& state) {
-  const double* x = state.position.data();
-  const double* reference = state.factor_spring_vector.data();
-  const double* tol2 = state.refresh_tolerance2.data();
-  auto moved = [&](int32_t row, int32_t i, int32_t j) {
-    const double* r = reference + 3 * row;
-    const double d0 = (x[3 * i] - x[3 * j]) - r[0], d1 = (x[3 * i + 1] - x[3 * j + 1]) - r[1],
-                 d2 = (x[3 * i + 2] - x[3 * j + 2]) - r[2];
-    return !(d0 * d0 + d1 * d1 + d2 * d2 <= tol2[row]);  // NaN counts as moved
-  };
-  const int32_t* ends = model.spring_atoms.data();
-  for (int32_t s = 0; s < model.nspring; ++s)
-    if (moved(s, ends[2 * s], ends[2 * s + 1])) return true;
-  if (state.dal_active) {
-    const int32_t* dal = state.dal_spring_nodes.data();
-    for (int32_t s = 0; s < state.ndal_spring; ++s)
-      if (moved(model.nspring + s, dal[2 * s], dal[2 * s + 1])) return true;
-  }
-  return false;
-}
-
 }  // namespace
 
 void advance_centerline_implicit(const CenterlineModel& model, CenterlineState& state, double h) {
@@ -511,24 +491,33 @@ void advance_centerline_implicit(const CenterlineModel& model, CenterlineState& 
   }
   const double hp = bdf2 ? 2.0 * h / 3.0 : h;  // BDF2: x+ = (4 x − x₋)/3 + (2h/3) v+
 
-  // Lagged Jacobian (MMOptions::jacobian_refresh_strain).
+  // Lagged Jacobian (MMOptions::jacobian_refresh_strain). The forces at x_n (needed below) do not
+  // depend on the factor, so they come first, and their pass over the springs also does the
+  // stale test (jacobian_is_stale's, on the differences the forces form anyway; the same
+  // decision, ~5k instructions fewer per update on the aorta).
   const double strain = model.options.jacobian_refresh_strain;
   if (strain > 0 && state.refresh_tolerance_h != hp) update_refresh_tolerances(model, state, strain, hp);
-  if (!state.factor_valid || !(strain > 0) || jacobian_is_stale(model, state)) {
+  const bool need_stale_test = state.factor_valid && strain > 0;
+  bool stale = false;
+  if (need_stale_test)
+    stale = centerline_forces_and_stale_test(model, state, state.factor_spring_vector.data(),
+                                             state.refresh_tolerance2.data());
+  else
+    centerline_forces(model, state);
+  if (!state.factor_valid || !(strain > 0) || stale) {
     assemble_stiffness(model, state);
     factorize(model, state, hp);
   } else if (state.factor_h != hp) {
     factorize(model, state, hp);
   }
 
-  // Forces at x_n, then the right-hand side:
+  // The right-hand side (forces at x_n above):
   //   backward Euler: (M (1 + h d) + h² K) v+ = M v + h f
   //   BDF2:           (M (1 + h' d) + h'² K) v+ = M v̂ + h' (f − K w),  v̂ = (4 v − v₋)/3, w = (x − x₋)/3
   // (K linearises f about x_n: f(x+) ≈ f − K (x+ − x_n), x+ − x_n = w + h' v+). With
   // A = M (1 + h' d) + h'² K, the matrix factorized, h' K w = (A − M (1 + h' d)) w / h', so
   //   v+ = A⁻¹ (M v̂ + h' f + M (1 + h' d) w / h') − w / h'
   // the same step without the product K w (exact algebra; the result differs by round-off).
-  centerline_forces(model, state);
   const double* f = state.force.data();
   double* rhs = kRhsStride == 4 ? state.solver_lanes.data() : state.solver_rhs.data();
   const double inv_hp = 1.0 / hp;

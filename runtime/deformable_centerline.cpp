@@ -43,27 +43,40 @@ namespace {
 // integrator). Flat rows of the row-major (n x 3) arrays; kernels::spring_force's rule for
 // coincident nodes (no force). (Measured: a structure-of-arrays version with packed sqrt and
 // division was slower, 2.1 against 1.9 µs for the artificial vessel's forces.)
-inline void add_spring_force(const double* x, double* f, int32_t i, int32_t j, double k, double l0) {
+// kStale: also returns whether x_i − x_j moved from `reference` by more than sqrt(tol2) (NaN:
+// moved), the implicit step's stale test on the differences at hand (else returns false).
+template <bool kStale>
+inline bool add_spring_force(const double* x, double* f, int32_t i, int32_t j, double k, double l0,
+                             const double* reference, double tol2) {
   const double d0 = x[3 * i] - x[3 * j], d1 = x[3 * i + 1] - x[3 * j + 1], d2 = x[3 * i + 2] - x[3 * j + 2];
+  bool moved = false;
+  if constexpr (kStale) {
+    const double m0 = d0 - reference[0], m1 = d1 - reference[1], m2 = d2 - reference[2];
+    moved = !(m0 * m0 + m1 * m1 + m2 * m2 <= tol2);
+  }
   const double length = std::sqrt(d0 * d0 + d1 * d1 + d2 * d2);
-  if (!(length > kernels::kDegenerateLengthMm)) return;
+  if (!(length > kernels::kDegenerateLengthMm)) return moved;
   const double c = -k * (length - l0) / length;
   f[3 * i] += c * d0, f[3 * i + 1] += c * d1, f[3 * i + 2] += c * d2;
   f[3 * j] -= c * d0, f[3 * j + 1] -= c * d1, f[3 * j + 2] -= c * d2;
+  return moved;
 }
 
-}  // namespace
-
-void centerline_forces(const CenterlineModel& model, CenterlineState& state) {
+template <bool kStale>
+bool centerline_forces_impl(const CenterlineModel& model, CenterlineState& state, const double* reference,
+                            const double* tol2) {
   const int32_t nlive = live_nodes(model, state);
   double* f = state.force.data();
   const double* x = state.position.data();
   for (int32_t k = 0; k < 3 * nlive; ++k) f[k] = 0.0;
+  bool stale = false;
 
   // Centerline springs, eq. (1).
   const int32_t* ends = model.spring_atoms.data();  // row-major (nspring x 2)
   for (int32_t s = 0; s < model.nspring; ++s)
-    add_spring_force(x, f, ends[2 * s], ends[2 * s + 1], model.spring_stiffness[s], model.spring_rest_length[s]);
+    stale |= add_spring_force<kStale>(x, f, ends[2 * s], ends[2 * s + 1], model.spring_stiffness[s],
+                                      model.spring_rest_length[s], kStale ? reference + 3 * s : nullptr,
+                                      kStale ? tol2[s] : 0.0);
   // Angular springs (directional form: the target turns with the hub's frame).
   for (int32_t g = 0; g < model.nangular; ++g) {
     const int32_t a = model.angular_atoms(g, 0), b = model.angular_atoms(g, 1), c = model.angular_atoms(g, 2);
@@ -90,9 +103,24 @@ void centerline_forces(const CenterlineModel& model, CenterlineState& state) {
   // DAL springs.
   if (state.dal_active) {
     const int32_t* dal = state.dal_spring_nodes.data();  // row-major (capacity x 2)
+    const int32_t row0 = model.nspring;
     for (int32_t s = 0; s < state.ndal_spring; ++s)
-      add_spring_force(x, f, dal[2 * s], dal[2 * s + 1], model.dal_spring_stiffness, state.dal_rest_length[s]);
+      stale |= add_spring_force<kStale>(x, f, dal[2 * s], dal[2 * s + 1], model.dal_spring_stiffness,
+                                        state.dal_rest_length[s], kStale ? reference + 3 * (row0 + s) : nullptr,
+                                        kStale ? tol2[row0 + s] : 0.0);
   }
+  return stale;
+}
+
+}  // namespace
+
+void centerline_forces(const CenterlineModel& model, CenterlineState& state) {
+  centerline_forces_impl<false>(model, state, nullptr, nullptr);
+}
+
+bool centerline_forces_and_stale_test(const CenterlineModel& model, CenterlineState& state, const double* reference,
+                                      const double* tol2) {
+  return centerline_forces_impl<true>(model, state, reference, tol2);
 }
 
 double centerline_stable_substep(const CenterlineModel& model, const CenterlineState& state) {

@@ -32,6 +32,12 @@ namespace vessel::runtime {
 // Total force on every live centerline node (springs, angular springs, return springs, DAL
 // springs, state.external) into state.force, mN.
 void centerline_forces(const CenterlineModel& model, CenterlineState& state);
+// The same forces, and in the same pass over the springs the lagged Jacobian's stale test of
+// the implicit step (runtime/centerline_implicit.cpp): returns true when some centerline spring
+// s, or DAL spring s (row nspring + s), has |(x_i − x_j) − reference_s|² > tol2_s, or NaN
+// (reference: row-major 3-vectors, tol2: squared tolerances, both in that row order).
+bool centerline_forces_and_stale_test(const CenterlineModel& model, CenterlineState& state, const double* reference,
+                                      const double* tol2);
 
 // The stable explicit substep at the current configuration, s (safety factor applied).
 double centerline_stable_substep(const CenterlineModel& model, const CenterlineState& state);
