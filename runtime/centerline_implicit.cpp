@@ -493,8 +493,9 @@ void advance_centerline_implicit(const CenterlineModel& model, CenterlineState& 
 
   // Lagged Jacobian (MMOptions::jacobian_refresh_strain). The forces at x_n (needed below) do not
   // depend on the factor, so they come first, and their pass over the springs also does the
-  // stale test (jacobian_is_stale's, on the differences the forces form anyway; the same
-  // decision, ~5k instructions fewer per update on the aorta).
+  // stale test (the test the separate pass did before session 10, on the differences the
+  // forces form anyway; the same decision, ~2.5k instructions fewer per update on the aorta,
+  // ~1.5k on the artificial vessel).
   const double strain = model.options.jacobian_refresh_strain;
   if (strain > 0 && state.refresh_tolerance_h != hp) update_refresh_tolerances(model, state, strain, hp);
   const bool need_stale_test = state.factor_valid && strain > 0;

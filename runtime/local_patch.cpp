@@ -353,14 +353,19 @@ bool load_changed(const MassSpringState& st, LocalPatchState& p, const LocalPatc
 // step (its loops go through index lists: 459 against 359 us measured). The CG counts are the
 // last ones seen for each kind: under a trembling probe the patch (block Jacobi, held boundary)
 // needed ~8 iterations where the full step's two-level preconditioner needed 2, so half-awake
-// patches cost more than the full step. A settled patch (a few per cent of the nodes) wins
-// whatever its last count, so the rule always returns to the patch.
+// patches cost more than the full step. The patch's count is only measured by a patch step, so
+// each full step the rule chooses lowers it by one (advance_local_patch): within k_p such steps
+// the patch is tried again (at k_p = 0 it costs 1.28 a < 1 for any a below the 0.6 capacity)
+// and measured afresh. Before the first full step of a run (last_full_cg < 0) the full step is
+// priced at kTypicalFullCg iterations, the two-level CG's usual count on Table 1's loads.
 bool full_step_is_cheaper(const LocalPatchOptions& o, const LocalPatchState& p, int32_t count, int32_t nnode) {
   if (!o.compare_work || nnode <= 0) return false;
   constexpr double kCgIterationPerEvaluation = 0.27, kPatchListOverhead = 1.28;
+  constexpr int32_t kTypicalFullCg = 2;
   const double fraction = double(count) / double(nnode);
   const double patch = kPatchListOverhead * fraction * (1.0 + kCgIterationPerEvaluation * p.last_patch_cg);
-  const double full = 1.0 + kCgIterationPerEvaluation * p.last_full_cg;
+  const int32_t full_cg = p.last_full_cg >= 0 ? p.last_full_cg : kTypicalFullCg;
+  const double full = 1.0 + kCgIterationPerEvaluation * full_cg;
   return full < patch;
 }
 
@@ -427,7 +432,8 @@ void reset_local_patch_state(LocalPatchState& p) {
   p.nawake = p.nfrontier = p.nactive_spring = p.nactive_term = 0;
   p.nreference = 0;
   p.last_full = false;
-  p.last_patch_cg = p.last_full_cg = 0;
+  p.last_patch_cg = 0;
+  p.last_full_cg = -1;  // not measured yet
 }
 
 void advance_local_patch(const MassSpringSystem& sys, const LocalPatchTopology& topo, const LocalPatchOptions& options,
@@ -455,7 +461,10 @@ void advance_local_patch(const MassSpringSystem& sys, const LocalPatchTopology& 
     for (int32_t i = 0; i < sys.nnode; ++i) p.awake[size_t(i)] = is_free(sys, st, i);
     p.nawake = 0;
     ++p.full_steps;
-    if (!over_capacity) ++p.work_full_steps;
+    if (!over_capacity) {
+      ++p.work_full_steps;
+      p.last_patch_cg = std::max(0, p.last_patch_cg - 1);  // so the patch is tried again (above)
+    }
     p.last_full_cg = stats.last_cg_iterations;
     p.last_full = true;
     return;

@@ -109,11 +109,12 @@ struct LocalPatchState {
   int32_t nawake = 0, nfrontier = 0, nactive_spring = 0, nactive_term = 0;
 
   bool last_full = false;          // the last step ran the full-surface step
-  int32_t last_patch_cg = 0;       // CG iterations of the last patch step that integrated (compare_work)
-  int32_t last_full_cg = 0;        // CG iterations of the last full step (compare_work)
+  int32_t last_patch_cg = 0;       // CG iterations of the last patch step that integrated, less one per
+                                   // full step the work rule chose since (compare_work)
+  int32_t last_full_cg = -1;       // CG iterations of the last full step, −1 before the first (compare_work)
   int64_t work_full_steps = 0;     // full steps chosen by compare_work below the capacity (never reset)
   int64_t patch_steps = 0;         // steps integrated as a patch (never reset)
-  int64_t full_steps = 0;          // steps that ran the full-surface step (capacity, integrator) (never reset)
+  int64_t full_steps = 0;          // steps that ran the full-surface step (capacity, work rule, integrator) (never reset)
   int64_t resyncs = 0;             // steps that woke every node because the load changed (never reset)
   int32_t max_awake = 0;           // largest awake set seen by a patch step (never reset)
 };
@@ -121,7 +122,7 @@ struct LocalPatchState {
 // Sizes every array (allocates: call when the State is made) and puts it at rest.
 void make_local_patch_state(const MassSpringSystem& system, const LocalPatchOptions& options,
                             LocalPatchState& patch);
-// Nothing awake (keeps sizes and counters). No allocation.
+// Nothing awake, the work rule's CG counts forgotten (keeps sizes and the step counters). No allocation.
 void reset_local_patch_state(LocalPatchState& patch);
 
 // Advances `state` by dt like advance_mass_spring (runtime/integrator.h), integrating only the

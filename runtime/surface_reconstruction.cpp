@@ -587,7 +587,8 @@ inline void full_spoke_end(const CenterlineModel& model, const CenterlineState& 
 // The run of axis g's spokes through advanced_small_change_run(_known_small) or
 // advanced_tiny_change_run into the spoke
 // end scratch. Returns true when the known-small form ran (every flag 1.0; the flags are not
-// written then), false when the flags of [offsets[g], offsets[g + 1]) are set.
+// written then), false when the flags are set. Either way the axis's ends (and flags) are at
+// [0, offsets[g + 1] − offsets[g]) of the scratch, which every axis reuses (so they stay in L1).
 inline bool axis_spoke_run(const CenterlineModel& model, CenterlineState& state, int32_t g) {
   const int32_t s = model.axis_spoke_offsets[g], end = model.axis_spoke_offsets[g + 1];
   const int32_t hub_atom = model.axis_atoms(g, 0);

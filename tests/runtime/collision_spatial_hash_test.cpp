@@ -861,7 +861,7 @@ TEST(CollisionSpatialHash, FineBoxMarkedMatchesTheCellLoop) {
     s.fine_top[k] = static_cast<double>(s.fine_dims[k] - 1);
   }
   const int64_t ncell = s.fine_dims[0] * s.fine_dims[1] * s.fine_dims[2];
-  std::vector<uint32_t> marks(static_cast<size_t>(ncell) + 3);
+  std::vector<uint32_t> marks(static_cast<size_t>(ncell));  // exactly the grid: ASan sees any read past it
   int hits = 0, misses = 0;
   for (int trial = 0; trial < 20000; ++trial) {
     for (auto& m : marks) m = std::rand() % 61 == 0 ? 1u << (std::rand() % 3) : 0u;

@@ -169,7 +169,7 @@ TEST(MMLocalPatch, FallsBackToTheFullStepAtCapacityAndComesBack) {
   small.max_awake_fraction = 0.2;
   State patched;
   const Comparison c = compare(scenes::artificial_vessel_package(), {10.0, 50, 1 << 30}, 900, small, &patched);
-  EXPECT_GT(patched.mm_patch.full_steps, 0);
+  EXPECT_GT(patched.mm_patch.full_steps - patched.mm_patch.work_full_steps, 0);  // chosen by the capacity
   EXPECT_GT(patched.mm_patch.patch_steps, 0);
   EXPECT_FALSE(patched.mm_patch.last_full);
   EXPECT_LE(patched.mm_patch.max_awake, patched.mm_patch.capacity);
@@ -193,7 +193,8 @@ TEST(MMLocalPatch, WorkRuleRunsTheFullStepWhereItIsCheaperAndComesBack) {
   inputs.model = ModelKind::mm;
   double peak = 0, error = 0, error_without = 0;
   int64_t cg_tremor_a = 0, cg_tremor_b = 0;
-  const int tremor_end = 600, lifted = 900;  // the probe's tremor ends at 0.6 s; lifted at once
+  // The probe's press and tremor (to 0.6 s), then held at its last pose to 0.9 s, then lifted at once.
+  const int tremor_end = 600, lifted = 900;
   for (int k = 0; k < 1500; ++k) {
     if (k < lifted) scenes::apply_probe(a, path, std::min(k, tremor_end - 1) * 1e-3, inputs);
     else inputs.clear_forces();
