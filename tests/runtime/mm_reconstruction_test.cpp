@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <random>
+#include <vector>
 
 #include "common/spoke_geometry.h"
 #include "runtime/kernels/spoke_reconstruction.h"
@@ -163,19 +164,27 @@ double max_difference(const Eigen::Ref<const Eigen::MatrixXd>& a, const Eigen::R
   return (a - b).cwiseAbs().maxCoeff();
 }
 
+// The axis tests' centerlines: straight (`straight_atoms` atoms, 2.5 mm apart, radius 4 mm),
+// curved and Y (mirrored neighbours at the ends, several axes per junction hub), with rings of
+// `ring_points` nodes.
+std::vector<CenterlineModel> axis_test_models(int straight_atoms, int ring_points) {
+  mm_test::RingOptions ro;
+  ro.ring_points = ring_points;
+  std::vector<CenterlineModel> models;
+  for (const mm_test::CenterlineFixture& fx : {mm_test::straight_centerline(straight_atoms, 2.5, 4.0),
+                                               mm_test::curved_centerline(), mm_test::y_centerline()})
+    models.push_back(build_centerline_model(mm_test::make_fixture_package(fx, ro)));
+  return models;
+}
+
 TEST(MMReconstruction, FastAxesAgreeWithTheReferenceForm) {
   // update_spoke_axes (plain doubles, two passes, bend angle by the half-angle atan2, Newton
   // renormalised frame chain) against the Eigen form it replaced, on straight, curved and Y
   // centerlines (mirrored neighbours at the ends, several axes per junction hub), bent and
   // shaken: the same frames up to round-off.
   std::mt19937 rng(7);
-  mm_test::RingOptions ro;
-  ro.ring_points = 16;
-  const mm_test::CenterlineFixture fixtures[3] = {mm_test::straight_centerline(21, 2.5, 4.0),
-                                                  mm_test::curved_centerline(), mm_test::y_centerline()};
   int compared = 0;
-  for (const auto& fx : fixtures) {
-    const CenterlineModel m = build_centerline_model(mm_test::make_fixture_package(fx, ro));
+  for (const CenterlineModel& m : axis_test_models(21, 16)) {
     CenterlineState s = make_centerline_state(m);
     for (double turn : {0.0, 0.3, 1.2, 2.5}) {
       for (double noise : {0.05, 0.6}) {
@@ -211,13 +220,8 @@ TEST(MMReconstruction, AxisLanesAreThePlainAxes) {
   // (axis counts not multiples of 4, mirrored neighbours), gentle to sharp bends (> 66°: atan2),
   // and a degenerate subsection (two atoms at one point: the plain form's fallback for that axis).
   std::mt19937 rng(13);
-  mm_test::RingOptions ro;
-  ro.ring_points = 16;
-  const mm_test::CenterlineFixture fixtures[3] = {mm_test::straight_centerline(22, 2.5, 4.0),
-                                                  mm_test::curved_centerline(), mm_test::y_centerline()};
   int compared = 0;
-  for (const auto& fx : fixtures) {
-    const CenterlineModel m = build_centerline_model(mm_test::make_fixture_package(fx, ro));
+  for (const CenterlineModel& m : axis_test_models(22, 16)) {
     CenterlineState s = make_centerline_state(m);
     for (double turn : {0.01, 0.3, 1.2, 2.5, -1.0}) {
       for (double noise : {0.0, 0.05, 0.6}) {
@@ -250,13 +254,8 @@ TEST(MMReconstruction, SpokeRunsAgreeWithTheFullKernel) {
   // the same axes. Rings normal to a straight centerline (β0 = 0: the tiny form) and tilted ones
   // on the curved and Y centerlines (β0 ≠ 0), gentle to sharp bends.
   std::mt19937 rng(23);
-  mm_test::RingOptions ro;
-  ro.ring_points = 20;
-  const mm_test::CenterlineFixture fixtures[3] = {mm_test::straight_centerline(21, 2.5, 4.0),
-                                                  mm_test::curved_centerline(), mm_test::y_centerline()};
   int compared = 0;
-  for (const auto& fx : fixtures) {
-    const CenterlineModel m = build_centerline_model(mm_test::make_fixture_package(fx, ro));
+  for (const CenterlineModel& m : axis_test_models(21, 20)) {
     CenterlineState s = make_centerline_state(m);
     for (double turn : {0.0, 0.02, 0.3, 1.5}) {
       for (double noise : {1e-4, 0.05}) {
