@@ -389,8 +389,26 @@ VESSEL_AVX2_CLONE void term_force_lanes(const TermForceArgs& a, const int32_t* l
   for (; k < count; ++k) a.run(list[k]);
 }
 
-// (p[0], p[1], p[2], 0).
-VESSEL_LANES_INLINE void load3(const double* p, Lanes& out) { out = Lanes{p[0], p[1], p[2], 0.0}; }
+// invert_spd_block for the four blocks b[0..3] (9 each) in place, lane by lane.
+VESSEL_LANES_INLINE void invert_spd_lanes(double* const* b) {
+  Lanes m[9] = {};
+  for (int c = 0; c < 9; ++c) m[c] = Lanes{b[0][c], b[1][c], b[2][c], b[3][c]};
+  const Lanes c00 = m[4] * m[8] - m[5] * m[7];
+  const Lanes c01 = m[5] * m[6] - m[3] * m[8];
+  const Lanes c02 = m[3] * m[7] - m[4] * m[6];
+  const Lanes det = m[0] * c00 + m[1] * c01 + m[2] * c02;
+  const Lanes id = 1.0 / det;
+  const Lanes i00 = c00 * id, i01 = (m[2] * m[7] - m[1] * m[8]) * id, i02 = (m[1] * m[5] - m[2] * m[4]) * id;
+  const Lanes i11 = (m[0] * m[8] - m[2] * m[6]) * id, i12 = (m[2] * m[3] - m[0] * m[5]) * id;
+  const Lanes i22 = (m[0] * m[4] - m[1] * m[3]) * id;
+  const Lanes out[9] = {i00, i01, i02, i01, i11, i12, i02, i12, i22};
+  for (int c = 0; c < 9; ++c)
+    for (int l = 0; l < 4; ++l) b[l][c] = out[c][l];
+}
+
+// (p[0], p[1], p[2], p[2]) (the fourth lane is never used; not 0, whose zero-extending vmovq
+// register form valgrind 3.19 cannot decode).
+VESSEL_LANES_INLINE void load3(const double* p, Lanes& out) { out = Lanes{p[0], p[1], p[2], p[2]}; }
 // (p[0], p[1], p[2], p[3]): one load where p[3] exists (its lane is never used).
 VESSEL_LANES_INLINE void load4(const double* p, Lanes& out) { std::memcpy(&out, p, sizeof out); }
 // (v[0], v[2], v[3], v[3]), and lane r of v in every lane.
@@ -413,11 +431,18 @@ VESSEL_LANES_INLINE void broadcast_lane(const Lanes& v, Lanes& out) {
 // NodeForceArgs::run for the implicit step with the node's sums as 3-wide vectors: each of the
 // 15 sums gets the scalar form's terms in its order.
 VESSEL_LANES_INLINE void node_lanes(const NodeForceArgs& a, int32_t i) {
-  double f[3], kv[3], b[9];
-  init_node(a.sys->mass[i], a.sys->anchor_stiffness[i], a.alpha, a.ext + 3 * i, a.x + 3 * i, a.x0 + 3 * i,
-            a.v + 3 * i, a.h, a.h2, true, f, kv, b);
-  Lanes F, KV, B0, B1, B2;
-  load3(f, F), load3(kv, KV), load3(b, B0), load3(b + 3, B1), load3(b + 6, B2);
+  // init_node in lanes: f = ext − ka (x − x0) − (alpha m) v, kv = ka v, the block dd I with its
+  // zeros as +0 (masked, as the scalar form's literal zeros).
+  const double m = a.sys->mass[i], ka = a.sys->anchor_stiffness[i];
+  Lanes E, X, X0, V;
+  load3(a.ext + 3 * i, E), load3(a.x + 3 * i, X), load3(a.x0 + 3 * i, X0), load3(a.v + 3 * i, V);
+  Lanes F = E - ka * (X - X0) - a.alpha * m * V;
+  Lanes KV = ka * V;
+  const double dd = (1.0 + a.h * a.alpha) * m + a.h2 * ka;
+  const Lanes D{dd, dd, dd, dd};
+  Lanes B0 = (Lanes)((LaneMask)D & LaneMask{-1, 0, 0, 0});
+  Lanes B1 = (Lanes)((LaneMask)D & LaneMask{0, -1, 0, 0});
+  Lanes B2 = (Lanes)((LaneMask)D & LaneMask{0, 0, -1, 0});
   // Rows are read 4 wide where the fourth double exists (all but the last spring's n and y and
   // the last term's last gradient row); the fourth lane is never used.
   const int32_t last_spring = a.sys->nspring - 1;
@@ -445,7 +470,7 @@ VESSEL_LANES_INLINE void node_lanes(const NodeForceArgs& a, int32_t i) {
     const int32_t e = a.term_entry[k];
     const int32_t t = e >> 2;
     Lanes g;
-    const double* ga = a.grad + 12 * t + 3 * (e & 3);
+    const double* ga = a.grad + 3 * e;  // g_a of term t = e / 4, slot a = e % 4: 12 t + 3 a
     if (e != last_term_entry)
       load4(ga, g);
     else
@@ -462,36 +487,75 @@ VESSEL_LANES_INLINE void node_lanes(const NodeForceArgs& a, int32_t i) {
   const Lanes r = a.h * F - a.h2 * KV;
   double* ri = a.rhs + 3 * i;
   ri[0] = r[0], ri[1] = r[1], ri[2] = r[2];
-  b[0] = B0[0], b[1] = B0[1], b[2] = B0[2], b[3] = B1[0], b[4] = B1[1], b[5] = B1[2];
-  b[6] = B2[0], b[7] = B2[1], b[8] = B2[2];
-  invert_spd_block(b);
-  double* pi = a.precond + 9 * i;
-  for (int c = 0; c < 9; ++c) pi[c] = b[c];
+  double* pi = a.precond + 9 * i;  // inverted after the node loop, four blocks at a time
+  pi[0] = B0[0], pi[1] = B0[1], pi[2] = B0[2], pi[3] = B1[0], pi[4] = B1[1], pi[5] = B1[2];
+  pi[6] = B2[0], pi[7] = B2[1], pi[8] = B2[2];
 }
 
 VESSEL_AVX2_CLONE void node_force_lanes(const NodeForceArgs& a, const int32_t* list, int32_t count) {
-  if (!list) {
+  if (!list)
     for (int32_t i = 0; i < count; ++i) node_lanes(a, i);
-    return;
+  else
+    for (int32_t k = 0; k < count; ++k) node_lanes(a, list[k]);
+  // Each node's block is symmetric positive definite (mass plus PSD terms): inverted in place.
+  int32_t k = 0;
+  for (; k + 4 <= count; k += 4) {
+    double* b[4];
+    for (int l = 0; l < 4; ++l) b[l] = a.precond + 9 * (list ? list[k + l] : k + l);
+    invert_spd_lanes(b);
   }
-  for (int32_t k = 0; k < count; ++k) node_lanes(a, list[k]);
+  for (; k < count; ++k) invert_spd_block(a.precond + 9 * (list ? list[k] : k));
 }
 
-// invert_spd_block for the four blocks b[0..3] (9 each) in place, lane by lane.
-VESSEL_LANES_INLINE void invert_spd_lanes(double* const* b) {
-  Lanes m[9] = {};
-  for (int c = 0; c < 9; ++c) m[c] = Lanes{b[0][c], b[1][c], b[2][c], b[3][c]};
-  const Lanes c00 = m[4] * m[8] - m[5] * m[7];
-  const Lanes c01 = m[5] * m[6] - m[3] * m[8];
-  const Lanes c02 = m[3] * m[7] - m[4] * m[6];
-  const Lanes det = m[0] * c00 + m[1] * c01 + m[2] * c02;
-  const Lanes id = 1.0 / det;
-  const Lanes i00 = c00 * id, i01 = (m[2] * m[7] - m[1] * m[8]) * id, i02 = (m[1] * m[5] - m[2] * m[4]) * id;
-  const Lanes i11 = (m[0] * m[8] - m[2] * m[6]) * id, i12 = (m[2] * m[3] - m[0] * m[5]) * id;
-  const Lanes i22 = (m[0] * m[4] - m[1] * m[3]) * id;
-  const Lanes out[9] = {i00, i01, i02, i01, i11, i12, i02, i12, i22};
-  for (int c = 0; c < 9; ++c)
-    for (int l = 0; l < 4; ++l) b[l][c] = out[c][l];
+
+// p[0..2] += d[0..2] (or −=) as one 4-wide read and write: p[3] (the next row's first entry,
+// which must exist) is written back with its own bits.
+VESSEL_LANES_INLINE void add3_rmw(double* p, const Lanes& d) {
+  Lanes m, sum;
+  load4(p, m);
+  sum = m + d;
+#if defined(__clang__)
+  sum = __builtin_shufflevector(sum, m, 0, 1, 2, 7);
+#else
+  sum = __builtin_shuffle(sum, m, LaneMask{0, 1, 2, 7});
+#endif
+  std::memcpy(p, &sum, sizeof sum);
+}
+VESSEL_LANES_INLINE void sub3_rmw(double* p, const Lanes& d) {
+  Lanes m, diff;
+  load4(p, m);
+  diff = m - d;
+#if defined(__clang__)
+  diff = __builtin_shufflevector(diff, m, 0, 1, 2, 7);
+#else
+  diff = __builtin_shuffle(diff, m, LaneMask{0, 1, 2, 7});
+#endif
+  std::memcpy(p, &diff, sizeof diff);
+}
+
+// gather_spring_force into node i's rows of f, kv and diag (i not the last node, whose rows end
+// the arrays): n, y (4 each, the fourth unused) and the block (b00 b01 b02 b11 b12 b22, 8).
+VESSEL_LANES_INLINE void scatter_spring_rows(double sign, const double* n, double fs, const double* y,
+                                             const double* block, double* f, double* kv, double* diag) {
+  const double sfs = sign * fs;
+  Lanes nn, yy, r0, r1, r2;
+  load4(n, nn), load4(y, yy);
+  add3_rmw(f, sfs * nn);
+  add3_rmw(kv, sign * yy);
+  load4(block, r0), load4(block + 1, r1), load4(block + 2, r2);
+  pick023(r1, r1), pick023(r2, r2);
+  add3_rmw(diag, r0), add3_rmw(diag + 3, r1), add3_rmw(diag + 6, r2);
+}
+
+// gather_term_force into a node's rows (not the last node's): g (4, the fourth unused).
+VESSEL_LANES_INLINE void scatter_term_rows(const Lanes& g, double fc, double sgv, double coef, double* f, double* kv,
+                                           double* diag) {
+  sub3_rmw(f, fc * g);
+  add3_rmw(kv, sgv * g);
+  const Lanes c = coef * g;
+  Lanes c0, c1, c2;
+  broadcast_lane<0>(c, c0), broadcast_lane<1>(c, c1), broadcast_lane<2>(c, c2);
+  add3_rmw(diag, c0 * g), add3_rmw(diag + 3, c1 * g), add3_rmw(diag + 6, c2 * g);
 }
 
 // The scatter (scatter_force_evaluation, implicit step) with the spring and four-node term
@@ -510,6 +574,7 @@ VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringStat
   for (int32_t i = 0; i < sys.nnode; ++i)
     assemble_node(i, sys.mass[i], sys.anchor_stiffness[i], alpha, ext, x, x0, v, h, h2, true, f, kv, diag);
 
+  const int32_t last_node = sys.nnode - 1;
   const int32_t* ends = sys.spring_node.data();
   double* dir = st.spring_direction.data();
   double* coef_nn = st.spring_coef_nn.data();
@@ -525,21 +590,33 @@ VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringStat
     const int32_t s[4] = {s0, s0 + 1, s0 + 2, s0 + 3};
     SpringLanes r;
     spring_lanes(sa, s, r);
+    // The lanes into memory first (the element outputs and padded rows for the adds), then
+    // each spring added to its two nodes in spring order.
+    alignas(32) double nl[4][4], yl[4][4], bl[4][8];
+    for (int l = 0; l < 4; ++l) {
+      double* n = dir + 3 * s[l];
+      for (int c = 0; c < 3; ++c) n[c] = nl[l][c] = r.n[c][l], yl[l][c] = r.y[c][l];
+      nl[l][3] = yl[l][3] = 0.0;
+      for (int c = 0; c < 6; ++c) bl[l][c] = r.block[c][l];
+      bl[l][6] = bl[l][7] = 0.0;
+      coef_nn[s[l]] = r.c1[l], coef_id[s[l]] = r.c2[l];
+    }
     for (int l = 0; l < 4; ++l) {
       const int32_t e = s[l];
       if (!((r.regular >> l) & 1)) {
         scalar_spring(e);
         continue;
       }
-      double* n = dir + 3 * e;
-      double y[3], block[6];
-      for (int c = 0; c < 3; ++c) n[c] = r.n[c][l], y[c] = r.y[c][l];
-      for (int c = 0; c < 6; ++c) block[c] = r.block[c][l];
-      coef_nn[e] = r.c1[l], coef_id[e] = r.c2[l];
       const double fs = r.fs[l];
       const int32_t i = ends[2 * e], j = ends[2 * e + 1];
-      gather_spring_force(1.0, n, fs, y, block, true, f + 3 * i, kv + 3 * i, diag + 9 * i);
-      gather_spring_force(-1.0, n, fs, y, block, true, f + 3 * j, kv + 3 * j, diag + 9 * j);
+      if (i != last_node)
+        scatter_spring_rows(1.0, nl[l], fs, yl[l], bl[l], f + 3 * i, kv + 3 * i, diag + 9 * i);
+      else
+        gather_spring_force(1.0, nl[l], fs, yl[l], bl[l], true, f + 3 * i, kv + 3 * i, diag + 9 * i);
+      if (j != last_node)
+        scatter_spring_rows(-1.0, nl[l], fs, yl[l], bl[l], f + 3 * j, kv + 3 * j, diag + 9 * j);
+      else
+        gather_spring_force(-1.0, nl[l], fs, yl[l], bl[l], true, f + 3 * j, kv + 3 * j, diag + 9 * j);
     }
   }
   for (; s0 < sys.nspring; ++s0) scalar_spring(s0);
@@ -571,19 +648,33 @@ VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringStat
         assemble_four_node_term(tv, g, force_factor, stiffness, sys.term_damping, v, h, h2, true, f, kv, diag);
   };
   auto scatter_term_lanes = [&](const int32_t* t, const TermLanes& r) {
+    // The gradients into memory first (padded rows for the adds), then each term added to its
+    // four nodes in term order.
+    alignas(32) double gl[4][16];
+    for (int l = 0; l < 4; ++l) {
+      double* g = grad + 12 * t[l];
+      for (int k = 0; k < 12; ++k) g[k] = gl[l][k] = r.g[k][l];
+      gl[l][12] = 0.0;
+      coef_out[t[l]] = r.coef[l];
+    }
     for (int l = 0; l < 4; ++l) {
       const int32_t e = t[l];
       if (!((r.regular >> l) & 1)) {
         scalar_term(e);
         continue;
       }
-      double* g = grad + 12 * e;
-      for (int k = 0; k < 12; ++k) g[k] = r.g[k][l];
       const double fc = r.fc[l], sgv = r.sgv[l], coef = r.coef[l];
-      coef_out[e] = coef;
       const int32_t* tv = nodes + 4 * e;
-      for (int a = 0; a < 4; ++a)
-        gather_term_force(g + 3 * a, fc, sgv, coef, true, f + 3 * tv[a], kv + 3 * tv[a], diag + 9 * tv[a]);
+      for (int a = 0; a < 4; ++a) {
+        const int32_t i = tv[a];
+        if (i != last_node) {
+          Lanes g;
+          load4(gl[l] + 3 * a, g);
+          scatter_term_rows(g, fc, sgv, coef, f + 3 * i, kv + 3 * i, diag + 9 * i);
+        } else {
+          gather_term_force(gl[l] + 3 * a, fc, sgv, coef, true, f + 3 * i, kv + 3 * i, diag + 9 * i);
+        }
+      }
     }
   };
   const int32_t nterm = sys.nterm();
