@@ -176,6 +176,32 @@ VESSEL_LANES_INLINE void max0_lanes(const Lanes& t, Lanes& out) {
   out = (Lanes)((LaneMask)t & positive);
 }
 
+// Lane shuffles: lanes of (u, w) numbered 0-3 (u) and 4-7 (w).
+#if defined(__clang__)
+#define VESSEL_SHUFFLE2(u, w, i0, i1, i2, i3) __builtin_shufflevector(u, w, i0, i1, i2, i3)
+#else
+#define VESSEL_SHUFFLE2(u, w, i0, i1, i2, i3) __builtin_shuffle(u, w, LaneMask{i0, i1, i2, i3})
+#endif
+
+// The 4x4 transpose: r[l] = (a[l], b[l], c[l], d[l]).
+VESSEL_LANES_INLINE void transpose4(const Lanes& a, const Lanes& b, const Lanes& c, const Lanes& d, Lanes* r) {
+  const Lanes t0 = VESSEL_SHUFFLE2(a, b, 0, 4, 2, 6), t1 = VESSEL_SHUFFLE2(a, b, 1, 5, 3, 7);
+  const Lanes t2 = VESSEL_SHUFFLE2(c, d, 0, 4, 2, 6), t3 = VESSEL_SHUFFLE2(c, d, 1, 5, 3, 7);
+  r[0] = VESSEL_SHUFFLE2(t0, t2, 0, 1, 4, 5), r[1] = VESSEL_SHUFFLE2(t1, t3, 0, 1, 4, 5);
+  r[2] = VESSEL_SHUFFLE2(t0, t2, 2, 3, 6, 7), r[3] = VESSEL_SHUFFLE2(t1, t3, 2, 3, 6, 7);
+}
+
+VESSEL_LANES_INLINE void store4(double* p, const Lanes& v) { std::memcpy(p, &v, sizeof v); }
+
+// out[3 l + j] = v_j[l] for the four lanes l and j < 3 (the rows of three of four consecutive
+// elements; stored in order, each 4 wide but the last, so each overlap is rewritten next).
+VESSEL_LANES_INLINE void store_rows3(double* out, const Lanes& v0, const Lanes& v1, const Lanes& v2) {
+  Lanes r[4];
+  transpose4(v0, v1, v2, v2, r);
+  store4(out, r[0]), store4(out + 3, r[1]), store4(out + 6, r[2]);
+  out[9] = r[3][0], out[10] = r[3][1], out[11] = r[3][2];
+}
+
 // spring_element for the four springs s[0..3] (implicit step): the same operations lane by lane.
 struct SpringLanes {
   Lanes n[3], fs, y[3], block[6], c1, c2;
@@ -215,6 +241,29 @@ VESSEL_LANES_INLINE void spring_lanes(const SpringForceArgs& a, const int32_t* s
 
 VESSEL_AVX2_CLONE void spring_force_lanes(const SpringForceArgs& a, const int32_t* list, int32_t count) {
   int32_t k = 0;
+  if (!list) {  // four consecutive springs: their rows are stored transposed, 4 wide
+    for (; k + 4 <= count; k += 4) {
+      const int32_t s[4] = {k, k + 1, k + 2, k + 3};
+      SpringLanes r;
+      spring_lanes(a, s, r);
+      store_rows3(a.n + 3 * k, r.n[0], r.n[1], r.n[2]);
+      store_rows3(a.y + 3 * k, r.y[0], r.y[1], r.y[2]);
+      Lanes b[4];
+      transpose4(r.block[0], r.block[1], r.block[2], r.block[3], b);
+      const Lanes t0 = VESSEL_SHUFFLE2(r.block[4], r.block[5], 0, 4, 2, 6);  // (b4, b5) of lanes 0, 2
+      const Lanes t1 = VESSEL_SHUFFLE2(r.block[4], r.block[5], 1, 5, 3, 7);  // of lanes 1, 3
+      double* out = a.block + 6 * k;
+      store4(out, b[0]), store4(out + 6, b[1]), store4(out + 12, b[2]), store4(out + 18, b[3]);
+      out[4] = t0[0], out[5] = t0[1], out[10] = t1[0], out[11] = t1[1];
+      out[16] = t0[2], out[17] = t0[3], out[22] = t1[2], out[23] = t1[3];
+      store4(a.fs + k, r.fs), store4(a.c1 + k, r.c1), store4(a.c2 + k, r.c2);
+      if (r.regular != 15)
+        for (int l = 0; l < 4; ++l)
+          if (!((r.regular >> l) & 1)) a.run(s[l]);
+    }
+    for (; k < count; ++k) a.run(k);
+    return;
+  }
   for (; k + 4 <= count; k += 4) {
     int32_t s[4];
     for (int l = 0; l < 4; ++l) s[l] = list ? list[k + l] : k + l;

@@ -5,7 +5,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
+#include <numeric>
 
+#include "runtime/kernels/bending.h"
+#include "runtime/kernels/implicit_assembly.h"
 #include "runtime/kernels/implicit_passes.h"
 #include "runtime/scenes.h"
 
@@ -237,6 +241,146 @@ TEST(Integrator, GatherAndScatterForceEvaluationsGiveTheSameBits) {
     EXPECT_EQ(gathered.rhs, scattered.rhs) << "nnode " << sys->nnode;
     EXPECT_EQ(gathered.precond, scattered.precond) << "nnode " << sys->nnode;
     EXPECT_GT(gathered.force.cwiseAbs().maxCoeff(), 0.0);
+  }
+}
+
+// Bitwise equality of two double arrays of the same shape.
+template <class A, class B>
+bool same_bits(const A& a, const B& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), sizeof(double) * size_t(a.size())) == 0;
+}
+
+TEST(Integrator, ElementLanesAreTheScalarKernels) {
+  // kernels/implicit_passes.cpp evaluates springs, hinges and tets four at a time in vector
+  // lanes and sums each node's rows as 3-wide vectors; every lane must do the scalar kernels'
+  // operations in their order. Reference: the scalar kernels of implicit_assembly.h and
+  // bending.h called element by element here, in a deformed, moving state with degenerate
+  // elements (coincident nodes: a zero-length spring, degenerate hinges), over every element and
+  // over a partial list (the local patch's form).
+  const Model model = build_model(scenes::small_tube_package(8, 8), scenes::scene_model_options());
+  for (const MassSpringSystem* sys : {&model.surface_ms->system, &model.volume_ms->system}) {
+    MassSpringState lanes;
+    make_mass_spring_state(*sys, lanes);
+    for (int32_t i = 0; i < sys->nnode; ++i) {
+      lanes.position.row(i) += 0.3 * Eigen::RowVector3d(std::sin(0.9 * i), std::cos(1.7 * i), std::sin(0.4 * i + 2));
+      lanes.velocity.row(i) = 20.0 * Eigen::RowVector3d(std::cos(1.3 * i), std::sin(0.7 * i), std::cos(0.2 * i));
+      lanes.external.row(i) = Eigen::RowVector3d(0.01 * i, -0.02, 0.005 * (i % 7));
+    }
+    for (int32_t s : {5, 22}) {  // coincident ends
+      const int32_t i = sys->spring_node(s, 0), j = sys->spring_node(s, 1);
+      lanes.position.row(j) = lanes.position.row(i);
+    }
+    const double h = 1e-3, h2 = h * h;
+    MassSpringState scalar = lanes;
+    const double* x = scalar.position.data();
+    const double* v = scalar.velocity.data();
+    int degenerate_springs = 0, degenerate_hinges = 0;
+    for (int32_t s = 0; s < sys->nspring; ++s) {
+      kernels::spring_element(sys->spring_node(s, 0), sys->spring_node(s, 1), sys->spring_stiffness[s],
+                              sys->spring_damping[s], sys->spring_rest_length[s], x, v, h, h2, true,
+                              scalar.spring_direction.data() + 3 * s, scalar.spring_force[s],
+                              scalar.spring_kv.data() + 3 * s, scalar.spring_block.data() + 6 * s,
+                              scalar.spring_coef_nn[s], scalar.spring_coef_id[s]);
+      degenerate_springs += scalar.spring_coef_nn[s] == 0.0;
+    }
+    for (int32_t t = 0; t < sys->nterm(); ++t) {
+      const int32_t* tv = sys->term_node.data() + 4 * t;
+      double* g = scalar.term_gradient.data() + 12 * t;
+      double force_factor, stiffness;
+      if (t < sys->ntet) {
+        const double volume = kernels::tet_volume_gradient_flat(x, tv, g);
+        force_factor = sys->tet_force_coef[t] * (volume / sys->tet_rest_volume[t] - 1.0);
+        stiffness = sys->tet_hessian_coef[t];
+      } else {
+        const int32_t hh = t - sys->ntet;
+        double sin_diff, cos_diff;
+        degenerate_hinges += !kernels::evaluate_hinge(x + 3 * tv[0], x + 3 * tv[1], x + 3 * tv[2], x + 3 * tv[3],
+                                                      sys->hinge_rest_cos[hh], sys->hinge_rest_sin[hh], g, sin_diff,
+                                                      cos_diff);
+        stiffness = sys->hinge_stiffness[hh];
+        force_factor = stiffness * sin_diff;
+      }
+      kernels::term_element(tv, g, force_factor, stiffness, sys->term_damping, v, h, h2, true, scalar.term_force[t],
+                            scalar.term_kv[t], scalar.term_coef[t]);
+    }
+    for (int32_t i = 0; i < sys->nnode; ++i) {
+      double f[3], kv[3], b[9];
+      kernels::init_node(sys->mass[i], sys->anchor_stiffness[i], sys->mass_damping, scalar.external.data() + 3 * i,
+                         x + 3 * i, sys->rest_position.data() + 3 * i, v + 3 * i, h, h2, true, f, kv, b);
+      for (int32_t k = sys->node_spring_offsets[i]; k < sys->node_spring_offsets[i + 1]; ++k) {
+        const int32_t e = sys->node_spring_entry[k], s = e >> 1;
+        kernels::gather_spring_force((e & 1) ? -1.0 : 1.0, scalar.spring_direction.data() + 3 * s, scalar.spring_force[s],
+                                     scalar.spring_kv.data() + 3 * s, scalar.spring_block.data() + 6 * s, true, f, kv, b);
+      }
+      for (int32_t k = sys->node_term_offsets[i]; k < sys->node_term_offsets[i + 1]; ++k) {
+        const int32_t e = sys->node_term_entry[k], t = e >> 2;
+        kernels::gather_term_force(scalar.term_gradient.data() + 12 * t + 3 * (e & 3), scalar.term_force[t],
+                                   scalar.term_kv[t], scalar.term_coef[t], true, f, kv, b);
+      }
+      for (int c = 0; c < 3; ++c) scalar.force(i, c) = f[c], scalar.rhs(i, c) = h * f[c] - h2 * kv[c];
+      kernels::invert_spd_block(b);
+      for (int c = 0; c < 9; ++c) scalar.precond(i, c) = b[c];
+    }
+    EXPECT_GE(degenerate_springs, 2);
+    if (sys->nhinge > 0) {
+      EXPECT_GE(degenerate_hinges, 1);
+    }
+
+    MassSpringState partial = lanes;  // every other element and node, as a list
+    kernels::spring_force_pass(*sys, lanes, h, nullptr, sys->nspring);
+    kernels::term_force_pass(*sys, lanes, h, nullptr, sys->nterm());
+    kernels::node_force_pass(*sys, lanes, h, nullptr, sys->nnode);
+    EXPECT_TRUE(same_bits(lanes.spring_direction, scalar.spring_direction)) << "nnode " << sys->nnode;
+    EXPECT_TRUE(same_bits(lanes.spring_force, scalar.spring_force));
+    EXPECT_TRUE(same_bits(lanes.spring_kv, scalar.spring_kv));
+    EXPECT_TRUE(same_bits(lanes.spring_block, scalar.spring_block));
+    EXPECT_TRUE(same_bits(lanes.spring_coef_nn, scalar.spring_coef_nn));
+    EXPECT_TRUE(same_bits(lanes.spring_coef_id, scalar.spring_coef_id));
+    EXPECT_TRUE(same_bits(lanes.term_gradient, scalar.term_gradient));
+    EXPECT_TRUE(same_bits(lanes.term_force, scalar.term_force));
+    EXPECT_TRUE(same_bits(lanes.term_kv, scalar.term_kv));
+    EXPECT_TRUE(same_bits(lanes.term_coef, scalar.term_coef));
+    EXPECT_TRUE(same_bits(lanes.force, scalar.force));
+    EXPECT_TRUE(same_bits(lanes.rhs, scalar.rhs));
+    EXPECT_TRUE(same_bits(lanes.precond, scalar.precond));
+
+    auto every_other = [](int32_t n, int32_t from) {
+      std::vector<int32_t> list;
+      for (int32_t k = from; k < n; k += 2) list.push_back(k);
+      return list;
+    };
+    const std::vector<int32_t> springs = every_other(sys->nspring, 1), terms = every_other(sys->nterm(), 0),
+                               nodes = every_other(sys->nnode, 1);
+    kernels::spring_force_pass(*sys, partial, h, springs.data(), int32_t(springs.size()));
+    kernels::term_force_pass(*sys, partial, h, terms.data(), int32_t(terms.size()));
+    for (int32_t s : springs) {
+      EXPECT_TRUE(same_bits(partial.spring_direction.row(s), scalar.spring_direction.row(s))) << s;
+      EXPECT_TRUE(same_bits(partial.spring_block.row(s), scalar.spring_block.row(s))) << s;
+      EXPECT_EQ(std::memcmp(&partial.spring_force[s], &scalar.spring_force[s], sizeof(double)), 0) << s;
+    }
+    for (int32_t t : terms) {
+      EXPECT_TRUE(same_bits(partial.term_gradient.row(t), scalar.term_gradient.row(t))) << t;
+      EXPECT_EQ(std::memcmp(&partial.term_force[t], &scalar.term_force[t], sizeof(double)), 0) << t;
+      EXPECT_EQ(std::memcmp(&partial.term_coef[t], &scalar.term_coef[t], sizeof(double)), 0) << t;
+    }
+    // The listed nodes' sums from the full element results.
+    MassSpringState listed = lanes;
+    listed.force.setZero(), listed.rhs.setZero(), listed.precond.setZero();
+    kernels::node_force_pass(*sys, listed, h, nodes.data(), int32_t(nodes.size()));
+    for (int32_t i : nodes) {
+      EXPECT_TRUE(same_bits(listed.force.row(i), scalar.force.row(i))) << i;
+      EXPECT_TRUE(same_bits(listed.rhs.row(i), scalar.rhs.row(i))) << i;
+      EXPECT_TRUE(same_bits(listed.precond.row(i), scalar.precond.row(i))) << i;
+    }
+
+    MassSpringState scattered = lanes;  // the scatter form (kernels::scatter_force_evaluation)
+    kernels::scatter_force_evaluation(*sys, scattered, h);
+    EXPECT_TRUE(same_bits(scattered.force, scalar.force));
+    EXPECT_TRUE(same_bits(scattered.rhs, scalar.rhs));
+    EXPECT_TRUE(same_bits(scattered.precond, scalar.precond));
+    EXPECT_TRUE(same_bits(scattered.spring_direction, scalar.spring_direction));
+    EXPECT_TRUE(same_bits(scattered.term_gradient, scalar.term_gradient));
+    EXPECT_TRUE(same_bits(scattered.term_coef, scalar.term_coef));
   }
 }
 
