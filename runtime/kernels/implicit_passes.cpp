@@ -557,33 +557,27 @@ VESSEL_AVX2_CLONE void node_force_lanes(const NodeForceArgs& a, const int32_t* l
 }
 
 
-// p[0..2] += d[0..2] (or −=) as one 4-wide read and write: p[3] (the next row's first entry,
-// which must exist) is written back with its own bits.
+// p[0..2] += d[0..2] (or −=): p[0..1] as one 2-wide read, add and write, p[2] alone. Not one
+// 4-wide read-modify-write: the next row's read would overlap this row's write, which the CPU
+// cannot forward from its store buffer (measured: the volume's update 1.25 -> 2.07 ms CPU).
+typedef double Pair __attribute__((vector_size(16)));
 VESSEL_LANES_INLINE void add3_rmw(double* p, const Lanes& d) {
-  Lanes m, sum;
-  load4(p, m);
-  sum = m + d;
-#if defined(__clang__)
-  sum = __builtin_shufflevector(sum, m, 0, 1, 2, 7);
-#else
-  sum = __builtin_shuffle(sum, m, LaneMask{0, 1, 2, 7});
-#endif
-  std::memcpy(p, &sum, sizeof sum);
+  Pair lo;
+  std::memcpy(&lo, p, sizeof lo);
+  lo += Pair{d[0], d[1]};
+  std::memcpy(p, &lo, sizeof lo);
+  p[2] += d[2];
 }
 VESSEL_LANES_INLINE void sub3_rmw(double* p, const Lanes& d) {
-  Lanes m, diff;
-  load4(p, m);
-  diff = m - d;
-#if defined(__clang__)
-  diff = __builtin_shufflevector(diff, m, 0, 1, 2, 7);
-#else
-  diff = __builtin_shuffle(diff, m, LaneMask{0, 1, 2, 7});
-#endif
-  std::memcpy(p, &diff, sizeof diff);
+  Pair lo;
+  std::memcpy(&lo, p, sizeof lo);
+  lo -= Pair{d[0], d[1]};
+  std::memcpy(p, &lo, sizeof lo);
+  p[2] -= d[2];
 }
 
-// gather_spring_force into node i's rows of f, kv and diag (i not the last node, whose rows end
-// the arrays): n, y (4 each, the fourth unused) and the block (b00 b01 b02 b11 b12 b22, 8).
+// gather_spring_force into a node's rows of f, kv and diag: n, y (4 each, the fourth unused) and
+// the block (b00 b01 b02 b11 b12 b22, 8).
 VESSEL_LANES_INLINE void scatter_spring_rows(double sign, const double* n, double fs, const double* y,
                                              const double* block, double* f, double* kv, double* diag) {
   const double sfs = sign * fs;
@@ -596,7 +590,7 @@ VESSEL_LANES_INLINE void scatter_spring_rows(double sign, const double* n, doubl
   add3_rmw(diag, r0), add3_rmw(diag + 3, r1), add3_rmw(diag + 6, r2);
 }
 
-// gather_term_force into a node's rows (not the last node's): g (4, the fourth unused).
+// gather_term_force into a node's rows: g (4, the fourth unused).
 VESSEL_LANES_INLINE void scatter_term_rows(const Lanes& g, double fc, double sgv, double coef, double* f, double* kv,
                                            double* diag) {
   sub3_rmw(f, fc * g);
@@ -623,7 +617,6 @@ VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringStat
   for (int32_t i = 0; i < sys.nnode; ++i)
     assemble_node(i, sys.mass[i], sys.anchor_stiffness[i], alpha, ext, x, x0, v, h, h2, true, f, kv, diag);
 
-  const int32_t last_node = sys.nnode - 1;
   const int32_t* ends = sys.spring_node.data();
   double* dir = st.spring_direction.data();
   double* coef_nn = st.spring_coef_nn.data();
@@ -658,14 +651,8 @@ VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringStat
       }
       const double fs = r.fs[l];
       const int32_t i = ends[2 * e], j = ends[2 * e + 1];
-      if (i != last_node)
-        scatter_spring_rows(1.0, nl[l], fs, yl[l], bl[l], f + 3 * i, kv + 3 * i, diag + 9 * i);
-      else
-        gather_spring_force(1.0, nl[l], fs, yl[l], bl[l], true, f + 3 * i, kv + 3 * i, diag + 9 * i);
-      if (j != last_node)
-        scatter_spring_rows(-1.0, nl[l], fs, yl[l], bl[l], f + 3 * j, kv + 3 * j, diag + 9 * j);
-      else
-        gather_spring_force(-1.0, nl[l], fs, yl[l], bl[l], true, f + 3 * j, kv + 3 * j, diag + 9 * j);
+      scatter_spring_rows(1.0, nl[l], fs, yl[l], bl[l], f + 3 * i, kv + 3 * i, diag + 9 * i);
+      scatter_spring_rows(-1.0, nl[l], fs, yl[l], bl[l], f + 3 * j, kv + 3 * j, diag + 9 * j);
     }
   }
   for (; s0 < sys.nspring; ++s0) scalar_spring(s0);
@@ -716,13 +703,9 @@ VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringStat
       const int32_t* tv = nodes + 4 * e;
       for (int a = 0; a < 4; ++a) {
         const int32_t i = tv[a];
-        if (i != last_node) {
-          Lanes g;
-          load4(gl[l] + 3 * a, g);
-          scatter_term_rows(g, fc, sgv, coef, f + 3 * i, kv + 3 * i, diag + 9 * i);
-        } else {
-          gather_term_force(gl[l] + 3 * a, fc, sgv, coef, true, f + 3 * i, kv + 3 * i, diag + 9 * i);
-        }
+        Lanes g;
+        load4(gl[l] + 3 * a, g);
+        scatter_term_rows(g, fc, sgv, coef, f + 3 * i, kv + 3 * i, diag + 9 * i);
       }
     }
   };

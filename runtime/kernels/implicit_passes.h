@@ -12,6 +12,10 @@
 // exactly the order in which the scatter adds them, so both give the same bits; the local patch
 // test checks the patch, which always gathers, against the full step bit for bit).
 //
+// The implicit step's passes run four elements at a time in vector lanes (session 11; see
+// implicit_passes.cpp and runtime/README.md, "Lanes"), each lane doing the scalar kernels'
+// operations in their order, so the results are the scalar form's bit for bit.
+//
 // `list` = nullptr runs over every element (node) [0, count); otherwise over the `count` listed
 // ones. A gather reads only the elements of its nodes, so a patch step lists the elements that
 // touch an awake node and the awake nodes. Nothing allocates or throws. Units: mm, s, kg, mN.
