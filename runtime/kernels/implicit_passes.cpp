@@ -143,8 +143,12 @@ struct NodeForceArgs {
 // results are the scalar ones bit for bit. The node gather keeps its scalar order and adds a
 // node's f, K v and the three rows of its block as 3-wide vectors (the fourth lane unused): each
 // component is still its own sum in its own order. Degenerate elements (a spring shorter than
-// kDegenerateLengthMm, a hinge with a degenerate triangle or edge, or NaN) are redone by the
-// scalar form; the explicit step (h = 0) keeps the scalar form throughout. Results leave the
+// kDegenerateLengthMm, a hinge with a degenerate triangle or edge, or a NaN position in either)
+// are redone by the scalar form; other NaN (velocity, a tet) stay in the lanes, whose NaN results
+// may differ from the scalar form's only in the NaN's sign bit (which operand's NaN propagates is
+// the compiler's choice). Lanes compute degenerate elements before redoing them, so they may
+// raise FE_DIVBYZERO / FE_INVALID flags the scalar form would not (no FP traps are enabled).
+// The explicit step (h = 0) keeps the scalar form throughout. Results leave the
 // lane functions through references: a 32-byte vector passed by value changes the ABI between
 // the clones (-Wpsabi), so every lane helper is always inlined into its cloned caller.
 typedef double Lanes __attribute__((vector_size(32)));
@@ -404,14 +408,15 @@ VESSEL_LANES_INLINE void store_term_lanes(const TermForceArgs& a, const int32_t*
 
 VESSEL_AVX2_CLONE void term_force_lanes(const TermForceArgs& a, const int32_t* list, int32_t count) {
   int32_t k = 0;
-  if (!list) {  // the tets [0, ntet), then the hinges
-    for (; k + 4 <= a.ntet; k += 4) {
+  if (!list) {  // the tets [0, min(ntet, count)), then the hinges up to count
+    const int32_t ntet = a.ntet < count ? a.ntet : count;
+    for (; k + 4 <= ntet; k += 4) {
       const int32_t t[4] = {k, k + 1, k + 2, k + 3};
       TermLanes r;
       tet_lanes(a, t, r);
       store_term_lanes(a, t, r);
     }
-    for (; k < a.ntet && k < count; ++k) a.run(k);
+    for (; k < ntet; ++k) a.run(k);
     for (; k + 4 <= count; k += 4) {
       const int32_t t[4] = {k, k + 1, k + 2, k + 3};
       TermLanes r;

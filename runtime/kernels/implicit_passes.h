@@ -14,11 +14,13 @@
 //
 // The implicit step's passes run four elements at a time in vector lanes (session 11; see
 // implicit_passes.cpp and runtime/README.md, "Lanes"), each lane doing the scalar kernels'
-// operations in their order, so the results are the scalar form's bit for bit.
+// operations in their order, so the results are the scalar form's bit for bit (a NaN result may
+// differ in its sign bit).
 //
 // `list` = nullptr runs over every element (node) [0, count); otherwise over the `count` listed
-// ones. A gather reads only the elements of its nodes, so a patch step lists the elements that
-// touch an awake node and the awake nodes. Nothing allocates or throws. Units: mm, s, kg, mN.
+// ones, which must be distinct (the node gather inverts its listed blocks after the node loop, so
+// a node listed twice would be inverted twice). A gather reads only the elements of its nodes, so
+// a patch step lists the elements that touch an awake node and the awake nodes. Nothing allocates or throws. Units: mm, s, kg, mN.
 #pragma once
 
 #include <cstdint>

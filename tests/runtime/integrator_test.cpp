@@ -4,9 +4,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <numeric>
+#include <utility>
 
 #include "runtime/kernels/bending.h"
 #include "runtime/kernels/implicit_assembly.h"
@@ -256,8 +258,11 @@ TEST(Integrator, ElementLanesAreTheScalarKernels) {
   // operations in their order. Reference: the scalar kernels of implicit_assembly.h and
   // bending.h called element by element here, in a deformed, moving state with degenerate
   // elements (coincident nodes: a zero-length spring, degenerate hinges), over every element and
-  // over a partial list (the local patch's form).
-  const Model model = build_model(scenes::small_tube_package(8, 8), scenes::scene_model_options());
+  // over a partial list (the local patch's form). Two tube sizes: (8, 8) has element counts that
+  // are multiples of four, (5, 7) leaves tails of springs, hinges, tets and lists.
+  for (const auto& [ring, rings] : {std::pair<int, int>{8, 8}, std::pair<int, int>{5, 7}}) {
+  SCOPED_TRACE(testing::Message() << "tube " << ring << " x " << rings);
+  const Model model = build_model(scenes::small_tube_package(ring, rings), scenes::scene_model_options());
   for (const MassSpringSystem* sys : {&model.surface_ms->system, &model.volume_ms->system}) {
     MassSpringState lanes;
     make_mass_spring_state(*sys, lanes);
@@ -327,6 +332,12 @@ TEST(Integrator, ElementLanesAreTheScalarKernels) {
     }
 
     MassSpringState partial = lanes;  // every other element and node, as a list
+    // Unlisted elements must keep what they held: a sentinel in every element result.
+    const double sentinel = -12345.678;
+    partial.spring_direction.setConstant(sentinel), partial.spring_force.setConstant(sentinel);
+    partial.spring_block.setConstant(sentinel), partial.term_gradient.setConstant(sentinel);
+    partial.term_force.setConstant(sentinel), partial.term_coef.setConstant(sentinel);
+    MassSpringState counted = partial;  // a full pass over only the first few elements
     kernels::spring_force_pass(*sys, lanes, h, nullptr, sys->nspring);
     kernels::term_force_pass(*sys, lanes, h, nullptr, sys->nterm());
     kernels::node_force_pass(*sys, lanes, h, nullptr, sys->nnode);
@@ -363,6 +374,28 @@ TEST(Integrator, ElementLanesAreTheScalarKernels) {
       EXPECT_EQ(std::memcmp(&partial.term_force[t], &scalar.term_force[t], sizeof(double)), 0) << t;
       EXPECT_EQ(std::memcmp(&partial.term_coef[t], &scalar.term_coef[t], sizeof(double)), 0) << t;
     }
+    for (int32_t s = 0; s < sys->nspring; s += 2) {  // the unlisted springs
+      EXPECT_EQ(partial.spring_force[s], sentinel) << s;
+      EXPECT_EQ(partial.spring_block(s, 5), sentinel) << s;
+    }
+    for (int32_t t = 1; t < sys->nterm(); t += 2) {  // the unlisted terms
+      EXPECT_EQ(partial.term_force[t], sentinel) << t;
+      EXPECT_EQ(partial.term_gradient(t, 11), sentinel) << t;
+    }
+    // list = nullptr runs over [0, count) only, also for count < ntet.
+    const int32_t nfirst_spring = std::min<int32_t>(5, sys->nspring), nfirst_term = std::min<int32_t>(6, sys->nterm());
+    kernels::spring_force_pass(*sys, counted, h, nullptr, nfirst_spring);
+    kernels::term_force_pass(*sys, counted, h, nullptr, nfirst_term);
+    for (int32_t s = 0; s < sys->nspring; ++s)
+      if (s < nfirst_spring)
+        EXPECT_TRUE(same_bits(counted.spring_block.row(s), scalar.spring_block.row(s))) << s;
+      else
+        EXPECT_EQ(counted.spring_force[s], sentinel) << s;
+    for (int32_t t = 0; t < sys->nterm(); ++t)
+      if (t < nfirst_term)
+        EXPECT_TRUE(same_bits(counted.term_gradient.row(t), scalar.term_gradient.row(t))) << t;
+      else
+        EXPECT_EQ(counted.term_coef[t], sentinel) << t;
     // The listed nodes' sums from the full element results.
     MassSpringState listed = lanes;
     listed.force.setZero(), listed.rhs.setZero(), listed.precond.setZero();
@@ -381,6 +414,9 @@ TEST(Integrator, ElementLanesAreTheScalarKernels) {
     EXPECT_TRUE(same_bits(scattered.spring_direction, scalar.spring_direction));
     EXPECT_TRUE(same_bits(scattered.term_gradient, scalar.term_gradient));
     EXPECT_TRUE(same_bits(scattered.term_coef, scalar.term_coef));
+    EXPECT_TRUE(same_bits(scattered.spring_coef_nn, scalar.spring_coef_nn));
+    EXPECT_TRUE(same_bits(scattered.spring_coef_id, scalar.spring_coef_id));
+  }
   }
 }
 
