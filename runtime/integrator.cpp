@@ -10,6 +10,7 @@
 #include "runtime/kernels/bending.h"
 #include "runtime/kernels/implicit_assembly.h"
 #include "runtime/kernels/implicit_passes.h"
+#include "runtime/kernels/system_matrix.h"
 #include "runtime/kernels/spring.h"
 #include "runtime/kernels/tet_volume.h"
 
@@ -89,6 +90,22 @@ double apply_system(const MassSpringSystem& sys, const MassSpringState& st, doub
   }
   return pap;
 }
+
+// Fills the assembled system matrix from the step's stored linearisation (kernels/system_matrix.h).
+void fill_system_matrix(const MassSpringSystem& sys, MassSpringState& st, double h) {
+  kernels::system_matrix_init_rows(sys, st, h, nullptr, sys.nnode);
+  kernels::system_matrix_add_springs(sys, st, nullptr, sys.nspring);
+  kernels::system_matrix_add_terms(sys, st, nullptr, sys.nterm());
+}
+
+}  // namespace
+
+int assemble_from_iteration(const MassSpringState& st, const IntegratorSettings& settings) {
+  const int k = std::max(0, settings.assemble_from_iteration);
+  return st.last_cg_iterations >= k ? 0 : k;
+}
+
+namespace {
 
 // One pass of the CG update: dv += alpha d, r −= alpha A d, z = P r; returns r·z and r·r (each
 // summed like dot_all). With the coarse correction, z = D⁻¹ r + P_c (P_cᵀ A P_c)⁻¹ P_cᵀ r needs the
@@ -197,8 +214,29 @@ int solve_cg(const MassSpringSystem& sys, MassSpringState& st, double h,
   const double rel_stop = settings.cg_tolerance * settings.cg_tolerance * b_norm;
   int iteration = 0;
   double beta = 0.0;  // the direction update z + beta d is done inside the next product
+  // The assembled product (kernels/system_matrix.h), filled when CG reaches
+  // settings.assemble_from_iteration; the iterations before run matrix-free.
+  const bool assembled = uses_system_matrix(sys, settings.product) &&
+                         st.matrix_block.rows() == system_matrix_value_rows(sys);
+  const int fill_at = assemble_from_iteration(st, settings);
+  bool filled = false;
   while (iteration < settings.cg_max_iterations && rz > rel_stop && rr > abs_stop) {
-    const double pap = apply_system(sys, st, h, st.direction, st.product, iteration > 0, &st.z, beta);
+    if (assembled && !filled && iteration >= fill_at) {
+      fill_system_matrix(sys, st, h);
+      filled = true;
+    }
+    double pap;
+    if (filled) {
+      if (iteration > 0) {
+        double* d = st.direction.data();
+        const double* z = st.z.data();
+        const Eigen::Index n3 = 3 * Eigen::Index(sys.nnode);
+        for (Eigen::Index k = 0; k < n3; ++k) d[k] = z[k] + beta * d[k];
+      }
+      pap = kernels::system_matrix_product(sys, st, st.direction.data(), st.product.data());
+    } else {
+      pap = apply_system(sys, st, h, st.direction, st.product, iteration > 0, &st.z, beta);
+    }
     if (!(pap > 0.0)) break;  // cannot happen for SPD A; guards against round-off and NaN
     const double alpha = rz / pap;
     double rz_new, rr_new;
@@ -241,6 +279,7 @@ void implicit_euler_step(const MassSpringSystem& sys, MassSpringState& st, doubl
   if (coarse) st.coarse_last_iterations = iterations;
   stats.last_cg_iterations = iterations;
   stats.cg_iterations += iterations;
+  st.last_cg_iterations = iterations;
   double* x = st.position.data();
   double* v = st.velocity.data();
   const double* dv = st.dv.data();
@@ -286,12 +325,14 @@ IntegratorSettings integrator_settings(const ModelOptions& options) {
   s.warm_start = options.cg_warm_start;
   s.coarse_correction = options.cg_coarse_correction;
   s.coarse_refresh_iterations = options.cg_coarse_refresh_iterations;
+  s.product = options.cg_product;
+  s.assemble_from_iteration = std::max(0, options.cg_assemble_from_iteration);
   s.max_speed_mm_per_s = options.max_speed_mm_per_s;
   s.max_displacement_mm = options.max_displacement_mm;
   return s;
 }
 
-void make_mass_spring_state(const MassSpringSystem& sys, MassSpringState& st) {
+void make_mass_spring_state(const MassSpringSystem& sys, MassSpringState& st, CgProduct product) {
   const Eigen::Index n = sys.nnode;
   for (MatrixX3d* m : {&st.position, &st.velocity, &st.force, &st.external, &st.rhs, &st.dv,
                        &st.residual, &st.z, &st.direction, &st.product})
@@ -308,6 +349,10 @@ void make_mass_spring_state(const MassSpringSystem& sys, MassSpringState& st) {
   st.spring_block.setZero(sys.nspring, 6);
   st.term_force.setZero(sys.nterm());
   st.term_kv.setZero(sys.nterm());
+  if (uses_system_matrix(sys, product))
+    st.matrix_block.setZero(system_matrix_value_rows(sys), 9);
+  else
+    st.matrix_block.resize(0, 9);
   make_coarse_state(sys, st);
   reset_mass_spring_state(sys, st);
 }
@@ -318,6 +363,7 @@ void reset_mass_spring_state(const MassSpringSystem& sys, MassSpringState& st) {
   for (Eigen::Index i = 0; i < sys.nnode; ++i) st.held[size_t(i)] = sys.inv_mass[i] == 0.0;
   st.coarse_h = 0.0;  // the coarse factor is rebuilt at the next step
   st.coarse_last_iterations = 0;
+  st.last_cg_iterations = 0;
   st.asleep = true;
 }
 
@@ -341,6 +387,13 @@ void advance_mass_spring(const MassSpringSystem& sys, MassSpringState& st,
 double apply_implicit_system(const MassSpringSystem& sys, const MassSpringState& st, double h, MatrixX3d& p,
                              MatrixX3d& out) {
   return apply_system(sys, st, h, p, out);
+}
+
+double apply_assembled_system(const MassSpringSystem& sys, MassSpringState& st, double h, MatrixX3d& p,
+                              MatrixX3d& out) {
+  if (!has_system_matrix(sys) || st.matrix_block.rows() != system_matrix_value_rows(sys)) return apply_system(sys, st, h, p, out);
+  fill_system_matrix(sys, st, h);
+  return kernels::system_matrix_product(sys, st, p.data(), out.data());
 }
 
 void linearize_mass_spring(const MassSpringSystem& sys, MassSpringState& st, double h) {

@@ -17,10 +17,13 @@
 //   step's Δv instead; measured no better here (7.83e9 against 6.72e9 instructions for 400
 //   updates of GF(400) on the artificial vessel: Δv rings with the stiff modes from step to
 //   step). Rebuilding the preconditioner only every 8 steps saved 4.5% of the instructions but
-//   raised CG iterations from 10.5 to 16.8 per update, so it is rebuilt every step. The matrix is
-//   never assembled: A·p is applied spring by spring from the per-step linearisation stored in
-//   MassSpringState (5 doubles per spring), which is cheaper than a CSR product at this size
-//   and needs no sparse structure. The force evaluation runs as element passes and a per-node
+//   raised CG iterations from 10.5 to 16.8 per update, so it is rebuilt every step. CG applies
+//   A·p with the matrix assembled as 3x3 blocks (kernels/system_matrix.h, ModelOptions::cg_product),
+//   filled once per step from the linearisation stored in MassSpringState (spring n, c1, c2; term
+//   gradient and coefficient), before the first iteration when the last step needed at least
+//   cg_assemble_from_iteration iterations, else when CG reaches that iteration (the iterations
+//   before run matrix-free, spring by spring and term by term, from the same stored numbers).
+//   The force evaluation runs as element passes and a per-node
 //   gather (kernels/implicit_passes.h; the scatter for systems too large for the cache), and each
 //   CG iteration as the product plus one fused pass; the same bits either way. Backward Euler is unconditionally stable for springs and
 //   damps the high frequencies the explicit scheme blows up on; the price is numerical damping
@@ -53,13 +56,18 @@ struct IntegratorSettings {
   bool warm_start = false;
   bool coarse_correction = true;      // two-level preconditioner (runtime/coarse_correction.h)
   int coarse_refresh_iterations = 20;  // rebuild its factor after a step with more CG iterations
+  CgProduct product = CgProduct::automatic;  // matrix-free or assembled CG product (kernels/system_matrix.h)
+  int assemble_from_iteration = 3;     // fill the assembled matrix at once if the last step needed this many
+                                       // iterations, else when CG reaches this iteration (ModelOptions)
   double max_speed_mm_per_s = 1e5;
   double max_displacement_mm = 1e4;
 };
 IntegratorSettings integrator_settings(const ModelOptions& options);
 
 // Sizes every array of `state` for `system` and puts it at rest (allocates: call at creation).
-void make_mass_spring_state(const MassSpringSystem& system, MassSpringState& state);
+// The assembled system matrix (state.matrix_block) is sized only when `product` uses it.
+void make_mass_spring_state(const MassSpringSystem& system, MassSpringState& state,
+                            CgProduct product = CgProduct::automatic);
 // Positions back to rest, velocities and forces to zero. No allocation.
 void reset_mass_spring_state(const MassSpringSystem& system, MassSpringState& state);
 
@@ -77,6 +85,16 @@ void compute_mass_spring_forces(const MassSpringSystem& system, MassSpringState&
 // For tests (the coarse correction's Galerkin product is checked against it).
 double apply_implicit_system(const MassSpringSystem& system, const MassSpringState& state, double h, MatrixX3d& p,
                              MatrixX3d& out);
+
+// The CG iteration at which this step fills the assembled matrix: 0 when the last step needed at
+// least settings.assemble_from_iteration iterations (state.last_cg_iterations), else that iteration.
+int assemble_from_iteration(const MassSpringState& state, const IntegratorSettings& settings);
+
+// The same product with the assembled system matrix (kernels/system_matrix.h), filled here from
+// the stored linearisation; state.matrix_block must be sized (make_mass_spring_state with
+// CgProduct::assembled). For tests: the same matrix up to round-off.
+double apply_assembled_system(const MassSpringSystem& system, MassSpringState& state, double h, MatrixX3d& p,
+                              MatrixX3d& out);
 
 // The force evaluation with the implicit step's linearisation for step h (what the step does
 // before its CG solve): st.force, st.rhs, the stored blocks and the block-Jacobi preconditioner.

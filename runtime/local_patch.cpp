@@ -12,6 +12,7 @@
 #include "runtime/kernels/implicit_assembly.h"
 #include "runtime/kernels/implicit_passes.h"
 #include "runtime/kernels/spring.h"
+#include "runtime/kernels/system_matrix.h"
 #include "runtime/model.h"
 #include "runtime/state.h"
 
@@ -213,6 +214,17 @@ void patch_apply_system(const MassSpringSystem& sys, const MassSpringState& st, 
   }
 }
 
+// The assembled system matrix's rows of the awake nodes (kernels/system_matrix.h): the rows of the
+// awake and frontier nodes start from their diagonal, then the active springs and terms add in
+// ascending order, so each awake row holds the full step's blocks bit for bit (every element of
+// an awake node is active). Frontier rows get partial sums, never read.
+void patch_fill_system_matrix(const MassSpringSystem& sys, MassSpringState& st, const LocalPatchState& p, double h) {
+  kernels::system_matrix_init_rows(sys, st, h, p.awake_nodes.data(), p.nawake);
+  kernels::system_matrix_init_rows(sys, st, h, p.frontier_nodes.data(), p.nfrontier);
+  kernels::system_matrix_add_springs(sys, st, p.active_springs.data(), p.nactive_spring);
+  kernels::system_matrix_add_terms(sys, st, p.active_terms.data(), p.nactive_term);
+}
+
 // Preconditioned CG over the awake rows from Δv = 0 (integrator.cpp solve_cg without the warm
 // start). Returns the iterations used.
 int patch_solve_cg(const MassSpringSystem& sys, MassSpringState& st, const LocalPatchState& p, double h,
@@ -245,8 +257,22 @@ int patch_solve_cg(const MassSpringSystem& sys, MassSpringState& st, const Local
   double rr = dot_awake(p, st.residual, st.residual);
   const double rel_stop = settings.cg_tolerance * settings.cg_tolerance * b_norm;
   int iteration = 0;
+  // The assembled product as in integrator.cpp solve_cg: filled when CG reaches
+  // settings.assemble_from_iteration.
+  const bool assembled = uses_system_matrix(sys, settings.product) &&
+                         st.matrix_block.rows() == system_matrix_value_rows(sys);
+  const int fill_at = assemble_from_iteration(st, settings);
+  bool filled = false;
   while (iteration < settings.cg_max_iterations && rz > rel_stop && rr > abs_stop) {
-    patch_apply_system(sys, st, p, h, st.direction, st.product);
+    if (assembled && !filled && iteration >= fill_at) {
+      patch_fill_system_matrix(sys, st, p, h);
+      filled = true;
+    }
+    if (filled)
+      kernels::system_matrix_product_rows(sys, st, p.awake_nodes.data(), p.nawake, st.direction.data(),
+                                          st.product.data());
+    else
+      patch_apply_system(sys, st, p, h, st.direction, st.product);
     const double pap = dot_awake(p, st.direction, st.product);
     if (!(pap > 0.0)) break;
     const double alpha = rz / pap;
@@ -280,6 +306,7 @@ void patch_implicit_euler_step(const MassSpringSystem& sys, MassSpringState& st,
   const int iterations = patch_solve_cg(sys, st, p, h, settings, stats);
   stats.last_cg_iterations = iterations;
   stats.cg_iterations += iterations;
+  st.last_cg_iterations = iterations;
   double* x = st.position.data();
   double* v = st.velocity.data();
   const double* dv = st.dv.data();

@@ -25,6 +25,14 @@ enum class Integrator : uint8_t {
 };
 const char* integrator_name(Integrator integrator);  // "implicit-euler", "semi-implicit-euler"
 
+// How the implicit step's conjugate gradients apply the system matrix (runtime/integrator.h,
+// runtime/kernels/system_matrix.h).
+enum class CgProduct : uint8_t {
+  automatic = 0,    // assembled where it is estimated cheaper (system_matrix_pays), else matrix-free
+  matrix_free = 1,  // spring by spring and term by term from the stored linearisation
+  assembled = 2,    // the 3x3-block sparse matrix, filled once per step
+};
+
 struct ModelOptions {
   // Which models to build; a model whose package sections are missing is not built.
   bool build_surface_ms = true;
@@ -45,6 +53,13 @@ struct ModelOptions {
   // cg_coarse_refresh_iterations CG iterations (or dt or the held nodes changed).
   bool cg_coarse_correction = true;
   int cg_coarse_refresh_iterations = 20;
+  // implicit Euler: how CG applies the system matrix (CgProduct). The assembled matrix is filled
+  // before a step's first CG iteration when the last step needed at least
+  // cg_assemble_from_iteration iterations, otherwise only when the CG reaches that iteration (the
+  // iterations before it run matrix-free), so steps that converge at once do not pay the fill.
+  // 0: always filled before the first iteration.
+  CgProduct cg_product = CgProduct::automatic;
+  int cg_assemble_from_iteration = 3;
 
   // Stiffness-proportional (Rayleigh) damping: each spring's damper is d = beta k (mN·s/mm),
   // likewise for the bending hinges and tet volume terms.
@@ -129,6 +144,15 @@ struct MassSpringSystem {
   VectorXi node_spring_entry;    // 2 s + e: spring s, node i its end e (0 or 1) (2 nspring)
   VectorXi node_term_offsets;    // node i's four-node terms: node_term_entry[offsets[i]..offsets[i+1]) (nnode + 1)
   VectorXi node_term_entry;      // 4 t + a: term t, node i its node a (0..3) (4 nterm)
+
+  // Derived by build_system_matrix_pattern() (runtime/kernels/system_matrix.h), which
+  // build_node_incidence() calls: the block pattern of the implicit step's system matrix (BSR,
+  // 3x3 blocks; the values are MassSpringState::matrix_block). nblock = matrix_row_offsets[nnode].
+  VectorXi matrix_row_offsets;   // row i's blocks: [offsets[i], offsets[i+1]) (nnode + 1)
+  VectorXi matrix_column;        // block column (node) of each block, ascending within a row (nblock)
+  VectorXi matrix_diagonal;      // index of row i's diagonal block (nnode)
+  MatrixX2i spring_matrix_block; // spring s = (i, j): its blocks (i, j) and (j, i) (nspring x 2)
+  VectorXi term_matrix_block;    // term t: block (node a, node b) at 16 t + 4 a + b (16 nterm)
 
   // Derived by build_coarse_space() (runtime/coarse_correction.h), which the builders call: the
   // aggregates of the CG's two-level preconditioner, numbered so that the coarse matrix has a

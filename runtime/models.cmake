@@ -10,6 +10,7 @@ target_sources(vessel_runtime PRIVATE
   volume_mass_spring.cpp
   local_patch.cpp
   kernels/implicit_passes.cpp
+  kernels/system_matrix.cpp
 )
 # mm-model
 target_sources(vessel_runtime PRIVATE

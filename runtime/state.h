@@ -55,6 +55,11 @@ struct MassSpringState {
   VectorXd term_force;         // fc of each four-node term, f_a = −fc g_a (nterm)
   VectorXd term_kv;            // s (g·v) of each four-node term, K v share s (g·v) g_a (nterm)
   MatrixX3d rhs, dv, residual, z, direction, product;  // CG vectors (nnode x 3 each)
+  // The assembled system matrix (runtime/kernels/system_matrix.h): one 3x3 block per block of
+  // MassSpringSystem::matrix_column, stored column by column, plus one zero padding block
+  // ((nblock + 1) x 9; empty when the product is matrix-free).
+  MatrixX9dRow matrix_block;
+  int32_t last_cg_iterations = 0;  // CG iterations of the last implicit step (full or patch); 0 after a reset
   // The two-level preconditioner (runtime/coarse_correction.h): the coarse matrix Pᵀ A P over
   // the aggregates, factored in place (block profile L D Lᵀ, MassSpringSystem::coarse_profile_*),
   // and its right-hand side / solution.

@@ -143,6 +143,8 @@ double mm_error(const Model& model, const Model& reference, double dt, Run& mm) 
 struct Overrides {
   bool warm_start = false, block_jacobi = false, no_work_rule = false;
   double patch_capacity = -1, patch_resync = -1;
+  std::string cg_product;
+  int assemble_from = -1;
 };
 
 VesselReport run_vessel(const std::string& vessel, const Package& package, double dt, double budget_us,
@@ -150,6 +152,8 @@ VesselReport run_vessel(const std::string& vessel, const Package& package, doubl
   runtime::ModelOptions options = scenes::scene_model_options();
   options.cg_warm_start = overrides.warm_start;
   options.cg_coarse_correction = !overrides.block_jacobi;
+  if (!overrides.cg_product.empty()) options.cg_product = parse_cg_product(overrides.cg_product);
+  if (overrides.assemble_from >= 0) options.cg_assemble_from_iteration = overrides.assemble_from;
   if (overrides.patch_capacity >= 0) options.mm.local_patch.max_awake_fraction = overrides.patch_capacity;
   if (overrides.patch_resync >= 0) options.mm.local_patch.resync_load_fraction = overrides.patch_resync;
   if (overrides.no_work_rule) options.mm.local_patch.compare_work = false;
@@ -227,6 +231,8 @@ int run_haptic(int argc, char** argv) {
   app.add_flag("--warm-start", overrides.warm_start, "implicit Euler: start CG from the previous step's solution");
   app.add_flag("--block-jacobi", overrides.block_jacobi,
                "implicit Euler: block-Jacobi CG preconditioner only, without the coarse correction");
+  app.add_option("--cg-product", overrides.cg_product, "implicit Euler: CG product automatic, matrix-free or assembled");
+  app.add_option("--assemble-from", overrides.assemble_from, "implicit Euler: fill the assembled matrix at this CG iteration");
   app.add_option("--patch-capacity", overrides.patch_capacity,
                  "MM local patch: largest awake fraction before the full step (default: MMOptions)")
       ->check(CLI::Range(0.0, 1.0));

@@ -4,7 +4,7 @@
 //   vessel-bench table1 [--json FILE] [--updates N] [--dt S] [--integrator NAME] [--data DIR]
 //                       [--no-aorta] [--aorta PACKAGE] [--model NAME] [--load NAME]
 //                       [--trace CSV] [--cg-tolerance R] [--cg-force-tolerance MN] [--warm-start] [--surface-patch]
-//                       [--block-jacobi] [--compare-preconditioners]
+//                       [--block-jacobi] [--compare-preconditioners] [--cg-product NAME] [--assemble-from N]
 //   vessel-bench stable-dt [--json FILE] [--seconds S] [--model NAME]
 // --model/--load time only those rows; --trace writes every timed update (wall and thread CPU
 // time, CG iterations, MM substeps), which shows where the p90 comes from; the --cg-* flags
@@ -324,6 +324,12 @@ int run_table1(int argc, char** argv) {
                "implicit Euler: block-Jacobi CG preconditioner only, without the coarse correction (the default before session 7)");
   app.add_flag("--surface-patch", surface_patch,
                "surface-ms: step only the moving patch (ModelOptions::surface_local_patch; default: the full surface, the paper's baseline)");
+  std::string cg_product;
+  int assemble_from = -1;
+  app.add_option("--cg-product", cg_product,
+                 "implicit Euler: CG product automatic, matrix-free or assembled (ModelOptions::cg_product)");
+  app.add_option("--assemble-from", assemble_from,
+                 "implicit Euler: fill the assembled matrix at this CG iteration (ModelOptions::cg_assemble_from_iteration)");
   app.add_option("--model", row_filter().model, "only this model (surface-ms, volume-ms, mm)");
   app.add_option("--load", row_filter().load, "only this load, e.g. GF(400)");
   app.add_option("--trace", trace_path, "write every timed update as CSV (load,model,update,wall_us,cpu_us,cg,mm_substeps)");
@@ -341,6 +347,8 @@ int run_table1(int argc, char** argv) {
     if (cg_force_tolerance >= 0) options.cg_force_tolerance_mN = cg_force_tolerance;
     if (warm_start) options.cg_warm_start = true;
     if (block_jacobi) options.cg_coarse_correction = false;
+    if (!cg_product.empty()) options.cg_product = parse_cg_product(cg_product);
+    if (assemble_from >= 0) options.cg_assemble_from_iteration = assemble_from;
     options.surface_local_patch.enabled = surface_patch;
     std::vector<VesselTable> tables;
 

@@ -6,7 +6,11 @@
 #include <cmath>
 #include <cstdio>
 #include <ctime>
+#include <stdexcept>
+#include <string>
 #include <vector>
+
+#include "runtime/model.h"
 
 namespace vessel::bench {
 
@@ -33,6 +37,14 @@ inline double percentile(std::vector<double> v, double p) {
   std::sort(v.begin(), v.end());
   const size_t k = std::min(v.size() - 1, size_t(std::floor(p * double(v.size() - 1) + 0.5)));
   return v[k];
+}
+
+// --cg-product NAME (ModelOptions::cg_product).
+inline runtime::CgProduct parse_cg_product(const std::string& name) {
+  if (name == "automatic") return runtime::CgProduct::automatic;
+  if (name == "matrix-free") return runtime::CgProduct::matrix_free;
+  if (name == "assembled") return runtime::CgProduct::assembled;
+  throw std::runtime_error("--cg-product: unknown '" + name + "' (automatic, matrix-free, assembled)");
 }
 
 }  // namespace vessel::bench

@@ -3,6 +3,7 @@
 
 #include "runtime/kernels/bending.h"
 #include "runtime/kernels/implicit_assembly.h"
+#include "runtime/kernels/system_matrix.h"
 #include "runtime/model.h"
 #include "runtime/state.h"
 
@@ -28,6 +29,7 @@ void build_node_incidence(MassSpringSystem& sys) {
   fill = sys.node_term_offsets.head(n);
   for (int32_t t = 0; t < nterm; ++t)
     for (int a = 0; a < 4; ++a) sys.node_term_entry[fill[sys.term_node(t, a)]++] = 4 * t + a;
+  build_system_matrix_pattern(sys);
 }
 
 bool has_node_incidence(const MassSpringSystem& sys) {

@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "runtime/kernels/implicit_passes.h"
+#include "runtime/kernels/system_matrix.h"
 #include "runtime/scenes.h"
 
 namespace vessel::runtime {
@@ -238,6 +239,84 @@ TEST(Integrator, GatherAndScatterForceEvaluationsGiveTheSameBits) {
     EXPECT_EQ(gathered.precond, scattered.precond) << "nnode " << sys->nnode;
     EXPECT_GT(gathered.force.cwiseAbs().maxCoeff(), 0.0);
   }
+}
+
+TEST(Integrator, AssembledSystemMatrixAppliesTheMatrixFreeProduct) {
+  // kernels/system_matrix.h: the BSR matrix filled from the stored linearisation is the
+  // matrix-free product's matrix (up to round-off: the sums run in another order), for the
+  // surface (springs, hinges) and the volume with tet volume terms, deformed, moving, one node held.
+  ModelOptions options = scenes::scene_model_options();
+  options.tet_volume_stiffness_mN_per_mm = 5.0;
+  const Model model = build_model(scenes::small_tube_package(8, 8), options);
+  for (const MassSpringSystem* sys : {&model.surface_ms->system, &model.volume_ms->system}) {
+    ASSERT_TRUE(has_system_matrix(*sys));
+    ASSERT_GT(sys->nterm(), 0);
+    MassSpringState st;
+    make_mass_spring_state(*sys, st, CgProduct::assembled);
+    ASSERT_EQ(st.matrix_block.rows(), system_matrix_value_rows(*sys));
+    for (int32_t i = 0; i < sys->nnode; ++i) {
+      st.position.row(i) += 0.3 * Eigen::RowVector3d(std::sin(0.9 * i), std::cos(1.7 * i), std::sin(0.4 * i + 2));
+      st.velocity.row(i) = 20.0 * Eigen::RowVector3d(std::cos(1.3 * i), std::sin(0.7 * i), std::cos(0.2 * i));
+    }
+    st.held[3] = 1;
+    const double h = 1e-3;
+    linearize_mass_spring(*sys, st, h);
+    MatrixX3d p(sys->nnode, 3), free_out(sys->nnode, 3), assembled_out(sys->nnode, 3);
+    for (int32_t i = 0; i < sys->nnode; ++i)
+      p.row(i) = Eigen::RowVector3d(std::sin(2.1 * i + 1), std::cos(0.3 * i), std::sin(1.1 * i) - 0.2);
+    const double pap_free = apply_implicit_system(*sys, st, h, p, free_out);
+    const double pap_assembled = apply_assembled_system(*sys, st, h, p, assembled_out);
+    const double scale = free_out.cwiseAbs().maxCoeff();
+    ASSERT_GT(scale, 0.0);
+    EXPECT_LT((free_out - assembled_out).cwiseAbs().maxCoeff(), 1e-13 * scale) << "nnode " << sys->nnode;
+    EXPECT_NEAR(pap_free, pap_assembled, 1e-12 * std::abs(pap_free));
+    EXPECT_EQ(assembled_out.row(3).norm(), 0.0);
+    // Symmetric: block (i, j) is the transpose of block (j, i).
+    double asymmetry = 0.0;
+    for (int32_t i = 0; i < sys->nnode; ++i)
+      for (int32_t k = sys->matrix_row_offsets[i]; k < sys->matrix_row_offsets[i + 1]; ++k) {
+        const int32_t j = sys->matrix_column[k];
+        const int32_t* c = sys->matrix_column.data();
+        const int32_t kt = int32_t(std::lower_bound(c + sys->matrix_row_offsets[j], c + sys->matrix_row_offsets[j + 1], i) - c);
+        ASSERT_EQ(sys->matrix_column[kt], i);
+        for (int r = 0; r < 3; ++r)
+          for (int q = 0; q < 3; ++q)
+            asymmetry = std::max(asymmetry, std::abs(st.matrix_block(k, 3 * r + q) - st.matrix_block(kt, 3 * q + r)));
+      }
+    EXPECT_LT(asymmetry, 1e-15 * st.matrix_block.cwiseAbs().maxCoeff());
+  }
+}
+
+TEST(Integrator, AssembledAndMatrixFreeStepsAgree) {
+  // The same steps with either CG product, and with the fill deferred to a later iteration: the
+  // same motion up to the solver's round-off.
+  const Model model = build_model(scenes::small_tube_package(8, 8), scenes::scene_model_options());
+  const MassSpringSystem& sys = model.surface_ms->system;
+  MassSpringState reference;
+  make_mass_spring_state(sys, reference, CgProduct::matrix_free);
+  EXPECT_EQ(reference.matrix_block.rows(), 0);
+  MassSpringState assembled = reference, deferred = reference;
+  make_mass_spring_state(sys, assembled, CgProduct::assembled);
+  make_mass_spring_state(sys, deferred, CgProduct::assembled);
+  IntegratorSettings s = settings(Integrator::implicit_euler);
+  StepStats stats;
+  double largest = 0.0, difference = 0.0, deferred_difference = 0.0;
+  for (int k = 0; k < 40; ++k) {
+    for (MassSpringState* st : {&reference, &assembled, &deferred}) st->external.setZero(), st->external(sys.nnode / 2, 1) = 2.0;
+    s.product = CgProduct::matrix_free;
+    advance_mass_spring(sys, reference, s, 1e-3, stats);
+    s.product = CgProduct::assembled;
+    s.assemble_from_iteration = 0;
+    advance_mass_spring(sys, assembled, s, 1e-3, stats);
+    s.assemble_from_iteration = 3;
+    advance_mass_spring(sys, deferred, s, 1e-3, stats);
+    largest = std::max(largest, (reference.position - sys.rest_position).cwiseAbs().maxCoeff());
+    difference = std::max(difference, (reference.position - assembled.position).cwiseAbs().maxCoeff());
+    deferred_difference = std::max(deferred_difference, (reference.position - deferred.position).cwiseAbs().maxCoeff());
+  }
+  ASSERT_GT(largest, 1e-3);
+  EXPECT_LT(difference, 1e-8 * largest);
+  EXPECT_LT(deferred_difference, 1e-8 * largest);
 }
 
 TEST(Integrator, SystemWithoutNodeIncidenceIsNotStepped) {
