@@ -57,7 +57,7 @@ struct IntegratorSettings {
   bool coarse_correction = true;      // two-level preconditioner (runtime/coarse_correction.h)
   int coarse_refresh_iterations = 20;  // rebuild its factor after a step with more CG iterations
   CgProduct product = CgProduct::automatic;  // matrix-free or assembled CG product (kernels/system_matrix.h)
-  int assemble_from_iteration = 3;     // fill the assembled matrix at once if the last step needed this many
+  int assemble_from_iteration = 5;     // fill the assembled matrix at once if the last step needed this many
                                        // iterations, else when CG reaches this iteration (ModelOptions)
   double max_speed_mm_per_s = 1e5;
   double max_displacement_mm = 1e4;

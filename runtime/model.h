@@ -59,7 +59,7 @@ struct ModelOptions {
   // iterations before it run matrix-free), so steps that converge at once do not pay the fill.
   // 0: always filled before the first iteration.
   CgProduct cg_product = CgProduct::automatic;
-  int cg_assemble_from_iteration = 3;
+  int cg_assemble_from_iteration = 5;
 
   // Stiffness-proportional (Rayleigh) damping: each spring's damper is d = beta k (mN·s/mm),
   // likewise for the bending hinges and tet volume terms.
