@@ -1,6 +1,6 @@
 // Local patch stepping; see local_patch.h for the rules. The implicit step restates
-// runtime/integrator.cpp's forces_and_linearization / apply_system / solve_cg over the awake
-// nodes and the active elements, in the same order and with the same arithmetic, so that a patch
+// runtime/integrator.cpp's forces_and_linearization / apply_system (or the assembled product,
+// kernels/system_matrix.h) / solve_cg over the awake nodes and the active elements, in the same order and with the same arithmetic, so that a patch
 // holding every free node reproduces the full step exactly (the test checks it bit for bit).
 #include "runtime/local_patch.h"
 

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <limits>
+#include <utility>
 #include <vector>
 
 #include "runtime/local_patch.h"
@@ -59,10 +60,15 @@ struct Comparison {
 // Runs the same poke with and without the patch; `patched` may change the patch options. The
 // patch's CG is preconditioned by block Jacobi alone; `jacobi_full_step` gives the full step
 // the same preconditioner (ModelOptions::cg_coarse_correction off), for the bit-exact checks.
+// `assemble_from` >= 0 sets both models' ModelOptions::cg_assemble_from_iteration, `product` their
+// CG product (runtime/kernels/system_matrix.h).
 Comparison compare(const Package& package, const Poke& poke, int steps, const LocalPatchOptions& patched,
-                   State* patch_state_out = nullptr, bool jacobi_full_step = false) {
+                   State* patch_state_out = nullptr, bool jacobi_full_step = false, int assemble_from = -1,
+                   CgProduct product = CgProduct::automatic) {
   ModelOptions full_options = patch_options(false), patch = patch_options(true);
   if (jacobi_full_step) full_options.cg_coarse_correction = patch.cg_coarse_correction = false;
+  if (assemble_from >= 0) full_options.cg_assemble_from_iteration = patch.cg_assemble_from_iteration = assemble_from;
+  full_options.cg_product = patch.cg_product = product;
   patch.mm.local_patch = patched;
   patch.mm.local_patch.enabled = true;
   const Model full_model = build_model(package, full_options), patch_model = build_model(package, patch);
@@ -97,12 +103,19 @@ TEST(MMLocalPatch, EveryNodeAwakeGivesTheFullStepBitForBit) {
   all.wake_distance_mm = 0.0;
   all.max_awake_fraction = 1.0;
   all.compare_work = false;  // a patch step on every update, even where the full step is cheaper
-  State patched;
-  const Comparison c = compare(scenes::small_tube_package(), {10.0, 20, 150}, 250, all, &patched, true);
-  EXPECT_TRUE(c.bitwise_equal) << "largest difference " << c.surface_error << " mm";
-  EXPECT_GT(c.peak_mm, 0.05);
-  EXPECT_GT(patched.mm_patch.patch_steps, 0);
-  EXPECT_EQ(patched.mm_patch.full_steps, 0);
+  // With the default CG product, with the assembled matrix filled before every step's first
+  // iteration (the patch fills its awake rows), and matrix-free.
+  const std::pair<int, CgProduct> variants[] = {
+      {-1, CgProduct::automatic}, {0, CgProduct::assembled}, {-1, CgProduct::matrix_free}};
+  for (const auto& [assemble_from, product] : variants) {
+    State patched;
+    const Comparison c =
+        compare(scenes::small_tube_package(), {10.0, 20, 150}, 250, all, &patched, true, assemble_from, product);
+    EXPECT_TRUE(c.bitwise_equal) << "largest difference " << c.surface_error << " mm, product " << int(product);
+    EXPECT_GT(c.peak_mm, 0.05);
+    EXPECT_GT(patched.mm_patch.patch_steps, 0);
+    EXPECT_EQ(patched.mm_patch.full_steps, 0);
+  }
 }
 
 TEST(MMLocalPatch, ZeroCapacityFallsBackToTheFullStepExactly) {
