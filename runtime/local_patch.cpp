@@ -375,8 +375,10 @@ bool load_changed(const MassSpringState& st, LocalPatchState& p, const LocalPatc
 
 // Whether the full-surface step is expected to cost less than a patch step over `count` nodes
 // (LocalPatchOptions::compare_work). Work in units of one full force evaluation with its
-// linearisation (Integrator, runtime/README.md: ~3.0e6 instructions on the artificial surface,
-// one CG iteration ~0.8e6, i.e. 0.27 of it); a patch step over every node costs ~1.28 x the full
+// linearisation (Integrator, runtime/README.md: ~1.6e6 instructions on the artificial surface
+// since session 11's lanes, one matrix-free CG iteration ~0.8e6, i.e. 0.49 of it; 0.27 before
+// the lanes; the assembled product, filled from iteration 5, is cheaper per iteration but pays
+// its fill, so 0.49 holds for the few iterations the choice turns on); a patch step over every node costs ~1.28 x the full
 // step (its loops go through index lists: 459 against 359 us measured). The CG counts are the
 // last ones seen for each kind: under a trembling probe the patch (block Jacobi, held boundary)
 // needed ~8 iterations where the full step's two-level preconditioner needed 2, so half-awake
@@ -387,7 +389,7 @@ bool load_changed(const MassSpringState& st, LocalPatchState& p, const LocalPatc
 // priced at kTypicalFullCg iterations, the two-level CG's usual count on Table 1's loads.
 bool full_step_is_cheaper(const LocalPatchOptions& o, const LocalPatchState& p, int32_t count, int32_t nnode) {
   if (!o.compare_work || nnode <= 0) return false;
-  constexpr double kCgIterationPerEvaluation = 0.27, kPatchListOverhead = 1.28;
+  constexpr double kCgIterationPerEvaluation = 0.49, kPatchListOverhead = 1.28;
   constexpr int32_t kTypicalFullCg = 2;
   const double fraction = double(count) / double(nnode);
   const double patch = kPatchListOverhead * fraction * (1.0 + kCgIterationPerEvaluation * p.last_patch_cg);
