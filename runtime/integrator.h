@@ -25,7 +25,8 @@
 //   before run matrix-free, spring by spring and term by term, from the same stored numbers).
 //   The force evaluation runs as element passes and a per-node
 //   gather (kernels/implicit_passes.h; the scatter for systems too large for the cache), and each
-//   CG iteration as the product plus one fused pass; the same bits either way. Backward Euler is unconditionally stable for springs and
+//   CG iteration as the product plus one fused pass (the assembled product adds a pass for the
+//   direction update); the same bits either way for the evaluation. Backward Euler is unconditionally stable for springs and
 //   damps the high frequencies the explicit scheme blows up on; the price is numerical damping
 //   of the fastest modes, which a surgical trainer does not miss.
 // - Semi-implicit (symplectic) Euler: v' = v + h M⁻¹ f(x, v), x' = x + h v'. One force

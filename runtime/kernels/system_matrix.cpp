@@ -123,17 +123,17 @@ namespace {
 // (runtime/avx2_clone.h), two SSE2 ones otherwise; the same IEEE operations lane by lane, so the
 // same bits either way.
 typedef double v4d __attribute__((vector_size(32)));
-inline v4d load4(const double* p) {
-  v4d v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-inline void store4(double* p, v4d v) { std::memcpy(p, &v, sizeof v); }
+// Vectors pass by reference only: a 32-byte vector by value or as a return value changes the ABI
+// between the default and the AVX2 clone (clang 14 refuses it as an argument, -Wpsabi).
+inline void load4(const double* p, v4d& v) { std::memcpy(&v, p, sizeof v); }
+inline void store4(double* p, const v4d& v) { std::memcpy(p, &v, sizeof v); }
 
 // blk (9, one block) += the block whose entries 0..3 are lo, 4..7 hi and 8 last.
-inline void add_block(double* blk, v4d lo, v4d hi, double last) {
-  store4(blk, load4(blk) + lo);
-  store4(blk + 4, load4(blk + 4) + hi);
+inline void add_block(double* blk, const v4d& lo, const v4d& hi, double last) {
+  v4d a, b;
+  load4(blk, a), load4(blk + 4, b);
+  store4(blk, a + lo);
+  store4(blk + 4, b + hi);
   blk[8] += last;
 }
 
@@ -207,7 +207,9 @@ inline void product_row(const int32_t* off, const int32_t* col, const double* va
   for (int32_t k = off[i]; k < off[i + 1]; ++k) {
     const double* b = val + 9 * Eigen::Index(k);
     const double* q = p + 3 * Eigen::Index(col[k]);
-    s += load4(b) * q[0] + load4(b + 3) * q[1] + load4(b + 6) * q[2];
+    v4d c0, c1, c2;
+    load4(b, c0), load4(b + 3, c1), load4(b + 6, c2);
+    s += c0 * q[0] + c1 * q[1] + c2 * q[2];
   }
   o[0] = s[0], o[1] = s[1], o[2] = s[2];
 }

@@ -468,8 +468,10 @@ TEST(Integrator, AssembledSystemMatrixAppliesTheMatrixFreeProduct) {
 }
 
 TEST(Integrator, AssembledAndMatrixFreeStepsAgree) {
-  // The same steps with either CG product, and with the fill deferred to a later iteration: the
-  // same motion up to the solver's round-off.
+  // The same steps with either CG product, and with the fill deferred to a later iteration (the
+  // switch from the matrix-free product to the assembled one inside every solve): the same motion
+  // up to the solver's round-off, in the same CG iterations (±1), with a held node besides the
+  // pinned ends.
   const Model model = build_model(scenes::small_tube_package(8, 8), scenes::scene_model_options());
   const MassSpringSystem& sys = model.surface_ms->system;
   MassSpringState reference;
@@ -478,25 +480,33 @@ TEST(Integrator, AssembledAndMatrixFreeStepsAgree) {
   MassSpringState assembled = reference, deferred = reference;
   make_mass_spring_state(sys, assembled, CgProduct::assembled);
   make_mass_spring_state(sys, deferred, CgProduct::assembled);
+  for (MassSpringState* st : {&reference, &assembled, &deferred}) st->held[size_t(sys.nnode / 3)] = 1;
   IntegratorSettings s = settings(Integrator::implicit_euler);
   StepStats stats;
   double largest = 0.0, difference = 0.0, deferred_difference = 0.0;
+  int switched_solves = 0;
   for (int k = 0; k < 40; ++k) {
     for (MassSpringState* st : {&reference, &assembled, &deferred}) st->external.setZero(), st->external(sys.nnode / 2, 1) = 2.0;
     s.product = CgProduct::matrix_free;
     advance_mass_spring(sys, reference, s, 1e-3, stats);
+    const int reference_cg = stats.last_cg_iterations;
     s.product = CgProduct::assembled;
     s.assemble_from_iteration = 0;
     advance_mass_spring(sys, assembled, s, 1e-3, stats);
     s.assemble_from_iteration = 3;
+    deferred.last_cg_iterations = 0;  // so that this solve starts matrix-free and fills at iteration 3
     advance_mass_spring(sys, deferred, s, 1e-3, stats);
+    EXPECT_LE(std::abs(stats.last_cg_iterations - reference_cg), 1) << "step " << k;
+    switched_solves += stats.last_cg_iterations > 3;
     largest = std::max(largest, (reference.position - sys.rest_position).cwiseAbs().maxCoeff());
     difference = std::max(difference, (reference.position - assembled.position).cwiseAbs().maxCoeff());
     deferred_difference = std::max(deferred_difference, (reference.position - deferred.position).cwiseAbs().maxCoeff());
   }
   ASSERT_GT(largest, 1e-3);
+  EXPECT_GE(switched_solves, 20);
   EXPECT_LT(difference, 1e-8 * largest);
   EXPECT_LT(deferred_difference, 1e-8 * largest);
+  EXPECT_EQ(deferred.position.row(sys.nnode / 3), sys.rest_position.row(sys.nnode / 3));  // held
 }
 
 TEST(Integrator, SystemWithoutNodeIncidenceIsNotStepped) {
