@@ -21,6 +21,17 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
+// A deformed, moving test state: smooth per-node offsets (mm) and, with `moving`, velocities
+// (mm/s) and small external forces (mN), the same for every test that needs one.
+void deform_test_state(const MassSpringSystem& sys, MassSpringState& st, bool moving) {
+  for (int32_t i = 0; i < sys.nnode; ++i) {
+    st.position.row(i) += 0.3 * Eigen::RowVector3d(std::sin(0.9 * i), std::cos(1.7 * i), std::sin(0.4 * i + 2));
+    if (!moving) continue;
+    st.velocity.row(i) = 20.0 * Eigen::RowVector3d(std::cos(1.3 * i), std::sin(0.7 * i), std::cos(0.2 * i));
+    st.external.row(i) = Eigen::RowVector3d(0.01 * i, -0.02, 0.005 * (i % 7));
+  }
+}
+
 // A chain of n nodes along x, spacing 1 mm, springs of stiffness k between neighbours, node 0
 // pinned, masses m.
 MassSpringSystem chain(int n, double k, double m, double damping_per_s = 0.0) {
@@ -153,8 +164,7 @@ TEST(Integrator, SystemForcesAreMinusTheEnergyGradient) {
   for (const MassSpringSystem* sys : {&model.surface_ms->system, &model.volume_ms->system}) {
     MassSpringState st;
     make_mass_spring_state(*sys, st);
-    for (int32_t i = 0; i < sys->nnode; ++i)
-      st.position.row(i) += 0.3 * Eigen::RowVector3d(std::sin(0.9 * i), std::cos(1.7 * i), std::sin(0.4 * i + 2));
+    deform_test_state(*sys, st, false);
     compute_mass_spring_forces(*sys, st);
     const MatrixX3d force = st.force;
     const double h = 1e-6;
@@ -229,11 +239,7 @@ TEST(Integrator, GatherAndScatterForceEvaluationsGiveTheSameBits) {
   for (const MassSpringSystem* sys : {&model.surface_ms->system, &model.volume_ms->system}) {
     MassSpringState gathered;
     make_mass_spring_state(*sys, gathered);
-    for (int32_t i = 0; i < sys->nnode; ++i) {
-      gathered.position.row(i) += 0.3 * Eigen::RowVector3d(std::sin(0.9 * i), std::cos(1.7 * i), std::sin(0.4 * i + 2));
-      gathered.velocity.row(i) = 20.0 * Eigen::RowVector3d(std::cos(1.3 * i), std::sin(0.7 * i), std::cos(0.2 * i));
-      gathered.external.row(i) = Eigen::RowVector3d(0.01 * i, -0.02, 0.005 * (i % 7));
-    }
+    deform_test_state(*sys, gathered, true);
     MassSpringState scattered = gathered;
     const double h = 1e-3;
     kernels::spring_force_pass(*sys, gathered, h, nullptr, sys->nspring);
@@ -267,11 +273,7 @@ TEST(Integrator, ElementLanesAreTheScalarKernels) {
   for (const MassSpringSystem* sys : {&model.surface_ms->system, &model.volume_ms->system}) {
     MassSpringState lanes;
     make_mass_spring_state(*sys, lanes);
-    for (int32_t i = 0; i < sys->nnode; ++i) {
-      lanes.position.row(i) += 0.3 * Eigen::RowVector3d(std::sin(0.9 * i), std::cos(1.7 * i), std::sin(0.4 * i + 2));
-      lanes.velocity.row(i) = 20.0 * Eigen::RowVector3d(std::cos(1.3 * i), std::sin(0.7 * i), std::cos(0.2 * i));
-      lanes.external.row(i) = Eigen::RowVector3d(0.01 * i, -0.02, 0.005 * (i % 7));
-    }
+    deform_test_state(*sys, lanes, true);
     for (int32_t s : {5, 22}) {  // coincident ends
       const int32_t i = sys->spring_node(s, 0), j = sys->spring_node(s, 1);
       lanes.position.row(j) = lanes.position.row(i);
@@ -434,10 +436,7 @@ TEST(Integrator, AssembledSystemMatrixAppliesTheMatrixFreeProduct) {
     MassSpringState st;
     make_mass_spring_state(*sys, st, CgProduct::assembled);
     ASSERT_EQ(st.matrix_block.rows(), system_matrix_value_rows(*sys));
-    for (int32_t i = 0; i < sys->nnode; ++i) {
-      st.position.row(i) += 0.3 * Eigen::RowVector3d(std::sin(0.9 * i), std::cos(1.7 * i), std::sin(0.4 * i + 2));
-      st.velocity.row(i) = 20.0 * Eigen::RowVector3d(std::cos(1.3 * i), std::sin(0.7 * i), std::cos(0.2 * i));
-    }
+    deform_test_state(*sys, st, true);
     st.held[3] = 1;
     const double h = 1e-3;
     linearize_mass_spring(*sys, st, h);
