@@ -23,12 +23,12 @@
 //   gradient and coefficient), before the first iteration when the last step needed at least
 //   cg_assemble_from_iteration iterations, else when CG reaches that iteration (the iterations
 //   before run matrix-free, spring by spring and term by term, from the same stored numbers).
-//   The force evaluation runs as element passes and a per-node
-//   gather (kernels/implicit_passes.h; the scatter for systems too large for the cache), and each
-//   CG iteration as the product plus one fused pass (the assembled product adds a pass for the
-//   direction update); the same bits either way for the evaluation. Backward Euler is unconditionally stable for springs and
-//   damps the high frequencies the explicit scheme blows up on; the price is numerical damping
-//   of the fastest modes, which a surgical trainer does not miss.
+//   The force evaluation runs as element passes and a per-node gather (kernels/implicit_passes.h;
+//   the scatter for systems too large for the cache; the same bits either way), and each CG
+//   iteration as the product plus one fused pass (the assembled product adds a pass for the
+//   direction update). Backward Euler is unconditionally stable for springs and damps the high
+//   frequencies the explicit scheme blows up on; the price is numerical damping of the fastest
+//   modes, which a surgical trainer does not miss.
 // - Semi-implicit (symplectic) Euler: v' = v + h M⁻¹ f(x, v), x' = x + h v'. One force
 //   evaluation per substep, stable only for h below the limit above; kept as the paper's
 //   explicit baseline and for the measured stable-step comparison in runtime/README.md.

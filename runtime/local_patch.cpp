@@ -1,7 +1,8 @@
 // Local patch stepping; see local_patch.h for the rules. The implicit step restates
 // runtime/integrator.cpp's forces_and_linearization / apply_system (or the assembled product,
-// kernels/system_matrix.h) / solve_cg over the awake nodes and the active elements, in the same order and with the same arithmetic, so that a patch
-// holding every free node reproduces the full step exactly (the test checks it bit for bit).
+// kernels/system_matrix.h) / solve_cg over the awake nodes and the active elements, in the same
+// order and with the same arithmetic, so that a patch holding every free node reproduces the
+// full step exactly (the test checks it bit for bit).
 #include "runtime/local_patch.h"
 
 #include <algorithm>
@@ -378,8 +379,9 @@ bool load_changed(const MassSpringState& st, LocalPatchState& p, const LocalPatc
 // linearisation (Integrator, runtime/README.md: ~1.6e6 instructions on the artificial surface
 // since session 11's lanes, one matrix-free CG iteration ~0.8e6, i.e. 0.49 of it; 0.27 before
 // the lanes; the assembled product, filled from iteration 5, is cheaper per iteration but pays
-// its fill, so 0.49 holds for the few iterations the choice turns on); a patch step over every node costs ~1.28 x the full
-// step (its loops go through index lists: 459 against 359 us measured). The CG counts are the
+// its fill, so 0.49 holds for the few iterations the choice turns on); a patch step over every
+// node costs ~1.28 x the full step (its loops go through index lists: 459 against 359 us
+// measured in session 10, not re-measured since). The CG counts are the
 // last ones seen for each kind: under a trembling probe the patch (block Jacobi, held boundary)
 // needed ~8 iterations where the full step's two-level preconditioner needed 2, so half-awake
 // patches cost more than the full step. The patch's count is only measured by a patch step, so

@@ -24,7 +24,8 @@
 // Jacobi preconditioned CG, started from zero, with the same stopping rule) restricted to the
 // awake nodes: the springs and four-node terms that touch an awake node are evaluated, held
 // nodes enter as fixed; with the assembled CG product (runtime/kernels/system_matrix.h) the awake
-// rows are filled from those elements and applied with the full step's row kernel. The patch keeps block Jacobi alone: the full step's coarse correction
+// rows are filled from those elements and applied with the full step's row kernel. The patch
+// keeps block Jacobi alone: the full step's coarse correction
 // (runtime/coarse_correction.h) is for the whole tube's slow modes, which a settled patch with a
 // held boundary does not have. With every free node awake and the full step's coarse
 // correction off it gives the full step bit for bit (tests/runtime/mm_local_patch_test.cpp). More awake nodes than the capacity (max_awake_fraction
