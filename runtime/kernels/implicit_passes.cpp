@@ -271,8 +271,7 @@ VESSEL_AVX2_CLONE void spring_force_lanes(const SpringForceArgs& a, const int32_
     return;
   }
   for (; k + 4 <= count; k += 4) {
-    int32_t s[4];
-    for (int l = 0; l < 4; ++l) s[l] = list ? list[k + l] : k + l;
+    const int32_t* s = list + k;
     SpringLanes r;
     spring_lanes(a, s, r);
     // Every lane stored first (no call in between: the lanes stay in registers), then the
@@ -288,7 +287,7 @@ VESSEL_AVX2_CLONE void spring_force_lanes(const SpringForceArgs& a, const int32_
       for (int l = 0; l < 4; ++l)
         if (!((r.regular >> l) & 1)) a.run(s[l]);
   }
-  for (; k < count; ++k) a.run(list ? list[k] : k);
+  for (; k < count; ++k) a.run(list[k]);
 }
 
 // The four-node terms t[0..3] (implicit step): the gradient g (12 lanes: g[3 a + c]) of each
@@ -409,27 +408,12 @@ VESSEL_LANES_INLINE void store_term_lanes(const TermForceArgs& a, const int32_t*
 }
 
 VESSEL_AVX2_CLONE void term_force_lanes(const TermForceArgs& a, const int32_t* list, int32_t count) {
+  // Groups of four terms of one kind (tets [0, ntet), hinges after); a group mixing the two, and
+  // the tail, take the scalar form.
   int32_t k = 0;
-  if (!list) {  // the tets [0, min(ntet, count)), then the hinges up to count
-    const int32_t ntet = a.ntet < count ? a.ntet : count;
-    for (; k + 4 <= ntet; k += 4) {
-      const int32_t t[4] = {k, k + 1, k + 2, k + 3};
-      TermLanes r;
-      tet_lanes(a, t, r);
-      store_term_lanes(a, t, r);
-    }
-    for (; k < ntet; ++k) a.run(k);
-    for (; k + 4 <= count; k += 4) {
-      const int32_t t[4] = {k, k + 1, k + 2, k + 3};
-      TermLanes r;
-      hinge_lanes(a, t, r);
-      store_term_lanes(a, t, r);
-    }
-    for (; k < count; ++k) a.run(k);
-    return;
-  }
   for (; k + 4 <= count; k += 4) {
-    const int32_t* t = list + k;
+    int32_t t[4];
+    for (int l = 0; l < 4; ++l) t[l] = list ? list[k + l] : k + l;
     const int tets = (t[0] < a.ntet) + (t[1] < a.ntet) + (t[2] < a.ntet) + (t[3] < a.ntet);
     TermLanes r;
     if (tets == 0) {
@@ -442,7 +426,7 @@ VESSEL_AVX2_CLONE void term_force_lanes(const TermForceArgs& a, const int32_t* l
     }
     store_term_lanes(a, t, r);
   }
-  for (; k < count; ++k) a.run(list[k]);
+  for (; k < count; ++k) a.run(list ? list[k] : k);
 }
 
 // invert_spd_block for the four blocks b[0..3] (9 each) in place, lane by lane.

@@ -20,7 +20,8 @@
 // `list` = nullptr runs over every element (node) [0, count); otherwise over the `count` listed
 // ones, which must be distinct (the node gather inverts its listed blocks after the node loop, so
 // a node listed twice would be inverted twice). A gather reads only the elements of its nodes, so
-// a patch step lists the elements that touch an awake node and the awake nodes. Nothing allocates or throws. Units: mm, s, kg, mN.
+// a patch step lists the elements that touch an awake node and the awake nodes. Nothing allocates
+// or throws. Units: mm, s, kg, mN.
 #pragma once
 
 #include <cstdint>
