@@ -146,15 +146,22 @@ double precondition(const MassSpringSystem& sys, MassSpringState& st, bool coars
 // The coarse correction's factor is kept from step to step (any SPD preconditioner keeps CG
 // exact; a stale one only converges slower) and rebuilt when dt or the held nodes changed, or
 // when the last step needed more than settings.coarse_refresh_iterations iterations.
-void refresh_coarse_factor(const MassSpringSystem& sys, MassSpringState& st, double h,
-                           const IntegratorSettings& settings) {
+// Which nodes are held (count and index sum), to see a change of the held set.
+int64_t held_key(const MassSpringSystem& sys, const MassSpringState& st) {
   int64_t held_count = 0, held_sum = 0;
   for (int32_t i = 0; i < sys.nnode; ++i)
     if (st.held[size_t(i)]) ++held_count, held_sum += i + 1;
-  const int64_t key = (held_count << 40) + held_sum;
-  if (st.coarse_h == h && st.coarse_held_key == key &&
-      st.coarse_last_iterations <= settings.coarse_refresh_iterations)
-    return;
+  return (held_count << 40) + held_sum;
+}
+
+bool coarse_factor_is_current(const MassSpringState& st, double h, int64_t key, const IntegratorSettings& settings) {
+  return st.coarse_h == h && st.coarse_held_key == key &&
+         st.coarse_last_iterations <= settings.coarse_refresh_iterations;
+}
+
+void refresh_coarse_factor(const MassSpringSystem& sys, MassSpringState& st, double h,
+                           const IntegratorSettings& settings, int64_t key) {
+  if (coarse_factor_is_current(st, h, key, settings)) return;
   factor_coarse_system(sys, st, h);
   st.coarse_h = h;
   st.coarse_held_key = key;
@@ -178,7 +185,7 @@ void forces_and_linearization(const MassSpringSystem& sys, MassSpringState& st, 
 // cg_tolerance relative to the right-hand side, or when the residual force per free node (RMS)
 // falls below cg_force_tolerance_mN, whichever comes first. Returns the iterations used.
 int solve_cg(const MassSpringSystem& sys, MassSpringState& st, double h,
-             const IntegratorSettings& settings, bool coarse, StepStats& stats) {
+             const IntegratorSettings& settings, bool coarse, bool prefilled, StepStats& stats) {
   zero_held(st.held, st.rhs);
   const double b_norm = precondition(sys, st, coarse, st.rhs);
   if (!std::isfinite(b_norm) || b_norm <= 0.0) {  // nothing drives the system, or NaN input
@@ -219,11 +226,12 @@ int solve_cg(const MassSpringSystem& sys, MassSpringState& st, double h,
   const bool assembled = uses_system_matrix(sys, settings.product) &&
                          st.matrix_block.rows() == system_matrix_value_rows(sys);
   const int fill_at = assemble_from_iteration(st, settings);
-  bool filled = false;
+  bool filled = prefilled;  // a lagged step: the kept matrix, from the first iteration
   while (iteration < settings.cg_max_iterations && rz > rel_stop && rr > abs_stop) {
     if (assembled && !filled && iteration >= fill_at) {
       fill_system_matrix(sys, st, h);
       filled = true;
+      st.lag_matrix_filled = true;
     }
     double pap;
     if (filled) {
@@ -270,12 +278,69 @@ void guard_nodes(const MassSpringSystem& sys, MassSpringState& st, const Integra
   }
 }
 
+// Whether this step may keep the stored linearisation (ModelOptions::relinearize_fraction): one
+// is kept for this h and held set, the product is assembled, the coarse factor would not be
+// rebuilt (it is assembled from the stored linearisation, which a lagged step partly overwrites),
+// no warm start (its test product is matrix-free), and every node is within the distance of its
+// position then (NaN fails the test: a non-finite position relinearises).
+bool keeps_linearization(const MassSpringSystem& sys, const MassSpringState& st, double h,
+                         const IntegratorSettings& settings, bool coarse, int64_t key) {
+  if (!(settings.relinearize_fraction > 0.0) || st.lag_h != h || st.lag_held_key != key || settings.warm_start)
+    return false;
+  if (!uses_system_matrix(sys, settings.product) || st.matrix_block.rows() != system_matrix_value_rows(sys))
+    return false;
+  if (coarse && !coarse_factor_is_current(st, h, key, settings)) return false;
+  const double d = settings.relinearize_fraction * sys.mean_spring_length;
+  const double d2 = d * d;
+  if (!(d2 > 0.0) || st.lag_position.rows() != sys.nnode) return false;
+  const double* x = st.position.data();
+  const double* x0 = st.lag_position.data();
+  const Eigen::Index n3 = 3 * Eigen::Index(sys.nnode);
+  for (Eigen::Index k = 0; k < n3; k += 3) {
+    const double e0 = x[k] - x0[k], e1 = x[k + 1] - x0[k + 1], e2 = x[k + 2] - x0[k + 2];
+    if (!(e0 * e0 + e1 * e1 + e2 * e2 <= d2)) return false;
+  }
+  return true;
+}
+
+// The lagged step's evaluation: the assembled matrix of the kept linearisation is filled first if
+// its step did not fill it (the passes below overwrite the directions and gradients it is
+// filled from), then forces and the right-hand side only (st.precond, the coefficients and the
+// matrix stay).
+void forces_with_kept_linearization(const MassSpringSystem& sys, MassSpringState& st, double h) {
+  if (!st.lag_matrix_filled) {
+    fill_system_matrix(sys, st, h);
+    st.lag_matrix_filled = true;
+  }
+  if (!kernels::gather_force_evaluation(sys)) return kernels::scatter_force_evaluation(sys, st, h, false);
+  kernels::spring_force_pass(sys, st, h, nullptr, sys.nspring, false);
+  kernels::term_force_pass(sys, st, h, nullptr, sys.nterm(), false);
+  kernels::node_force_pass(sys, st, h, nullptr, sys.nnode, false);
+}
+
 void implicit_euler_step(const MassSpringSystem& sys, MassSpringState& st, double h,
                          const IntegratorSettings& settings, StepStats& stats) {
-  forces_and_linearization(sys, st, h);
   const bool coarse = settings.coarse_correction && has_coarse_space(sys) && st.coarse_vector.rows() == sys.naggregate;
-  if (coarse) refresh_coarse_factor(sys, st, h, settings);
-  const int iterations = solve_cg(sys, st, h, settings, coarse, stats);
+  const int64_t key = held_key(sys, st);
+  const bool lagged = keeps_linearization(sys, st, h, settings, coarse, key);
+  if (lagged) {
+    forces_with_kept_linearization(sys, st, h);
+    ++stats.lagged_steps;
+  } else {
+    forces_and_linearization(sys, st, h);
+    ++stats.relinearizations;
+    st.lag_h = 0.0;
+    if (settings.relinearize_fraction > 0.0 && st.lag_position.rows() == sys.nnode) {
+      st.lag_position = st.position;  // same size: no allocation
+      st.lag_h = h;
+      st.lag_held_key = key;
+      st.lag_matrix_filled = false;
+    }
+  }
+  if (coarse) refresh_coarse_factor(sys, st, h, settings, key);
+  const int iterations = solve_cg(sys, st, h, settings, coarse, lagged, stats);
+  // A non-finite right-hand side (solve_cg's guard: no step): relinearise next time.
+  if (!std::isfinite(stats.last_cg_residual)) st.lag_h = 0.0;
   if (coarse) st.coarse_last_iterations = iterations;
   stats.last_cg_iterations = iterations;
   stats.cg_iterations += iterations;
@@ -327,6 +392,7 @@ IntegratorSettings integrator_settings(const ModelOptions& options) {
   s.coarse_refresh_iterations = options.cg_coarse_refresh_iterations;
   s.product = options.cg_product;
   s.assemble_from_iteration = std::max(0, options.cg_assemble_from_iteration);
+  s.relinearize_fraction = std::isfinite(options.relinearize_fraction) ? options.relinearize_fraction : 0.0;
   s.max_speed_mm_per_s = options.max_speed_mm_per_s;
   s.max_displacement_mm = options.max_displacement_mm;
   return s;
@@ -353,6 +419,7 @@ void make_mass_spring_state(const MassSpringSystem& sys, MassSpringState& st, Cg
     st.matrix_block.setZero(system_matrix_value_rows(sys), 9);
   else
     st.matrix_block.resize(0, 9);
+  st.lag_position.setZero(n, 3);
   make_coarse_state(sys, st);
   reset_mass_spring_state(sys, st);
 }
@@ -364,6 +431,8 @@ void reset_mass_spring_state(const MassSpringSystem& sys, MassSpringState& st) {
   st.coarse_h = 0.0;  // the coarse factor is rebuilt at the next step
   st.coarse_last_iterations = 0;
   st.last_cg_iterations = 0;
+  st.lag_h = 0.0;  // the next step relinearises
+  st.lag_matrix_filled = false;
   st.asleep = true;
 }
 
@@ -380,7 +449,9 @@ void advance_mass_spring(const MassSpringSystem& sys, MassSpringState& st,
       implicit_euler_step(sys, st, h, settings, stats);
     else
       semi_implicit_euler_step(sys, st, h);
+    const int64_t resets = stats.node_resets;
     guard_nodes(sys, st, settings, stats);
+    if (stats.node_resets != resets) st.lag_h = 0.0;  // a node put back at rest: relinearise
   }
 }
 

@@ -60,6 +60,7 @@ struct IntegratorSettings {
   CgProduct product = CgProduct::automatic;  // matrix-free or assembled CG product (kernels/system_matrix.h)
   int assemble_from_iteration = 5;     // fill the assembled matrix at once if the last step needed this many
                                        // iterations, else when CG reaches this iteration (ModelOptions)
+  double relinearize_fraction = 0.0;   // lagged linearisation (ModelOptions::relinearize_fraction); 0 = off
   double max_speed_mm_per_s = 1e5;
   double max_displacement_mm = 1e4;
 };

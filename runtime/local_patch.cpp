@@ -304,6 +304,11 @@ int patch_solve_cg(const MassSpringSystem& sys, MassSpringState& st, const Local
 void patch_implicit_euler_step(const MassSpringSystem& sys, MassSpringState& st, const LocalPatchState& p,
                                double h, const IntegratorSettings& settings, StepStats& stats) {
   patch_forces_and_linearization(sys, st, p, h);
+  ++stats.relinearizations;
+  // The patch step relinearises its active elements and refills their rows of the assembled
+  // matrix: the full step's kept linearisation (ModelOptions::relinearize_fraction) is gone, and
+  // the patch itself always relinearises (runtime/README.md, "Lagged linearisation").
+  st.lag_h = 0.0;
   const int iterations = patch_solve_cg(sys, st, p, h, settings, stats);
   stats.last_cg_iterations = iterations;
   stats.cg_iterations += iterations;

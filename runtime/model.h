@@ -60,6 +60,13 @@ struct ModelOptions {
   // 0: always filled before the first iteration.
   CgProduct cg_product = CgProduct::automatic;
   int cg_assemble_from_iteration = 5;
+  // implicit Euler: lag the linearisation (runtime/integrator.h, "Lagged linearisation"). A step
+  // keeps the system matrix, its preconditioner and coarse factor of the last step that
+  // relinearised while every node is within this fraction of the mean rest spring length of its
+  // position then (and h and the held nodes are the same, the product assembled, no warm start);
+  // it evaluates the forces and the right-hand side h f − h² K v exactly, at today's positions, and
+  // solves with the kept matrix. 0: relinearise every step (the former step bit for bit).
+  double relinearize_fraction = 0.0;
 
   // Stiffness-proportional (Rayleigh) damping: each spring's damper is d = beta k (mN·s/mm),
   // likewise for the bending hinges and tet volume terms.
@@ -136,6 +143,7 @@ struct MassSpringSystem {
 
   double mass_damping = 0.0;    // mass-proportional damping d_i = alpha m_i of eq. (1), 1/s
   double term_damping = 0.0;    // stiffness-proportional damping of the four-node terms, beta, s
+  double mean_spring_length = 0.0;  // derived by build_node_incidence(): mean rest length, mm (the lag's scale)
 
   // Derived by build_node_incidence() (runtime/kernels/implicit_passes.h), which the builders
   // call: each node's springs and four-node terms, ascending, for the integrator's per-node

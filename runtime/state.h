@@ -28,6 +28,8 @@ struct StepStats {
   int32_t last_cg_iterations = 0; // in the last integrator step
   double last_cg_residual = 0.0;  // relative preconditioned residual at the last CG exit
   int64_t cg_unconverged = 0;     // integrator steps whose CG hit the iteration cap
+  int64_t relinearizations = 0;   // implicit steps that evaluated the linearisation (full or patch)
+  int64_t lagged_steps = 0;       // implicit steps that kept the last one (ModelOptions::relinearize_fraction)
 };
 
 // The changing part of one MassSpringSystem, with the integrator's scratch.
@@ -68,6 +70,14 @@ struct MassSpringState {
   double coarse_h = 0.0;          // the step h the factor was assembled for; 0 = no factor
   int64_t coarse_held_key = -1;   // which nodes were held then (count and index sum)
   int32_t coarse_last_iterations = 0;  // CG iterations of the last step with it
+
+  // The lagged linearisation (runtime/integrator.h, ModelOptions::relinearize_fraction): the
+  // positions, h and held nodes of the last full step that relinearised, and whether
+  // matrix_block holds its matrix. lag_h = 0: none kept (the next step relinearises).
+  MatrixX3d lag_position;         // (nnode x 3)
+  double lag_h = 0.0;
+  int64_t lag_held_key = -1;
+  bool lag_matrix_filled = false;
 
   bool asleep = true;  // at rest with no force: not integrated (ModelOptions::sleep_*)
 };

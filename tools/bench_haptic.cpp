@@ -6,6 +6,7 @@
 //
 //   vessel-bench haptic [--json FILE] [--dt S] [--budget-us US] [--data DIR] [--aorta PACKAGE] [--no-aorta]
 //                       [--warm-start] [--block-jacobi] [--patch-capacity F] [--patch-resync F] [--no-work-rule]
+//                       [--cg-product NAME] [--assemble-from N] [--relinearize F]
 //
 // Runs, each alone over the whole probe (timing), then the two MM-Model runs side by side
 // (error, untimed):
@@ -53,6 +54,7 @@ struct PhaseFigures {
 struct Run {
   std::string model;
   std::vector<PhaseFigures> phases;
+  int64_t relinearizations = 0, lagged_steps = 0;  // ModelOptions::relinearize_fraction
 };
 
 struct VesselReport {
@@ -96,6 +98,8 @@ Run time_run(const std::string& name, const Model& model, ModelKind kind, double
   }
   Run run;
   run.model = name;
+  run.relinearizations = state.stats.relinearizations;
+  run.lagged_steps = state.stats.lagged_steps;
   for (size_t k = 0; k < phases.size(); ++k) {
     PhaseFigures f;
     f.phase = phases[k].name;
@@ -145,6 +149,7 @@ struct Overrides {
   double patch_capacity = -1, patch_resync = -1;
   std::string cg_product;
   int assemble_from = -1;
+  double relinearize = -1;
 };
 
 VesselReport run_vessel(const std::string& vessel, const Package& package, double dt, double budget_us,
@@ -154,6 +159,7 @@ VesselReport run_vessel(const std::string& vessel, const Package& package, doubl
   options.cg_coarse_correction = !overrides.block_jacobi;
   if (!overrides.cg_product.empty()) options.cg_product = parse_cg_product(overrides.cg_product);
   if (overrides.assemble_from >= 0) options.cg_assemble_from_iteration = overrides.assemble_from;
+  if (overrides.relinearize >= 0) options.relinearize_fraction = overrides.relinearize;
   if (overrides.patch_capacity >= 0) options.mm.local_patch.max_awake_fraction = overrides.patch_capacity;
   if (overrides.patch_resync >= 0) options.mm.local_patch.resync_load_fraction = overrides.patch_resync;
   if (overrides.no_work_rule) options.mm.local_patch.compare_work = false;
@@ -207,7 +213,10 @@ nlohmann::json report_json(const VesselReport& r) {
       p["error_relative"] = f.error_relative >= 0 ? nlohmann::json(f.error_relative) : nlohmann::json(nullptr);
       phases.push_back(p);
     }
-    runs.push_back({{"model", run.model}, {"phases", phases}});
+    runs.push_back({{"model", run.model},
+                    {"phases", phases},
+                    {"relinearizations", run.relinearizations},
+                    {"lagged_steps", run.lagged_steps}});
   }
   return {{"vessel", r.vessel},
           {"surface_points", r.surface_points},
@@ -233,6 +242,9 @@ int run_haptic(int argc, char** argv) {
                "implicit Euler: block-Jacobi CG preconditioner only, without the coarse correction");
   app.add_option("--cg-product", overrides.cg_product, "implicit Euler: CG product automatic, matrix-free or assembled");
   app.add_option("--assemble-from", overrides.assemble_from, "implicit Euler: fill the assembled matrix at this CG iteration");
+  app.add_option("--relinearize", overrides.relinearize,
+                 "implicit Euler: keep the linearisation while every node is within this fraction of the mean rest "
+                 "spring length of its position then (ModelOptions::relinearize_fraction; 0 = every step)");
   app.add_option("--patch-capacity", overrides.patch_capacity,
                  "MM local patch: largest awake fraction before the full step (default: MMOptions)")
       ->check(CLI::Range(0.0, 1.0));

@@ -5,6 +5,7 @@
 //                       [--no-aorta] [--aorta PACKAGE] [--model NAME] [--load NAME]
 //                       [--trace CSV] [--cg-tolerance R] [--cg-force-tolerance MN] [--warm-start] [--surface-patch]
 //                       [--block-jacobi] [--compare-preconditioners] [--cg-product NAME] [--assemble-from N]
+//                       [--relinearize F]
 //   vessel-bench stable-dt [--json FILE] [--seconds S] [--model NAME]
 // --model/--load time only those rows; --trace writes every timed update (wall and thread CPU
 // time, CG iterations, MM substeps), which shows where the p90 comes from; the --cg-* flags
@@ -63,6 +64,7 @@ struct Row {
   double point_mm = 0, section_mm = 0;  // response of the loaded point / its cross-section
   int64_t resets = 0;
   double cg_per_update = 0;
+  int64_t relinearizations = 0, lagged_steps = 0;  // ModelOptions::relinearize_fraction
 };
 
 struct VesselTable {
@@ -117,6 +119,8 @@ Row time_updates(const Model& model, ModelKind kind, const runtime::scenes::Tabl
   row.section_mm = response.ring_displacement;
   row.resets = state.stats.node_resets + (kind == ModelKind::mm ? state.mm.guard_resets : 0);
   row.cg_per_update = double(state.stats.cg_iterations) / updates;
+  row.relinearizations = state.stats.relinearizations;
+  row.lagged_steps = state.stats.lagged_steps;
   return row;
 }
 
@@ -286,7 +290,8 @@ nlohmann::json details_json(const VesselTable& t) {
   for (const Row& r : t.rows)
     rows.push_back({{"load", r.load}, {"model", runtime::model_kind_name(r.model)}, {"cpu_median_us", r.cpu_median_us},
                     {"point_displacement_mm", r.point_mm}, {"section_displacement_mm", r.section_mm},
-                    {"cg_iterations_per_update", r.cg_per_update}, {"guard_resets", r.resets}});
+                    {"cg_iterations_per_update", r.cg_per_update}, {"guard_resets", r.resets},
+                    {"relinearizations", r.relinearizations}, {"lagged_steps", r.lagged_steps}});
   return {{"vessel", t.vessel}, {"tet_nodes", t.tet_nodes}, {"rows", rows}};
 }
 
@@ -330,6 +335,10 @@ int run_table1(int argc, char** argv) {
                  "implicit Euler: CG product automatic, matrix-free or assembled (ModelOptions::cg_product)");
   app.add_option("--assemble-from", assemble_from,
                  "implicit Euler: fill the assembled matrix at this CG iteration (ModelOptions::cg_assemble_from_iteration)");
+  double relinearize = -1;
+  app.add_option("--relinearize", relinearize,
+                 "implicit Euler: keep the linearisation while every node is within this fraction of the mean rest "
+                 "spring length of its position then (ModelOptions::relinearize_fraction; 0 = every step)");
   app.add_option("--model", row_filter().model, "only this model (surface-ms, volume-ms, mm)");
   app.add_option("--load", row_filter().load, "only this load, e.g. GF(400)");
   app.add_option("--trace", trace_path, "write every timed update as CSV (load,model,update,wall_us,cpu_us,cg,mm_substeps)");
@@ -349,6 +358,7 @@ int run_table1(int argc, char** argv) {
     if (block_jacobi) options.cg_coarse_correction = false;
     if (!cg_product.empty()) options.cg_product = parse_cg_product(cg_product);
     if (assemble_from >= 0) options.cg_assemble_from_iteration = assemble_from;
+    if (relinearize >= 0) options.relinearize_fraction = relinearize;
     options.surface_local_patch.enabled = surface_patch;
     std::vector<VesselTable> tables;
 

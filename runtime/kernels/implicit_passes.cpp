@@ -36,6 +36,9 @@ void build_node_incidence(MassSpringSystem& sys) {
   fill = sys.node_term_offsets.head(n);
   for (int32_t t = 0; t < nterm; ++t)
     for (int a = 0; a < 4; ++a) sys.node_term_entry[fill[sys.term_node(t, a)]++] = 4 * t + a;
+  double length_sum = 0.0;
+  for (int32_t s = 0; s < sys.nspring; ++s) length_sum += sys.spring_rest_length[s];
+  sys.mean_spring_length = sys.nspring > 0 ? length_sum / sys.nspring : 0.0;
   build_system_matrix_pattern(sys);
 }
 
@@ -56,7 +59,14 @@ struct SpringForceArgs {
   double h, h2;
   bool implicit;
   double *n, *fs, *y, *block, *c1, *c2;
+  bool linearize = true;  // false (implicit only): n, fs and y; block, c1, c2 are not written
   void run(int32_t s) const {
+    if (!linearize) {
+      double b[6], u1, u2;
+      spring_element(ends[2 * s], ends[2 * s + 1], k[s], damping[s], l0[s], x, v, h, h2, implicit, n + 3 * s, fs[s],
+                     y + 3 * s, b, u1, u2);
+      return;
+    }
     spring_element(ends[2 * s], ends[2 * s + 1], k[s], damping[s], l0[s], x, v, h, h2, implicit, n + 3 * s, fs[s],
                    y + 3 * s, block + 6 * s, c1[s], c2[s]);
   }
@@ -75,6 +85,7 @@ struct TermForceArgs {
   double term_damping, h, h2;
   bool implicit;
   double *grad, *fc, *sgv, *coef;
+  bool linearize = true;  // false (implicit only): g, fc and sgv; coef is not written
   void run(int32_t t) const {
     const int32_t* tv = nodes + 4 * t;
     double* g = grad + 12 * t;
@@ -91,7 +102,9 @@ struct TermForceArgs {
       stiffness = hinge_stiffness[hh];
       force_factor = stiffness * sin_diff;
     }
-    term_element(tv, g, force_factor, stiffness, term_damping, v, h, h2, implicit, fc[t], sgv[t], coef[t]);
+    double unused_coef;
+    term_element(tv, g, force_factor, stiffness, term_damping, v, h, h2, implicit, fc[t], sgv[t],
+                 linearize ? coef[t] : unused_coef);
   }
 };
 
@@ -107,6 +120,7 @@ struct NodeForceArgs {
   double alpha, h, h2;
   bool implicit;
   double *force, *rhs, *precond;
+  bool linearize = true;  // false (implicit only): force and rhs; precond is not written
   void run(int32_t i) const {
     double f[3], kv[3], b[9];
     init_node(sys->mass[i], sys->anchor_stiffness[i], alpha, ext + 3 * i, x + 3 * i, x0 + 3 * i, v + 3 * i, h, h2,
@@ -126,6 +140,7 @@ struct NodeForceArgs {
     if (!implicit) return;
     double* ri = rhs + 3 * i;
     for (int c = 0; c < 3; ++c) ri[c] = h * f[c] - h2 * kv[c];
+    if (!linearize) return;
     // Symmetric positive definite (mass plus PSD terms).
     invert_spd_block(b);
     double* pi = precond + 9 * i;
@@ -245,7 +260,10 @@ VESSEL_LANES_INLINE void spring_lanes(const SpringForceArgs& a, const int32_t* s
   r.block[3] = c1 * n1 * n1 + c2, r.block[4] = c1 * n1 * n2, r.block[5] = c1 * n2 * n2 + c2;
 }
 
-VESSEL_AVX2_CLONE void spring_force_lanes(const SpringForceArgs& a, const int32_t* list, int32_t count) {
+// kLinearize = false (the lagged step's right-hand side, SpringForceArgs::linearize): n, fs and
+// y only, the same lanes without the block's stores (the compiler drops its arithmetic).
+template <bool kLinearize>
+VESSEL_LANES_INLINE void spring_lanes_body(const SpringForceArgs& a, const int32_t* list, int32_t count) {
   int32_t k = 0;
   if (!list) {  // four consecutive springs: their rows are stored transposed, 4 wide
     for (; k + 4 <= count; k += 4) {
@@ -254,6 +272,13 @@ VESSEL_AVX2_CLONE void spring_force_lanes(const SpringForceArgs& a, const int32_
       spring_lanes(a, s, r);
       store_rows3(a.n + 3 * k, r.n[0], r.n[1], r.n[2]);
       store_rows3(a.y + 3 * k, r.y[0], r.y[1], r.y[2]);
+      store4(a.fs + k, r.fs);
+      if (!kLinearize) {
+        if (r.regular != 15)
+          for (int l = 0; l < 4; ++l)
+            if (!((r.regular >> l) & 1)) a.run(s[l]);
+        continue;
+      }
       Lanes b[4];
       transpose4(r.block[0], r.block[1], r.block[2], r.block[3], b);
       const Lanes t0 = VESSEL_SHUFFLE2(r.block[4], r.block[5], 0, 4, 2, 6);  // (b4, b5) of lanes 0, 2
@@ -262,7 +287,7 @@ VESSEL_AVX2_CLONE void spring_force_lanes(const SpringForceArgs& a, const int32_
       store4(out, b[0]), store4(out + 6, b[1]), store4(out + 12, b[2]), store4(out + 18, b[3]);
       out[4] = t0[0], out[5] = t0[1], out[10] = t1[0], out[11] = t1[1];
       out[16] = t0[2], out[17] = t0[3], out[22] = t1[2], out[23] = t1[3];
-      store4(a.fs + k, r.fs), store4(a.c1 + k, r.c1), store4(a.c2 + k, r.c2);
+      store4(a.c1 + k, r.c1), store4(a.c2 + k, r.c2);
       if (r.regular != 15)
         for (int l = 0; l < 4; ++l)
           if (!((r.regular >> l) & 1)) a.run(s[l]);
@@ -280,6 +305,7 @@ VESSEL_AVX2_CLONE void spring_force_lanes(const SpringForceArgs& a, const int32_
       const int32_t e = s[l];
       for (int c = 0; c < 3; ++c) a.n[3 * e + c] = r.n[c][l], a.y[3 * e + c] = r.y[c][l];
       a.fs[e] = r.fs[l];
+      if (!kLinearize) continue;
       for (int c = 0; c < 6; ++c) a.block[6 * e + c] = r.block[c][l];
       a.c1[e] = r.c1[l], a.c2[e] = r.c2[l];
     }
@@ -288,6 +314,13 @@ VESSEL_AVX2_CLONE void spring_force_lanes(const SpringForceArgs& a, const int32_
         if (!((r.regular >> l) & 1)) a.run(s[l]);
   }
   for (; k < count; ++k) a.run(list[k]);
+}
+
+VESSEL_AVX2_CLONE void spring_force_lanes(const SpringForceArgs& a, const int32_t* list, int32_t count) {
+  spring_lanes_body<true>(a, list, count);
+}
+VESSEL_AVX2_CLONE void spring_rhs_lanes(const SpringForceArgs& a, const int32_t* list, int32_t count) {
+  spring_lanes_body<false>(a, list, count);
 }
 
 // The four-node terms t[0..3] (implicit step): the gradient g (12 lanes: g[3 a + c]) of each
@@ -395,19 +428,23 @@ VESSEL_LANES_INLINE void tet_lanes(const TermForceArgs& a, const int32_t* t, Ter
   term_element_lanes(a, o, force_coef * (volume / rest - 1.0), stiffness, r);
 }
 
+template <bool kLinearize>
 VESSEL_LANES_INLINE void store_term_lanes(const TermForceArgs& a, const int32_t* t, const TermLanes& r) {
   for (int l = 0; l < 4; ++l) {  // every lane first, then the degenerate ones redone
     const int32_t e = t[l];
     double* g = a.grad + 12 * e;
     for (int k = 0; k < 12; ++k) g[k] = r.g[k][l];
-    a.fc[e] = r.fc[l], a.sgv[e] = r.sgv[l], a.coef[e] = r.coef[l];
+    a.fc[e] = r.fc[l], a.sgv[e] = r.sgv[l];
+    if (kLinearize) a.coef[e] = r.coef[l];
   }
   if (r.regular != 15)
     for (int l = 0; l < 4; ++l)
       if (!((r.regular >> l) & 1)) a.run(t[l]);
 }
 
-VESSEL_AVX2_CLONE void term_force_lanes(const TermForceArgs& a, const int32_t* list, int32_t count) {
+// kLinearize = false (TermForceArgs::linearize): g, fc and sgv, without coef.
+template <bool kLinearize>
+VESSEL_LANES_INLINE void term_lanes_body(const TermForceArgs& a, const int32_t* list, int32_t count) {
   // Groups of four terms of one kind (tets [0, ntet), hinges after); a group mixing the two, and
   // the tail, take the scalar form.
   int32_t k = 0;
@@ -424,9 +461,16 @@ VESSEL_AVX2_CLONE void term_force_lanes(const TermForceArgs& a, const int32_t* l
       for (int l = 0; l < 4; ++l) a.run(t[l]);
       continue;
     }
-    store_term_lanes(a, t, r);
+    store_term_lanes<kLinearize>(a, t, r);
   }
   for (; k < count; ++k) a.run(list ? list[k] : k);
+}
+
+VESSEL_AVX2_CLONE void term_force_lanes(const TermForceArgs& a, const int32_t* list, int32_t count) {
+  term_lanes_body<true>(a, list, count);
+}
+VESSEL_AVX2_CLONE void term_rhs_lanes(const TermForceArgs& a, const int32_t* list, int32_t count) {
+  term_lanes_body<false>(a, list, count);
 }
 
 // invert_spd_block for the four blocks b[0..3] (9 each) in place, lane by lane.
@@ -470,6 +514,8 @@ VESSEL_LANES_INLINE void broadcast_lane(const Lanes& v, Lanes& out) {
 
 // NodeForceArgs::run for the implicit step with the node's sums as 3-wide vectors: each of the
 // 15 sums gets the scalar form's terms in its order.
+// kLinearize = false (NodeForceArgs::linearize): f and rhs only (6 of the 15 sums), precond not written.
+template <bool kLinearize>
 VESSEL_LANES_INLINE void node_lanes(const NodeForceArgs& a, int32_t i) {
   // init_node in lanes: f = ext − ka (x − x0) − (alpha m) v, kv = ka v, the block dd I with its
   // zeros as +0 (masked, as the scalar form's literal zeros).
@@ -500,6 +546,7 @@ VESSEL_LANES_INLINE void node_lanes(const NodeForceArgs& a, int32_t i) {
     }
     F += sfs * n;
     KV += sign * y;
+    if (!kLinearize) continue;
     const double* bl = a.block + 6 * s;
     Lanes r0, r1, r2;
     load4(bl, r0), load4(bl + 1, r1), load4(bl + 2, r2);  // (b00 b01 b02 b11), (b01 b02 b11 b12), (b02 b11 b12 b22)
@@ -517,6 +564,7 @@ VESSEL_LANES_INLINE void node_lanes(const NodeForceArgs& a, int32_t i) {
       load3(ga, g);
     F -= a.fc[t] * g;
     KV += a.sgv[t] * g;
+    if (!kLinearize) continue;
     const Lanes c = a.coef[t] * g;  // c_r = coef g_r, as the scalar form
     Lanes c0, c1, c2;
     broadcast_lane<0>(c, c0), broadcast_lane<1>(c, c1), broadcast_lane<2>(c, c2);
@@ -527,16 +575,24 @@ VESSEL_LANES_INLINE void node_lanes(const NodeForceArgs& a, int32_t i) {
   const Lanes r = a.h * F - a.h2 * KV;
   double* ri = a.rhs + 3 * i;
   ri[0] = r[0], ri[1] = r[1], ri[2] = r[2];
+  if (!kLinearize) return;
   double* pi = a.precond + 9 * i;  // inverted after the node loop, four blocks at a time
   pi[0] = B0[0], pi[1] = B0[1], pi[2] = B0[2], pi[3] = B1[0], pi[4] = B1[1], pi[5] = B1[2];
   pi[6] = B2[0], pi[7] = B2[1], pi[8] = B2[2];
 }
 
+VESSEL_AVX2_CLONE void node_rhs_lanes(const NodeForceArgs& a, const int32_t* list, int32_t count) {
+  if (!list)
+    for (int32_t i = 0; i < count; ++i) node_lanes<false>(a, i);
+  else
+    for (int32_t k = 0; k < count; ++k) node_lanes<false>(a, list[k]);
+}
+
 VESSEL_AVX2_CLONE void node_force_lanes(const NodeForceArgs& a, const int32_t* list, int32_t count) {
   if (!list)
-    for (int32_t i = 0; i < count; ++i) node_lanes(a, i);
+    for (int32_t i = 0; i < count; ++i) node_lanes<true>(a, i);
   else
-    for (int32_t k = 0; k < count; ++k) node_lanes(a, list[k]);
+    for (int32_t k = 0; k < count; ++k) node_lanes<true>(a, list[k]);
   // Each node's block is symmetric positive definite (mass plus PSD terms): inverted in place.
   int32_t k = 0;
   for (; k + 4 <= count; k += 4) {
@@ -595,7 +651,27 @@ VESSEL_LANES_INLINE void scatter_term_rows(const Lanes& g, double fc, double sgv
 // The scatter (scatter_force_evaluation, implicit step) with the spring and four-node term
 // element work in lanes; each element's results are added to its nodes in element order, as the
 // scalar scatter does, so the sums are the same.
-VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringState& st, double h) {
+// scatter_spring_rows without the block (the lagged step's right-hand side).
+VESSEL_LANES_INLINE void scatter_spring_force_rows(double sign, const double* n, double fs, const double* y, double* f,
+                                                   double* kv) {
+  const double sfs = sign * fs;
+  Lanes nn, yy;
+  load4(n, nn), load4(y, yy);
+  add3_rmw(f, sfs * nn);
+  add3_rmw(kv, sign * yy);
+}
+
+// scatter_term_rows without the block.
+VESSEL_LANES_INLINE void scatter_term_force_rows(const Lanes& g, double fc, double sgv, double* f, double* kv) {
+  sub3_rmw(f, fc * g);
+  add3_rmw(kv, sgv * g);
+}
+
+// kLinearize = false (the lagged step's right-hand side): f and K v only, into st.force and st.rhs;
+// the element outputs (spring_direction, coefficients, term_gradient) and st.precond are not
+// written, the scalar fallbacks add into a scratch block.
+template <bool kLinearize>
+VESSEL_LANES_INLINE void scatter_lanes_body(const MassSpringSystem& sys, MassSpringState& st, double h) {
   const double h2 = h * h;
   const double alpha = sys.mass_damping;
   const double* x = st.position.data();
@@ -605,8 +681,13 @@ VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringStat
   double* f = st.force.data();
   double* kv = st.product.data();
   double* diag = st.precond.data();
+  double scratch_block[9];  // the scalar fallbacks' block when not linearising
   for (int32_t i = 0; i < sys.nnode; ++i)
-    assemble_node(i, sys.mass[i], sys.anchor_stiffness[i], alpha, ext, x, x0, v, h, h2, true, f, kv, diag);
+    if (kLinearize)
+      assemble_node(i, sys.mass[i], sys.anchor_stiffness[i], alpha, ext, x, x0, v, h, h2, true, f, kv, diag);
+    else
+      init_node(sys.mass[i], sys.anchor_stiffness[i], alpha, ext + 3 * i, x + 3 * i, x0 + 3 * i, v + 3 * i, h, h2,
+                true, f + 3 * i, kv + 3 * i, scratch_block);
 
   const int32_t* ends = sys.spring_node.data();
   double* dir = st.spring_direction.data();
@@ -615,6 +696,15 @@ VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringStat
   const SpringForceArgs sa{ends, sys.spring_stiffness.data(), sys.spring_damping.data(), sys.spring_rest_length.data(),
                            x, v, h, h2, true, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr};
   auto scalar_spring = [&](int32_t s) {
+    if (!kLinearize) {  // assemble_spring without its block and stored linearisation
+      double n[3], fs, y[3], block[6], c1, c2;
+      spring_element(ends[2 * s], ends[2 * s + 1], sys.spring_stiffness[s], sys.spring_damping[s],
+                     sys.spring_rest_length[s], x, v, h, h2, true, n, fs, y, block, c1, c2);
+      gather_spring_force(1.0, n, fs, y, block, true, f + 3 * ends[2 * s], kv + 3 * ends[2 * s], scratch_block);
+      gather_spring_force(-1.0, n, fs, y, block, true, f + 3 * ends[2 * s + 1], kv + 3 * ends[2 * s + 1],
+                          scratch_block);
+      return;
+    }
     assemble_spring(ends[2 * s], ends[2 * s + 1], sys.spring_stiffness[s], sys.spring_damping[s],
                     sys.spring_rest_length[s], x, v, h, h2, true, dir + 3 * s, coef_nn[s], coef_id[s], f, kv, diag);
   };
@@ -628,8 +718,10 @@ VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringStat
     alignas(32) double nl[4][4], yl[4][4], bl[4][8];
     for (int l = 0; l < 4; ++l) {
       double* n = dir + 3 * s[l];
-      for (int c = 0; c < 3; ++c) n[c] = nl[l][c] = r.n[c][l], yl[l][c] = r.y[c][l];
+      for (int c = 0; c < 3; ++c) nl[l][c] = r.n[c][l], yl[l][c] = r.y[c][l];
       nl[l][3] = yl[l][3] = 0.0;
+      if (!kLinearize) continue;
+      for (int c = 0; c < 3; ++c) n[c] = nl[l][c];
       for (int c = 0; c < 6; ++c) bl[l][c] = r.block[c][l];
       bl[l][6] = bl[l][7] = 0.0;
       coef_nn[s[l]] = r.c1[l], coef_id[s[l]] = r.c2[l];
@@ -642,8 +734,13 @@ VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringStat
       }
       const double fs = r.fs[l];
       const int32_t i = ends[2 * e], j = ends[2 * e + 1];
-      scatter_spring_rows(1.0, nl[l], fs, yl[l], bl[l], f + 3 * i, kv + 3 * i, diag + 9 * i);
-      scatter_spring_rows(-1.0, nl[l], fs, yl[l], bl[l], f + 3 * j, kv + 3 * j, diag + 9 * j);
+      if (kLinearize) {
+        scatter_spring_rows(1.0, nl[l], fs, yl[l], bl[l], f + 3 * i, kv + 3 * i, diag + 9 * i);
+        scatter_spring_rows(-1.0, nl[l], fs, yl[l], bl[l], f + 3 * j, kv + 3 * j, diag + 9 * j);
+      } else {
+        scatter_spring_force_rows(1.0, nl[l], fs, yl[l], f + 3 * i, kv + 3 * i);
+        scatter_spring_force_rows(-1.0, nl[l], fs, yl[l], f + 3 * j, kv + 3 * j);
+      }
     }
   }
   for (; s0 < sys.nspring; ++s0) scalar_spring(s0);
@@ -657,7 +754,8 @@ VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringStat
   // The scalar scatter of one term (as scatter_force_evaluation).
   auto scalar_term = [&](int32_t t) {
     const int32_t* tv = nodes + 4 * t;
-    double* g = grad + 12 * t;
+    double g_scratch[12];
+    double* g = kLinearize ? grad + 12 * t : g_scratch;
     double force_factor, stiffness;
     if (t < sys.ntet) {
       const double volume = tet_volume_gradient_flat(x, tv, g);
@@ -671,8 +769,16 @@ VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringStat
       stiffness = sys.hinge_stiffness[hh];
       force_factor = stiffness * sin_diff;
     }
-    coef_out[t] =
-        assemble_four_node_term(tv, g, force_factor, stiffness, sys.term_damping, v, h, h2, true, f, kv, diag);
+    if (kLinearize) {
+      coef_out[t] =
+          assemble_four_node_term(tv, g, force_factor, stiffness, sys.term_damping, v, h, h2, true, f, kv, diag);
+      return;
+    }
+    // assemble_four_node_term without its block
+    double fc, sgv, coef;
+    term_element(tv, g, force_factor, stiffness, sys.term_damping, v, h, h2, true, fc, sgv, coef);
+    for (int a = 0; a < 4; ++a)
+      gather_term_force(g + 3 * a, fc, sgv, coef, true, f + 3 * tv[a], kv + 3 * tv[a], scratch_block);
   };
   auto scatter_term_lanes = [&](const int32_t* t, const TermLanes& r) {
     // The gradients into memory first (padded rows for the adds), then each term added to its
@@ -680,8 +786,10 @@ VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringStat
     alignas(32) double gl[4][16];
     for (int l = 0; l < 4; ++l) {
       double* g = grad + 12 * t[l];
-      for (int k = 0; k < 12; ++k) g[k] = gl[l][k] = r.g[k][l];
+      for (int k = 0; k < 12; ++k) gl[l][k] = r.g[k][l];
       gl[l][12] = 0.0;
+      if (!kLinearize) continue;
+      for (int k = 0; k < 12; ++k) g[k] = gl[l][k];
       coef_out[t[l]] = r.coef[l];
     }
     for (int l = 0; l < 4; ++l) {
@@ -696,7 +804,10 @@ VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringStat
         const int32_t i = tv[a];
         Lanes g;
         load4(gl[l] + 3 * a, g);
-        scatter_term_rows(g, fc, sgv, coef, f + 3 * i, kv + 3 * i, diag + 9 * i);
+        if (kLinearize)
+          scatter_term_rows(g, fc, sgv, coef, f + 3 * i, kv + 3 * i, diag + 9 * i);
+        else
+          scatter_term_force_rows(g, fc, sgv, f + 3 * i, kv + 3 * i);
       }
     }
   };
@@ -720,6 +831,7 @@ VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringStat
   double* rhs = st.rhs.data();
   const Eigen::Index n3 = 3 * Eigen::Index(sys.nnode);
   for (Eigen::Index k = 0; k < n3; ++k) rhs[k] = h * f[k] - h2 * kv[k];
+  if (!kLinearize) return;
   int32_t i = 0;
   for (; i + 4 <= sys.nnode; i += 4) {
     double* const b[4] = {diag + 9 * i, diag + 9 * (i + 1), diag + 9 * (i + 2), diag + 9 * (i + 3)};
@@ -727,42 +839,50 @@ VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringStat
   }
   for (; i < sys.nnode; ++i) invert_spd_block(diag + 9 * i);
 }
+VESSEL_AVX2_CLONE void scatter_lanes(const MassSpringSystem& sys, MassSpringState& st, double h) {
+  scatter_lanes_body<true>(sys, st, h);
+}
+VESSEL_AVX2_CLONE void scatter_rhs_lanes(const MassSpringSystem& sys, MassSpringState& st, double h) {
+  scatter_lanes_body<false>(sys, st, h);
+}
 #endif  // lanes
 
 }  // namespace
 
 void spring_force_pass(const MassSpringSystem& sys, MassSpringState& st, double h, const int32_t* list,
-                       int32_t count) {
-  const SpringForceArgs a{sys.spring_node.data(),       sys.spring_stiffness.data(), sys.spring_damping.data(),
+                       int32_t count, bool linearize) {
+  SpringForceArgs a{sys.spring_node.data(),       sys.spring_stiffness.data(), sys.spring_damping.data(),
                           sys.spring_rest_length.data(), st.position.data(),         st.velocity.data(),
                           h,                             h * h,                      h > 0.0,
                           st.spring_direction.data(),    st.spring_force.data(),     st.spring_kv.data(),
                           st.spring_block.data(),        st.spring_coef_nn.data(),   st.spring_coef_id.data()};
+  a.linearize = linearize || !(h > 0.0);
 #ifdef VESSEL_ELEMENT_LANES
-  if (h > 0.0) return spring_force_lanes(a, list, count);
+  if (h > 0.0) return a.linearize ? spring_force_lanes(a, list, count) : spring_rhs_lanes(a, list, count);
 #endif
   if (!list) return spring_force_all(a, count);
   for (int32_t k = 0; k < count; ++k) a.run(list[k]);
 }
 
 void term_force_pass(const MassSpringSystem& sys, MassSpringState& st, double h, const int32_t* list,
-                     int32_t count) {
-  const TermForceArgs a{sys.term_node.data(),       st.position.data(),         st.velocity.data(),
+                     int32_t count, bool linearize) {
+  TermForceArgs a{sys.term_node.data(),       st.position.data(),         st.velocity.data(),
                         sys.tet_rest_volume.data(), sys.tet_force_coef.data(),  sys.tet_hessian_coef.data(),
                         sys.hinge_rest_cos.data(),  sys.hinge_rest_sin.data(),  sys.hinge_stiffness.data(),
                         sys.ntet,                   sys.term_damping,           h,
                         h * h,                      h > 0.0,                    st.term_gradient.data(),
                         st.term_force.data(),       st.term_kv.data(),          st.term_coef.data()};
+  a.linearize = linearize || !(h > 0.0);
 #ifdef VESSEL_ELEMENT_LANES
-  if (h > 0.0) return term_force_lanes(a, list, count);
+  if (h > 0.0) return a.linearize ? term_force_lanes(a, list, count) : term_rhs_lanes(a, list, count);
 #endif
   if (!list) return term_force_all(a, count);
   for (int32_t k = 0; k < count; ++k) a.run(list[k]);
 }
 
 void node_force_pass(const MassSpringSystem& sys, MassSpringState& st, double h, const int32_t* list,
-                     int32_t count) {
-  const NodeForceArgs a{&sys,
+                     int32_t count, bool linearize) {
+  NodeForceArgs a{&sys,
                         st.external.data(),
                         st.position.data(),
                         sys.rest_position.data(),
@@ -786,8 +906,9 @@ void node_force_pass(const MassSpringSystem& sys, MassSpringState& st, double h,
                         st.force.data(),
                         st.rhs.data(),
                         st.precond.data()};
+  a.linearize = linearize || !(h > 0.0);
 #ifdef VESSEL_ELEMENT_LANES
-  if (h > 0.0) return node_force_lanes(a, list, count);
+  if (h > 0.0) return a.linearize ? node_force_lanes(a, list, count) : node_rhs_lanes(a, list, count);
 #endif
   if (!list) {
     for (int32_t i = 0; i < count; ++i) a.run(i);
@@ -803,9 +924,15 @@ bool gather_force_evaluation(const MassSpringSystem& sys) {
   return bytes <= kGatherMaxElementBytes;
 }
 
-void scatter_force_evaluation(const MassSpringSystem& sys, MassSpringState& st, double h) {
+void scatter_force_evaluation(const MassSpringSystem& sys, MassSpringState& st, double h, bool linearize) {
 #ifdef VESSEL_ELEMENT_LANES
-  if (h > 0.0) return scatter_lanes(sys, st, h);
+  if (h > 0.0) return linearize ? scatter_lanes(sys, st, h) : scatter_rhs_lanes(sys, st, h);
+#else
+  if (h > 0.0 && !linearize) {  // the element passes and the gather (the same sums, the same bits)
+    spring_force_pass(sys, st, h, nullptr, sys.nspring, false);
+    term_force_pass(sys, st, h, nullptr, sys.nterm(), false);
+    return node_force_pass(sys, st, h, nullptr, sys.nnode, false);
+  }
 #endif
   const bool implicit = h > 0.0;
   const double h2 = h * h;

@@ -42,14 +42,21 @@ namespace kernels {
 // Element passes of the force evaluation at st.position / st.velocity: each spring's direction,
 // force and (implicit, h > 0) K v share, block and c1, c2; each four-node term's gradient, force
 // factor, K v factor and block coefficient.
+//
+// `linearize` = false (implicit only; the lagged step of runtime/integrator.h,
+// ModelOptions::relinearize_fraction): only what the right-hand side needs, the spring's
+// direction, force and K v share, the term's gradient, force factor and K v factor (the same
+// lanes and the same bits as with `linearize`); the block, c1, c2, the term coefficient and
+// st.precond are not written, so the stored linearisation's coefficients and preconditioner stay
+// (the directions and gradients are overwritten: the assembled matrix must be filled first).
 void spring_force_pass(const MassSpringSystem& sys, MassSpringState& st, double h, const int32_t* list,
-                       int32_t count);
+                       int32_t count, bool linearize = true);
 void term_force_pass(const MassSpringSystem& sys, MassSpringState& st, double h, const int32_t* list,
-                     int32_t count);
+                     int32_t count, bool linearize = true);
 // The per-node gather: st.force (the total force, mN, with st.external) and, when h > 0, the
-// right-hand side st.rhs = h f − h² K v and the inverted diagonal blocks st.precond.
+// right-hand side st.rhs = h f − h² K v and (with `linearize`) the inverted diagonal blocks st.precond.
 void node_force_pass(const MassSpringSystem& sys, MassSpringState& st, double h, const int32_t* list,
-                     int32_t count);
+                     int32_t count, bool linearize = true);
 
 // Scatter or gather for the full step: the gather reads each element's results once per node, at
 // scattered places in the element arrays, so it pays only while they stay in cache. Measured
@@ -61,7 +68,9 @@ constexpr double kGatherMaxElementBytes = 2.0 * 1024 * 1024;
 bool gather_force_evaluation(const MassSpringSystem& sys);
 // The whole force evaluation (spring_force_pass, term_force_pass, node_force_pass over
 // everything) as a scatter: each element adds into its nodes' rows, in element order.
-void scatter_force_evaluation(const MassSpringSystem& sys, MassSpringState& st, double h);
+// `linearize` = false: st.force and st.rhs only (as above; the scatter then writes no element
+// output at all, and st.precond keeps its blocks).
+void scatter_force_evaluation(const MassSpringSystem& sys, MassSpringState& st, double h, bool linearize = true);
 
 }  // namespace kernels
 }  // namespace vessel::runtime

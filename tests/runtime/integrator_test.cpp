@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <numeric>
 #include <utility>
 
@@ -506,6 +507,231 @@ TEST(Integrator, AssembledAndMatrixFreeStepsAgree) {
   EXPECT_LT(difference, 1e-8 * largest);
   EXPECT_LT(deferred_difference, 1e-8 * largest);
   EXPECT_EQ(deferred.position.row(sys.nnode / 3), sys.rest_position.row(sys.nnode / 3));  // held
+}
+
+TEST(Integrator, RightHandSidePassesAreTheLinearizingPassesWithoutTheLinearization) {
+  // kernels/implicit_passes.h, linearize = false (the lagged step): the same lanes as the
+  // linearising passes (ElementLanesAreTheScalarKernels checks those against the scalar kernels),
+  // so every output they write has the same bits, and they leave the stored linearisation's
+  // coefficients, the element blocks and the preconditioner alone. Gather (every element, and a
+  // list) and scatter, surface and volume with tet terms, two tube sizes (tails), degenerate springs.
+  ModelOptions options = scenes::scene_model_options();
+  options.tet_volume_stiffness_mN_per_mm = 5.0;
+  for (const auto& [ring, rings] : {std::pair<int, int>{8, 8}, std::pair<int, int>{5, 7}}) {
+    SCOPED_TRACE(testing::Message() << "tube " << ring << " x " << rings);
+    const Model model = build_model(scenes::small_tube_package(ring, rings), options);
+    for (const MassSpringSystem* sys : {&model.surface_ms->system, &model.volume_ms->system}) {
+      ASSERT_GT(sys->nterm(), 0);
+      MassSpringState full;
+      make_mass_spring_state(*sys, full);
+      deform_test_state(*sys, full, true);
+      for (int32_t s : {5, 22}) full.position.row(sys->spring_node(s, 1)) = full.position.row(sys->spring_node(s, 0));
+      const double sentinel = -12345.678, h = 1e-3;
+      MassSpringState rhs_only = full;
+      for (auto* m : {&rhs_only.spring_coef_nn, &rhs_only.spring_coef_id, &rhs_only.term_coef})
+        m->setConstant(sentinel);
+      rhs_only.spring_block.setConstant(sentinel), rhs_only.precond.setConstant(sentinel);
+      MassSpringState scattered = rhs_only, full_scattered = full;
+      kernels::spring_force_pass(*sys, full, h, nullptr, sys->nspring);
+      kernels::term_force_pass(*sys, full, h, nullptr, sys->nterm());
+      kernels::node_force_pass(*sys, full, h, nullptr, sys->nnode);
+      kernels::spring_force_pass(*sys, rhs_only, h, nullptr, sys->nspring, false);
+      kernels::term_force_pass(*sys, rhs_only, h, nullptr, sys->nterm(), false);
+      kernels::node_force_pass(*sys, rhs_only, h, nullptr, sys->nnode, false);
+      EXPECT_TRUE(same_bits(rhs_only.spring_direction, full.spring_direction));
+      EXPECT_TRUE(same_bits(rhs_only.spring_force, full.spring_force));
+      EXPECT_TRUE(same_bits(rhs_only.spring_kv, full.spring_kv));
+      EXPECT_TRUE(same_bits(rhs_only.term_gradient, full.term_gradient));
+      EXPECT_TRUE(same_bits(rhs_only.term_force, full.term_force));
+      EXPECT_TRUE(same_bits(rhs_only.term_kv, full.term_kv));
+      EXPECT_TRUE(same_bits(rhs_only.force, full.force));
+      EXPECT_TRUE(same_bits(rhs_only.rhs, full.rhs));
+      EXPECT_EQ((rhs_only.spring_coef_nn.array() != sentinel).count(), 0);
+      EXPECT_EQ((rhs_only.spring_coef_id.array() != sentinel).count(), 0);
+      EXPECT_EQ((rhs_only.term_coef.array() != sentinel).count(), 0);
+      EXPECT_EQ((rhs_only.spring_block.array() != sentinel).count(), 0);
+      EXPECT_EQ((rhs_only.precond.array() != sentinel).count(), 0);
+      EXPECT_GT((full.spring_coef_nn.array() == 0.0).count(), 0);  // the degenerate springs (scalar form)
+
+      // A list (every other element and node, as the local patch's form).
+      MassSpringState listed = rhs_only;
+      std::vector<int32_t> springs, terms, nodes;
+      for (int32_t k = 1; k < sys->nspring; k += 2) springs.push_back(k);
+      for (int32_t k = 0; k < sys->nterm(); k += 2) terms.push_back(k);
+      for (int32_t k = 1; k < sys->nnode; k += 2) nodes.push_back(k);
+      listed.spring_force.setConstant(sentinel), listed.term_force.setConstant(sentinel);
+      kernels::spring_force_pass(*sys, listed, h, springs.data(), int32_t(springs.size()), false);
+      kernels::term_force_pass(*sys, listed, h, terms.data(), int32_t(terms.size()), false);
+      for (int32_t s : springs) EXPECT_EQ(std::memcmp(&listed.spring_force[s], &full.spring_force[s], sizeof(double)), 0) << s;
+      for (int32_t t : terms) EXPECT_EQ(std::memcmp(&listed.term_force[t], &full.term_force[t], sizeof(double)), 0) << t;
+      EXPECT_EQ(listed.spring_force[0], sentinel);
+      EXPECT_EQ(listed.term_force[1], sentinel);
+      EXPECT_EQ((listed.spring_coef_nn.array() != sentinel).count(), 0);
+      EXPECT_EQ((listed.term_coef.array() != sentinel).count(), 0);
+
+      // The scatter: the same force and right-hand side; no element output, no block written.
+      kernels::scatter_force_evaluation(*sys, full_scattered, h);
+      const MatrixX3d directions = scattered.spring_direction;
+      const MatrixX12d gradients = scattered.term_gradient;
+      kernels::scatter_force_evaluation(*sys, scattered, h, false);
+      EXPECT_TRUE(same_bits(scattered.force, full_scattered.force));
+      EXPECT_TRUE(same_bits(scattered.rhs, full_scattered.rhs));
+      EXPECT_TRUE(same_bits(scattered.force, full.force));
+      EXPECT_EQ((scattered.precond.array() != sentinel).count(), 0);
+      EXPECT_EQ((scattered.spring_coef_nn.array() != sentinel).count(), 0);
+      EXPECT_EQ((scattered.term_coef.array() != sentinel).count(), 0);
+      EXPECT_TRUE(same_bits(scattered.spring_direction, directions));
+      EXPECT_TRUE(same_bits(scattered.term_gradient, gradients));
+    }
+  }
+}
+
+// A surface state under a load with one node held and the lag at `fraction`.
+struct LagRig {
+  Model model;
+  const MassSpringSystem* sys;
+  MassSpringState st;
+  IntegratorSettings s;
+  explicit LagRig(double fraction, bool volume = false)
+      : model(build_model(scenes::small_tube_package(8, 8), [] {
+          ModelOptions o = scenes::scene_model_options();
+          o.tet_volume_stiffness_mN_per_mm = 5.0;
+          return o;
+        }())) {
+    sys = volume ? &model.volume_ms->system : &model.surface_ms->system;
+    make_mass_spring_state(*sys, st, CgProduct::assembled);
+    st.held[size_t(sys->nnode / 3)] = 1;
+    s = integrator_settings(scenes::scene_model_options());
+    s.product = CgProduct::assembled;
+    s.relinearize_fraction = fraction;
+    // The coarse factor's refresh after a long solve relinearises too (it is assembled from the
+    // stored linearisation); out of the way here, tested on its own below.
+    s.coarse_refresh_iterations = 100000;
+  }
+  void load(double mN) { st.external.setZero(), st.external(sys->nnode / 2, 1) = mN; }
+};
+
+TEST(Integrator, LaggedStepAtItsLinearizationIsTheRelinearizingStep) {
+  // A lagged step whose nodes sit exactly where the kept linearisation was evaluated solves the
+  // same system as the step that relinearised there: the same right-hand side (forces exact every
+  // step), the kept matrix, preconditioner and coarse factor, so the same bits (with the matrix
+  // filled before the first iteration in both: the default fill at iteration 5 would run the
+  // first iterations of the relinearising step matrix-free, which rounds otherwise).
+  for (bool volume : {false, true}) {
+    LagRig rig(0.05, volume);
+    rig.s.assemble_from_iteration = 0;
+    StepStats stats;
+    rig.load(3.0);
+    for (int k = 0; k < 5; ++k) advance_mass_spring(*rig.sys, rig.st, rig.s, 1e-3, stats);
+    deform_test_state(*rig.sys, rig.st, true);  // far from the kept linearisation: relinearises
+    for (int32_t i = 0; i < rig.sys->nnode; ++i)
+      if (rig.st.held[size_t(i)] || rig.sys->inv_mass[i] == 0.0) rig.st.position.row(i) = rig.sys->rest_position.row(i), rig.st.velocity.row(i).setZero();
+    const MassSpringState before = rig.st;
+    const int64_t relinearizations = stats.relinearizations;
+    advance_mass_spring(*rig.sys, rig.st, rig.s, 1e-3, stats);
+    EXPECT_EQ(stats.relinearizations, relinearizations + 1);
+    const MatrixX3d relinearized = rig.st.position, relinearized_v = rig.st.velocity;
+    const int relinearized_cg = stats.last_cg_iterations;
+    ASSERT_GT(relinearized_cg, 0);
+    rig.st.position = before.position, rig.st.velocity = before.velocity, rig.st.dv = before.dv;
+    const int64_t lagged = stats.lagged_steps;
+    advance_mass_spring(*rig.sys, rig.st, rig.s, 1e-3, stats);
+    EXPECT_EQ(stats.lagged_steps, lagged + 1) << "volume " << volume;
+    EXPECT_EQ(stats.last_cg_iterations, relinearized_cg);
+    EXPECT_TRUE(same_bits(rig.st.position, relinearized)) << "volume " << volume;
+    EXPECT_TRUE(same_bits(rig.st.velocity, relinearized_v)) << "volume " << volume;
+  }
+}
+
+TEST(Integrator, LaggedStepsRelinearizeWhenANodeMovesFarOrTheStepChanges) {
+  LagRig rig(0.05);
+  const MassSpringSystem& sys = *rig.sys;
+  ASSERT_GT(sys.mean_spring_length, 0.0);
+  const double d = 0.05 * sys.mean_spring_length;
+  StepStats stats;
+  rig.load(3.0);
+  advance_mass_spring(sys, rig.st, rig.s, 1e-3, stats);
+  EXPECT_EQ(stats.relinearizations, 1);
+  EXPECT_EQ(stats.lagged_steps, 0);
+  const int32_t node = sys.nnode / 2 + 1;
+  auto step_after_moving = [&](double distance) {
+    rig.st.velocity.setZero();
+    rig.st.position = rig.st.lag_position;
+    rig.st.position(node, 0) += distance;
+    advance_mass_spring(sys, rig.st, rig.s, 1e-3, stats);
+  };
+  step_after_moving(0.5 * d);
+  EXPECT_EQ(stats.relinearizations, 1);
+  EXPECT_EQ(stats.lagged_steps, 1);
+  step_after_moving(1.5 * d);  // beyond the distance: relinearises
+  EXPECT_EQ(stats.relinearizations, 2);
+  step_after_moving(0.5 * d);
+  EXPECT_EQ(stats.lagged_steps, 2);
+  advance_mass_spring(sys, rig.st, rig.s, 0.5e-3, stats);  // another h
+  EXPECT_EQ(stats.relinearizations, 3);
+  rig.st.held[size_t(node)] = 1;  // another held set
+  advance_mass_spring(sys, rig.st, rig.s, 0.5e-3, stats);
+  EXPECT_EQ(stats.relinearizations, 4);
+  rig.st.held[size_t(node)] = 0;
+  advance_mass_spring(sys, rig.st, rig.s, 0.5e-3, stats);
+  EXPECT_EQ(stats.relinearizations, 5);
+  const int64_t resets = stats.node_resets;
+  rig.st.position(node, 1) = std::numeric_limits<double>::quiet_NaN();  // non-finite: relinearises, the guard resets it
+  advance_mass_spring(sys, rig.st, rig.s, 0.5e-3, stats);
+  EXPECT_EQ(stats.relinearizations, 6);
+  EXPECT_GT(stats.node_resets, resets);
+  EXPECT_TRUE(rig.st.position.allFinite());
+  advance_mass_spring(sys, rig.st, rig.s, 0.5e-3, stats);  // after a guard reset: relinearises
+  EXPECT_EQ(stats.relinearizations, 7);
+  advance_mass_spring(sys, rig.st, rig.s, 0.5e-3, stats);
+  EXPECT_EQ(stats.lagged_steps, 3);
+  reset_mass_spring_state(sys, rig.st);
+  rig.load(3.0);
+  advance_mass_spring(sys, rig.st, rig.s, 0.5e-3, stats);  // after a reset: relinearises
+  EXPECT_EQ(stats.relinearizations, 8);
+  rig.s.coarse_refresh_iterations = 0;  // the coarse factor is due for a refresh: relinearises
+  ASSERT_GT(stats.last_cg_iterations, 0);
+  advance_mass_spring(sys, rig.st, rig.s, 0.5e-3, stats);
+  EXPECT_EQ(stats.relinearizations, 9);
+  rig.s.coarse_refresh_iterations = 100000;
+  advance_mass_spring(sys, rig.st, rig.s, 0.5e-3, stats);
+  EXPECT_EQ(stats.lagged_steps, 4);
+  // Off: never lagged, every step relinearises.
+  rig.s.relinearize_fraction = 0.0;
+  for (int k = 0; k < 3; ++k) advance_mass_spring(sys, rig.st, rig.s, 0.5e-3, stats);
+  EXPECT_EQ(stats.relinearizations, 12);
+  EXPECT_EQ(stats.lagged_steps, 4);
+}
+
+TEST(Integrator, LaggedLinearizationReachesTheSameEquilibrium) {
+  // Forces are exact every step, so a held load's equilibrium does not depend on the kept
+  // matrix: with CG converged tightly, runs that relinearise every step, at the default distance
+  // and never for distance (fraction 1e3: only the coarse factor's refresh and the first step
+  // relinearise) settle to the same positions. Surface and volume (tet terms).
+  for (bool volume : {false, true}) {
+    MatrixX3d settled[3];
+    int64_t lagged[3] = {0, 0, 0};
+    const double fractions[3] = {0.0, ModelOptions{}.relinearize_fraction > 0 ? ModelOptions{}.relinearize_fraction : 0.02, 1e3};
+    for (int r = 0; r < 3; ++r) {
+      LagRig rig(fractions[r], volume);
+      rig.s.cg_tolerance = 1e-12, rig.s.cg_force_tolerance_mN = 0.0, rig.s.cg_max_iterations = 400;
+      rig.load(20.0);
+      StepStats stats;
+      for (int k = 0; k < 600; ++k) advance_mass_spring(*rig.sys, rig.st, rig.s, 1e-3, stats);
+      settled[r] = rig.st.position;
+      lagged[r] = stats.lagged_steps;
+      EXPECT_EQ(stats.cg_unconverged, 0);
+    }
+    EXPECT_EQ(lagged[0], 0);
+    EXPECT_GT(lagged[1], 300) << "volume " << volume;
+    EXPECT_GT(lagged[2], 500) << "volume " << volume;
+    const Model& m = build_model(scenes::small_tube_package(8, 8), scenes::scene_model_options());
+    const MatrixX3d& rest = volume ? m.volume_ms->system.rest_position : m.surface_ms->system.rest_position;
+    const double largest = (settled[0] - rest).rowwise().norm().maxCoeff();
+    ASSERT_GT(largest, 0.05);
+    EXPECT_LT((settled[1] - settled[0]).rowwise().norm().maxCoeff(), 1e-6 * largest) << "volume " << volume;
+    EXPECT_LT((settled[2] - settled[0]).rowwise().norm().maxCoeff(), 1e-6 * largest) << "volume " << volume;
+  }
 }
 
 TEST(Integrator, SystemWithoutNodeIncidenceIsNotStepped) {
