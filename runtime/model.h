@@ -66,7 +66,8 @@ struct ModelOptions {
   // position then (and h and the held nodes are the same, the product assembled, no warm start);
   // it evaluates the forces and the right-hand side h f − h² K v exactly, at today's positions, and
   // solves with the kept matrix. 0: relinearise every step (the former step bit for bit).
-  double relinearize_fraction = 0.0;
+  // 0.01 (14 µm on the artificial vessel's surface): chosen by measurement, runtime/README.md.
+  double relinearize_fraction = 0.01;
 
   // Stiffness-proportional (Rayleigh) damping: each spring's damper is d = beta k (mN·s/mm),
   // likewise for the bending hinges and tet volume terms.

@@ -66,7 +66,12 @@ Comparison compare(const Package& package, const Poke& poke, int steps, const Lo
                    State* patch_state_out = nullptr, bool jacobi_full_step = false, int assemble_from = -1,
                    CgProduct product = CgProduct::automatic) {
   ModelOptions full_options = patch_options(false), patch = patch_options(true);
-  if (jacobi_full_step) full_options.cg_coarse_correction = patch.cg_coarse_correction = false;
+  // The patch step always relinearises (runtime/local_patch.h); the bit-exact comparisons give the
+  // full step the same (ModelOptions::relinearize_fraction off: no lagged full steps).
+  if (jacobi_full_step) {
+    full_options.cg_coarse_correction = patch.cg_coarse_correction = false;
+    full_options.relinearize_fraction = patch.relinearize_fraction = 0.0;
+  }
   if (assemble_from >= 0) full_options.cg_assemble_from_iteration = patch.cg_assemble_from_iteration = assemble_from;
   full_options.cg_product = patch.cg_product = product;
   patch.mm.local_patch = patched;

@@ -20,6 +20,7 @@ struct Settings {
   double cg_force_tolerance_mN;
   int cg_max_iterations;
   bool warm_start;
+  bool relinearize_every_step = false;  // ModelOptions::relinearize_fraction = 0 (the tight reference)
 };
 
 // Displacement of the loaded point after each of `steps` steps of 1 ms, mm.
@@ -30,6 +31,7 @@ std::vector<double> response(const Package& package, const Settings& settings, M
   options.cg_force_tolerance_mN = settings.cg_force_tolerance_mN;
   options.cg_max_iterations = settings.cg_max_iterations;
   options.cg_warm_start = settings.warm_start;
+  if (settings.relinearize_every_step) options.relinearize_fraction = 0.0;
   const Model model = build_model(package, options);
   State state = make_state(model);
   Inputs inputs;
@@ -48,7 +50,7 @@ std::vector<double> response(const Package& package, const Settings& settings, M
 TEST(SolverAccuracy, DefaultAndWarmStartedSolvesMatchATightSolve) {
   const Package package = scenes::small_tube_package(12, 12);
   const ModelOptions defaults = scenes::scene_model_options();
-  const Settings tight{"tight", 1e-10, 0.0, 2000, false};
+  const Settings tight{"tight", 1e-10, 0.0, 2000, false, true};
   const Settings runs[] = {{"default", defaults.cg_tolerance, defaults.cg_force_tolerance_mN, defaults.cg_max_iterations,
                             defaults.cg_warm_start},
                            {"warm start", defaults.cg_tolerance, defaults.cg_force_tolerance_mN,

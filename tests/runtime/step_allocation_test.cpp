@@ -23,8 +23,12 @@ long allocations_during(const std::function<void()>& work) {
 
 TEST(StepAllocation, CounterSeesAllocations) {
   // The counter itself works (otherwise the zero below proves nothing).
+  // (Both allocations escape through a volatile pointer: the compiler may otherwise elide a
+  // new/delete pair, and GCC 12 at -O3 did elide one once this file grew.)
+  static std::vector<int>* volatile sink = nullptr;
   const long n = allocations_during([] {
-    std::vector<int>* v = new std::vector<int>(100);
+    sink = new std::vector<int>(100);
+    std::vector<int>* v = sink;
     delete v;
   });
   EXPECT_GE(n, 2);
@@ -57,6 +61,40 @@ TEST_P(StepAllocationPerModel, NoHeapAllocationWhileStepping) {
   EXPECT_EQ(state.stats.steps, 500);
   EXPECT_EQ(state.stats.rejected_steps, 1);
   EXPECT_GT(state.stats.ignored_inputs, 0);
+}
+
+TEST(StepAllocation, NoHeapAllocationWithTheLinearizationLaggedOrNot) {
+  // The lagged linearisation (ModelOptions::relinearize_fraction) on and off, every model, the
+  // local patches on: lagged steps, relinearisations, patch steps and full steps, none allocates.
+  for (double fraction : {0.0, 0.01, 1.0}) {
+    ModelOptions options = scenes::scene_model_options();
+    options.relinearize_fraction = fraction;
+    options.tet_volume_stiffness_mN_per_mm = 5.0;
+    options.surface_local_patch.enabled = fraction == 1.0;
+    const Model model = build_model(scenes::small_tube_package(), options);
+    for (ModelKind kind : {ModelKind::surface_ms, ModelKind::volume_ms, ModelKind::mm}) {
+      if (!model.has(kind)) continue;
+      State state = make_state(model);
+      Inputs inputs;
+      inputs.model = kind;
+      scenes::apply_load(model, 200.0, 10, Eigen::Vector3d(0, 0, -1), inputs);
+      const long n = allocations_during([&] {
+        for (int i = 0; i < 400; ++i) {
+          if (i == 150) inputs.clear_forces();
+          if (i == 250) inputs.add_force(model.nvert / 2, Eigen::Vector3d(0, 0, -10));
+          if (i == 300) inputs.add_held(model.nvert / 3);
+          step(model, state, inputs, 1e-3);
+        }
+      });
+      EXPECT_EQ(n, 0) << model_kind_name(kind) << " fraction " << fraction;
+      if (fraction > 0.0 && kind != ModelKind::mm) {
+        EXPECT_GT(state.stats.lagged_steps, 0) << model_kind_name(kind) << " fraction " << fraction;
+      }
+      if (fraction == 0.0) {
+        EXPECT_EQ(state.stats.lagged_steps, 0);
+      }
+    }
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(
