@@ -23,6 +23,13 @@
 //   gradient and coefficient), before the first iteration when the last step needed at least
 //   cg_assemble_from_iteration iterations, else when CG reaches that iteration (the iterations
 //   before run matrix-free, spring by spring and term by term, from the same stored numbers).
+//   Lagged linearisation (ModelOptions::relinearize_fraction, on by default): while every node
+//   is within that fraction of the mean rest spring length of where the last relinearising step
+//   evaluated it (and h, the held nodes and the coarse factor are the same), a step keeps that
+//   step's assembled matrix, block-Jacobi blocks and coarse factor and evaluates only the forces
+//   and the right-hand side, exactly as above at today's positions; CG then applies the kept
+//   matrix from its first iteration. A held load's equilibrium is the same (the forces are
+//   exact); the transient moves within the CG tolerance's band (runtime/README.md, Integrator).
 //   The force evaluation runs as element passes and a per-node gather (kernels/implicit_passes.h;
 //   the scatter for systems too large for the cache; the same bits either way), and each CG
 //   iteration as the product plus one fused pass (the assembled product adds a pass for the

@@ -126,6 +126,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1000));
   app.add_flag("--block-jacobi", block_jacobi,
                "CG preconditioner of the run (not the reference): block Jacobi only, without the coarse correction");
+  double relinearize = -1;
+  app.add_option("--relinearize", relinearize,
+                 "implicit Euler, the run (not the reference, which relinearises every step): keep the linearisation "
+                 "while every node is within this fraction of the mean rest spring length (ModelOptions::relinearize_fraction; 0 = every step)");
   app.add_option("--json", json_path, "write the figures as JSON");
   CLI11_PARSE(app, argc, argv);
 
@@ -148,6 +152,7 @@ int main(int argc, char** argv) {
     ModelOptions options = scenes::scene_model_options();
     if (cg_max_iterations > 0) options.cg_max_iterations = cg_max_iterations;
     if (block_jacobi) options.cg_coarse_correction = false;
+    if (relinearize >= 0) options.relinearize_fraction = relinearize;
     const Model model = build_model(package, options, package_path);
     ModelOptions reference_options = options;
     reference_options.cg_coarse_correction = true;
@@ -155,6 +160,7 @@ int main(int argc, char** argv) {
     reference_options.cg_tolerance = 1e-6;
     reference_options.cg_force_tolerance_mN = 1e-6;
     reference_options.cg_max_iterations = 500;
+    reference_options.relinearize_fraction = 0.0;  // the exact linearisation every step (runtime/integrator.h)
     const Model reference = build_model(package, reference_options, package_path);
 
     std::printf("## %s: %d surface points, %lld tets; dt %.3g s, %s, at most %d CG iterations, reference %d substeps\n\n",
