@@ -362,6 +362,7 @@ void implicit_euler_step(const MassSpringSystem& sys, MassSpringState& st, doubl
 
 void semi_implicit_euler_step(const MassSpringSystem& sys, MassSpringState& st, double h) {
   forces_and_linearization(sys, st, 0.0);
+  st.lag_h = 0.0;  // the passes overwrote the stored directions and gradients
   double* x = st.position.data();
   double* v = st.velocity.data();
   const double* f = st.force.data();
@@ -468,12 +469,15 @@ double apply_assembled_system(const MassSpringSystem& sys, MassSpringState& st, 
 }
 
 void linearize_mass_spring(const MassSpringSystem& sys, MassSpringState& st, double h) {
-  if (has_node_incidence(sys)) forces_and_linearization(sys, st, h);
+  if (!has_node_incidence(sys)) return;
+  forces_and_linearization(sys, st, h);
+  st.lag_h = 0.0;  // not a step's kept linearisation (its positions are not stored)
 }
 
 void compute_mass_spring_forces(const MassSpringSystem& sys, MassSpringState& st) {
   if (!has_node_incidence(sys)) return;
   forces_and_linearization(sys, st, 0.0);
+  st.lag_h = 0.0;
 }
 
 MassSpringEnergy mass_spring_energy(const MassSpringSystem& sys, const MassSpringState& st) {

@@ -86,7 +86,7 @@ void advance_mass_spring(const MassSpringSystem& system, MassSpringState& state,
                          const IntegratorSettings& settings, double dt, StepStats& stats);
 
 // Total force on each node at the current positions and velocities, including state.external,
-// into state.force (mN). Used by the integrators and by tests.
+// into state.force (mN). Used by the integrators and by tests. Drops a kept linearisation.
 void compute_mass_spring_forces(const MassSpringSystem& system, MassSpringState& state);
 
 // out = A p, the implicit step's system matrix (M + h C + h² K of the last force evaluation with
@@ -107,6 +107,7 @@ double apply_assembled_system(const MassSpringSystem& system, MassSpringState& s
 
 // The force evaluation with the implicit step's linearisation for step h (what the step does
 // before its CG solve): st.force, st.rhs, the stored blocks and the block-Jacobi preconditioner.
+// Drops a kept linearisation (the next step relinearises).
 void linearize_mass_spring(const MassSpringSystem& system, MassSpringState& state, double h);
 
 struct MassSpringEnergy {
