@@ -278,6 +278,9 @@ void guard_nodes(const MassSpringSystem& sys, MassSpringState& st, const Integra
   }
 }
 
+// The largest change of a spring's transverse stiffness kt / k a kept step allows.
+constexpr double kKeptTransverseChange = 0.01;
+
 // Whether this step may keep the stored linearisation (ModelOptions::relinearize_fraction): one
 // is kept for this h and held set, the product is assembled, the coarse factor would not be
 // rebuilt (it is assembled from the stored linearisation, which a lagged step partly overwrites),
@@ -299,6 +302,24 @@ bool keeps_linearization(const MassSpringSystem& sys, const MassSpringState& st,
   for (Eigen::Index k = 0; k < n3; k += 3) {
     const double e0 = x[k] - x0[k], e1 = x[k + 1] - x0[k + 1], e2 = x[k + 2] - x0[k + 2];
     if (!(e0 * e0 + e1 * e1 + e2 * e2 <= d2)) return false;
+  }
+  // A spring whose transverse stiffness kt = max(0, k (1 − l0/l)) moved by more than
+  // kKeptTransverseChange k since (the kept matrix has c2 = h² kt): a spring pulled from
+  // compression into tension gains a stiffness the kept matrix lacks, which under large loads
+  // grows into a blow-up before the distance test fires (runtime/README.md, "Lagged linearisation").
+  const int32_t* ends = sys.spring_node.data();
+  const double* l0 = sys.spring_rest_length.data();
+  const double* k = sys.spring_stiffness.data();
+  const double* c2 = st.spring_coef_id.data();
+  const double h2 = h * h;
+  for (int32_t s = 0; s < sys.nspring; ++s) {
+    const double* xi = x + 3 * ends[2 * s];
+    const double* xj = x + 3 * ends[2 * s + 1];
+    const double d0 = xi[0] - xj[0], d1 = xi[1] - xj[1], dd2 = xi[2] - xj[2];
+    const double length = std::sqrt(d0 * d0 + d1 * d1 + dd2 * dd2);
+    const double ratio = length > kernels::kDegenerateLengthMm ? std::max(0.0, 1.0 - l0[s] / length) : 0.0;
+    const double kept = c2[s] / (h2 * k[s]);
+    if (!(std::abs(ratio - kept) <= kKeptTransverseChange)) return false;
   }
   return true;
 }

@@ -644,10 +644,10 @@ TEST(Integrator, LaggedStepAtItsLinearizationIsTheRelinearizingStep) {
 }
 
 TEST(Integrator, LaggedStepsRelinearizeWhenANodeMovesFarOrTheStepChanges) {
-  LagRig rig(0.05);
+  LagRig rig(0.01);
   const MassSpringSystem& sys = *rig.sys;
   ASSERT_GT(sys.mean_spring_length, 0.0);
-  const double d = 0.05 * sys.mean_spring_length;
+  const double d = 0.01 * sys.mean_spring_length;
   StepStats stats;
   rig.load(3.0);
   advance_mass_spring(sys, rig.st, rig.s, 1e-3, stats);
@@ -696,11 +696,35 @@ TEST(Integrator, LaggedStepsRelinearizeWhenANodeMovesFarOrTheStepChanges) {
   rig.s.coarse_refresh_iterations = 100000;
   advance_mass_spring(sys, rig.st, rig.s, 0.5e-3, stats);
   EXPECT_EQ(stats.lagged_steps, 4);
+  // A spring pulled into tension (its transverse stiffness 5 % of k, the kept one about 0): the
+  // distance test alone would keep the linearisation at this fraction; the spring test does not.
+  rig.s.relinearize_fraction = 1.0;
+  advance_mass_spring(sys, rig.st, rig.s, 0.5e-3, stats);
+  const int64_t before_pull = stats.relinearizations;
+  int32_t spring = -1;
+  for (int32_t s = 0; s < sys.nspring && spring < 0; ++s) {
+    const int32_t i = sys.spring_node(s, 0), j = sys.spring_node(s, 1);
+    const double l = (rig.st.lag_position.row(i) - rig.st.lag_position.row(j)).norm();
+    if (!rig.st.held[size_t(i)] && sys.inv_mass[i] > 0 && l < sys.spring_rest_length[s]) spring = s;  // compressed
+  }
+  ASSERT_GE(spring, 0);
+  {
+    const int32_t i = sys.spring_node(spring, 0), j = sys.spring_node(spring, 1);
+    const Eigen::RowVector3d xj = rig.st.lag_position.row(j);
+    const Eigen::RowVector3d dir = (rig.st.lag_position.row(i) - xj).normalized();
+    rig.st.position = rig.st.lag_position;
+    rig.st.velocity.setZero();
+    rig.st.position.row(i) = xj + 1.05 * sys.spring_rest_length[spring] * dir;
+    ASSERT_LT((rig.st.position.row(i) - rig.st.lag_position.row(i)).norm(), sys.mean_spring_length);
+    advance_mass_spring(sys, rig.st, rig.s, 0.5e-3, stats);
+    EXPECT_EQ(stats.relinearizations, before_pull + 1);
+  }
   // Off: never lagged, every step relinearises.
+  const int64_t relinearized = stats.relinearizations, kept = stats.lagged_steps;
   rig.s.relinearize_fraction = 0.0;
   for (int k = 0; k < 3; ++k) advance_mass_spring(sys, rig.st, rig.s, 0.5e-3, stats);
-  EXPECT_EQ(stats.relinearizations, 12);
-  EXPECT_EQ(stats.lagged_steps, 4);
+  EXPECT_EQ(stats.relinearizations, relinearized + 3);
+  EXPECT_EQ(stats.lagged_steps, kept);
 }
 
 TEST(Integrator, LaggedLinearizationReachesTheSameEquilibrium) {
