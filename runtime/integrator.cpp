@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "runtime/coarse_correction.h"
 #include "runtime/kernels/bending.h"
@@ -295,7 +296,8 @@ bool keeps_linearization(const MassSpringSystem& sys, const MassSpringState& st,
   if (coarse && !coarse_factor_is_current(st, h, key, settings)) return false;
   const double d = settings.relinearize_fraction * sys.mean_spring_length;
   const double d2 = d * d;
-  if (!(d2 > 0.0) || st.lag_position.rows() != sys.nnode) return false;
+  if (!(d2 > 0.0) || st.lag_position.rows() != sys.nnode || st.lag_spring_length2.rows() != sys.nspring)
+    return false;
   const double* x = st.position.data();
   const double* x0 = st.lag_position.data();
   const Eigen::Index n3 = 3 * Eigen::Index(sys.nnode);
@@ -304,24 +306,39 @@ bool keeps_linearization(const MassSpringSystem& sys, const MassSpringState& st,
     if (!(e0 * e0 + e1 * e1 + e2 * e2 <= d2)) return false;
   }
   // A spring whose transverse stiffness kt = max(0, k (1 − l0/l)) moved by more than
-  // kKeptTransverseChange k since (the kept matrix has c2 = h² kt): a spring pulled from
-  // compression into tension gains a stiffness the kept matrix lacks, which under large loads
-  // grows into a blow-up before the distance test fires (runtime/README.md, "Lagged linearisation").
+  // kKeptTransverseChange k since: its squared length left the interval store_spring_bounds()
+  // derived at the relinearisation (kt / k is monotone in the length; no root, no division here).
+  // A spring pulled from compression into tension gains a stiffness the kept matrix (c2 = h² kt)
+  // lacks, which under large loads grows into a blow-up before the distance test fires
+  // (runtime/README.md, "Lagged linearisation").
   const int32_t* ends = sys.spring_node.data();
-  const double* l0 = sys.spring_rest_length.data();
-  const double* k = sys.spring_stiffness.data();
-  const double* c2 = st.spring_coef_id.data();
-  const double h2 = h * h;
+  const double* bounds = st.lag_spring_length2.data();
   for (int32_t s = 0; s < sys.nspring; ++s) {
     const double* xi = x + 3 * ends[2 * s];
     const double* xj = x + 3 * ends[2 * s + 1];
     const double d0 = xi[0] - xj[0], d1 = xi[1] - xj[1], dd2 = xi[2] - xj[2];
-    const double length = std::sqrt(d0 * d0 + d1 * d1 + dd2 * dd2);
-    const double ratio = length > kernels::kDegenerateLengthMm ? std::max(0.0, 1.0 - l0[s] / length) : 0.0;
-    const double kept = c2[s] / (h2 * k[s]);
-    if (!(std::abs(ratio - kept) <= kKeptTransverseChange)) return false;
+    const double l2 = d0 * d0 + d1 * d1 + dd2 * dd2;
+    if (!(l2 >= bounds[2 * s] && l2 <= bounds[2 * s + 1])) return false;
   }
   return true;
+}
+
+// The squared spring lengths within which kt / k = max(0, 1 − l0/l) stays within
+// kKeptTransverseChange of the kept r = c2 / (h² k): r − τ ≤ 1 − l0/l ≤ r + τ, so
+// l ≥ l0 / (1 − r + τ) (when r > τ) and l ≤ l0 / (1 − r − τ) (when r + τ < 1).
+void store_spring_bounds(const MassSpringSystem& sys, MassSpringState& st, double h) {
+  const double tau = kKeptTransverseChange, h2 = h * h;
+  const double* l0 = sys.spring_rest_length.data();
+  const double* k = sys.spring_stiffness.data();
+  const double* c2 = st.spring_coef_id.data();
+  double* bounds = st.lag_spring_length2.data();
+  for (int32_t s = 0; s < sys.nspring; ++s) {
+    const double r = k[s] > 0.0 ? c2[s] / (h2 * k[s]) : 0.0;
+    const double lo = r > tau ? l0[s] / (1.0 - r + tau) : 0.0;
+    const double hi = r + tau < 1.0 ? l0[s] / (1.0 - r - tau) : std::numeric_limits<double>::infinity();
+    bounds[2 * s] = k[s] > 0.0 ? lo * lo : 0.0;
+    bounds[2 * s + 1] = k[s] > 0.0 ? hi * hi : std::numeric_limits<double>::infinity();
+  }
 }
 
 // The lagged step's evaluation: the assembled matrix of the kept linearisation is filled first if
@@ -351,8 +368,10 @@ void implicit_euler_step(const MassSpringSystem& sys, MassSpringState& st, doubl
     forces_and_linearization(sys, st, h);
     ++stats.relinearizations;
     st.lag_h = 0.0;
-    if (settings.relinearize_fraction > 0.0 && st.lag_position.rows() == sys.nnode) {
+    if (settings.relinearize_fraction > 0.0 && st.lag_position.rows() == sys.nnode &&
+        st.lag_spring_length2.rows() == sys.nspring) {
       st.lag_position = st.position;  // same size: no allocation
+      store_spring_bounds(sys, st, h);
       st.lag_h = h;
       st.lag_held_key = key;
       st.lag_matrix_filled = false;
@@ -442,6 +461,7 @@ void make_mass_spring_state(const MassSpringSystem& sys, MassSpringState& st, Cg
   else
     st.matrix_block.resize(0, 9);
   st.lag_position.setZero(n, 3);
+  st.lag_spring_length2.setZero(sys.nspring, 2);
   make_coarse_state(sys, st);
   reset_mass_spring_state(sys, st);
 }
