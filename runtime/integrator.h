@@ -23,6 +23,13 @@
 //   gradient and coefficient), before the first iteration when the last step needed at least
 //   cg_assemble_from_iteration iterations, else when CG reaches that iteration (the iterations
 //   before run matrix-free, spring by spring and term by term, from the same stored numbers).
+//   Lagged linearisation (ModelOptions::relinearize_fraction, on by default): while every node
+//   is within that fraction of the mean rest spring length of where the last relinearising step
+//   evaluated it (and h, the held nodes and the coarse factor are the same), a step keeps that
+//   step's assembled matrix, block-Jacobi blocks and coarse factor and evaluates only the forces
+//   and the right-hand side, exactly as above at today's positions; CG then applies the kept
+//   matrix from its first iteration. A held load's equilibrium is the same (the forces are
+//   exact); the transient moves within the CG tolerance's band (runtime/README.md, Integrator).
 //   The force evaluation runs as element passes and a per-node gather (kernels/implicit_passes.h;
 //   the scatter for systems too large for the cache; the same bits either way), and each CG
 //   iteration as the product plus one fused pass (the assembled product adds a pass for the
@@ -60,6 +67,7 @@ struct IntegratorSettings {
   CgProduct product = CgProduct::automatic;  // matrix-free or assembled CG product (kernels/system_matrix.h)
   int assemble_from_iteration = 5;     // fill the assembled matrix at once if the last step needed this many
                                        // iterations, else when CG reaches this iteration (ModelOptions)
+  double relinearize_fraction = 0.0;   // lagged linearisation (ModelOptions::relinearize_fraction); 0 = off
   double max_speed_mm_per_s = 1e5;
   double max_displacement_mm = 1e4;
 };
@@ -78,7 +86,7 @@ void advance_mass_spring(const MassSpringSystem& system, MassSpringState& state,
                          const IntegratorSettings& settings, double dt, StepStats& stats);
 
 // Total force on each node at the current positions and velocities, including state.external,
-// into state.force (mN). Used by the integrators and by tests.
+// into state.force (mN). Used by the integrators and by tests. Drops a kept linearisation.
 void compute_mass_spring_forces(const MassSpringSystem& system, MassSpringState& state);
 
 // out = A p, the implicit step's system matrix (M + h C + h² K of the last force evaluation with
@@ -99,6 +107,7 @@ double apply_assembled_system(const MassSpringSystem& system, MassSpringState& s
 
 // The force evaluation with the implicit step's linearisation for step h (what the step does
 // before its CG solve): st.force, st.rhs, the stored blocks and the block-Jacobi preconditioner.
+// Drops a kept linearisation (the next step relinearises).
 void linearize_mass_spring(const MassSpringSystem& system, MassSpringState& state, double h);
 
 struct MassSpringEnergy {

@@ -17,6 +17,7 @@ namespace vessel::runtime {
 using MatrixX9dRow = Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor>;
 using MatrixX12d = Eigen::Matrix<double, Eigen::Dynamic, 12, Eigen::RowMajor>;
 using MatrixX6dRow = Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor>;
+using MatrixX2dRow = Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>;
 
 // What step() counts. Never reset by step(); callers may zero it.
 struct StepStats {
@@ -28,6 +29,8 @@ struct StepStats {
   int32_t last_cg_iterations = 0; // in the last integrator step
   double last_cg_residual = 0.0;  // relative preconditioned residual at the last CG exit
   int64_t cg_unconverged = 0;     // integrator steps whose CG hit the iteration cap
+  int64_t relinearizations = 0;   // implicit steps that evaluated the linearisation (full or patch)
+  int64_t lagged_steps = 0;       // implicit steps that kept the last one (ModelOptions::relinearize_fraction)
 };
 
 // The changing part of one MassSpringSystem, with the integrator's scratch.
@@ -40,7 +43,9 @@ struct MassSpringState {
   MatrixX3d external;          // external force on each node, mN (nnode x 3)
   std::vector<uint8_t> held;   // 1 = fixed this step: pinned in the model or held by Inputs (nnode)
 
-  // Implicit-Euler scratch (runtime/integrator.cpp), recomputed every step.
+  // Implicit-Euler scratch (runtime/integrator.cpp), recomputed every step; a step that keeps the
+  // linearisation (lag_* below) keeps the coefficients, the blocks in precond and matrix_block,
+  // and overwrites the directions and gradients.
   MatrixX3d spring_direction;  // unit direction n of each spring (nspring x 3)
   VectorXd spring_coef_nn;     // c1 of the spring's system block c1 n nᵀ + c2 I (nspring)
   VectorXd spring_coef_id;     // c2 (nspring)
@@ -68,6 +73,15 @@ struct MassSpringState {
   double coarse_h = 0.0;          // the step h the factor was assembled for; 0 = no factor
   int64_t coarse_held_key = -1;   // which nodes were held then (count and index sum)
   int32_t coarse_last_iterations = 0;  // CG iterations of the last step with it
+
+  // The lagged linearisation (runtime/integrator.h, ModelOptions::relinearize_fraction): the
+  // positions, h and held nodes of the last full step that relinearised, and whether
+  // matrix_block holds its matrix. lag_h = 0: none kept (the next step relinearises).
+  MatrixX3d lag_position;         // (nnode x 3)
+  MatrixX2dRow lag_spring_length2;  // each spring's squared-length interval of a kept step (nspring x 2)
+  double lag_h = 0.0;
+  int64_t lag_held_key = -1;
+  bool lag_matrix_filled = false;
 
   bool asleep = true;  // at rest with no force: not integrated (ModelOptions::sleep_*)
 };
