@@ -567,16 +567,17 @@ void build_region_of_interest(const CollisionScene& scene, CollisionState& state
   state.fine_dims[0] = state.fine_dims[1] = state.fine_dims[2] = 0;
   if (!(rlo[0] <= rhi[0] && rlo[1] <= rhi[1] && rlo[2] <= rhi[2])) return;  // no pair can touch
 
-  // The fine grid: power-of-two cells from fine_min_cell_mm, doubled until the region and a
-  // margin of one unmarked cell per side fit (detect_common.h fine_coordinate), with fewer than
-  // 2^15 cells per axis (packed_fine_node).
+  // The fine grid: cells of fine_min_cell_mm (roi_cell_edges mean rest edges), doubled until the
+  // region and a margin of one unmarked cell per side fit (detect_common.h fine_coordinate),
+  // with fewer than 2^15 cells per axis (packed_fine_node). Any positive factor keeps the fine
+  // coordinate monotone; doubling multiplies it by an exact power of two.
   constexpr int kMaxExponent = 1000;  // power_of_two() is exact up to 2^+-1022
   constexpr double kMaxCellsPerAxis = 32000.0;
   int exponent = std::clamp(ceil_log2(state.fine_min_cell_mm), -kMaxExponent, kMaxExponent);
   int64_t ncell = 1;
   double span[3];
-  for (;; ++exponent) {
-    state.fine_inv = power_of_two(-exponent);
+  for (double inv = 1.0 / state.fine_min_cell_mm;; ++exponent, inv *= 0.5) {
+    state.fine_inv = inv;
     double cells = 1.0;
     bool axis_fits = true;
     for (int k = 0; k < 3; ++k) {
@@ -810,11 +811,9 @@ CollisionState make_collision_state(const CollisionScene& scene,
   state.fine_levels.assign(static_cast<size_t>(capacity.max_grid_cells), 0);
   state.node_fine.assign(nv, 0);
   state.node_fine_stamp.assign(nc, 0u);
-  {
-    int e = 0;
-    std::frexp(capacity.roi_cell_edges * state.uniform_cell_mm, &e);
-    state.fine_min_cell_mm = std::ldexp(1.0, e);  // a power of two >= roi_cell_edges x edge
-  }
+  // The smallest fine cell: roi_cell_edges mean rest edges (until session 11 rounded up to a
+  // power of two, which put it anywhere between 1 and 2 times that, by mesh).
+  state.fine_min_cell_mm = std::min(capacity.roi_cell_edges * state.uniform_cell_mm, 1e300);
 
   int64_t contacts = capacity.max_contacts;
   if (contacts == 0) contacts = 4 * static_cast<int64_t>(scene.query_vertices.size()) + 1024;

@@ -174,8 +174,8 @@ struct CollisionCapacity {
                                     // the two-level cluster culling of detect_common.h)
   int32_t max_grid_cells = 1 << 18;  // cells of the region's fine grid, its margin of one cell per
                                      // side included (the cell grows to fit; below 27 no region)
-  double roi_cell_edges = 1.0;       // smallest fine cell: this many mean rest edge lengths,
-                                     // rounded up to a power of two
+  double roi_cell_edges = 1.4;       // smallest fine cell: this many mean rest edge lengths
+                                     // (session 12; until then 1.0 rounded up to a power of two)
 };
 
 // What one detect() call did. Counters are per frame.
@@ -277,11 +277,11 @@ struct CollisionState {
   std::vector<uint8_t> fine_levels;          // (max_grid_cells)
   double region_lo[3] = {0, 0, 0};           // the region: where a partner's query vertex can be
   double region_hi[3] = {0, 0, 0};           //   inside a tet, mm
-  double fine_inv = 1.0;                     // 1 / fine cell, a power of two
+  double fine_inv = 1.0;                     // 1 / fine cell
   int64_t fine_dims[3] = {0, 0, 0};          // cells per axis, the one-cell margins included (cell 1
                                              //   starts at region_lo; cells 0 and fine_dims - 1 are margins)
   double fine_top[3] = {0, 0, 0};            // fine_dims - 1, as doubles
-  double fine_min_cell_mm = 1.0;             // smallest fine cell (power of two >= roi_cell_edges x mean edge)
+  double fine_min_cell_mm = 1.0;             // smallest fine cell (roi_cell_edges x mean rest edge)
   // Each node's fine cell packed for the per-tet culling (detect_common.h packed_fine_node),
   // written per frame only for the nodes owned by clusters whose tets are visited: node v's
   // value is current when node_fine_stamp[its owner] == node_fine_frame.
