@@ -281,6 +281,12 @@ void guard_nodes(const MassSpringSystem& sys, MassSpringState& st, const Integra
 
 // The largest change of a spring's transverse stiffness kt / k a kept step allows.
 constexpr double kKeptTransverseChange = 0.01;
+// The largest turn of a spring a kept step allows: cos² of 0.02 rad. The kept block c1 n nᵀ is
+// off by about c1 θ across the spring, and c1 ~ h² k is ~60 node masses at h = 1 ms on the
+// artificial surface (runtime/README.md, "Coarse correction"), so θ = 0.02 keeps that error near
+// one node mass however short the spring (the distance test bounds θ only for springs of about
+// the mean length).
+constexpr double kKeptTurnCos2 = 0.999600053330489;
 
 // Whether this step may keep the stored linearisation (ModelOptions::relinearize_fraction): one
 // is kept for this h and held set, the product is assembled, the coarse factor would not be
@@ -294,6 +300,9 @@ bool keeps_linearization(const MassSpringSystem& sys, const MassSpringState& st,
   if (!uses_system_matrix(sys, settings.product) || st.matrix_block.rows() != system_matrix_value_rows(sys))
     return false;
   if (coarse && !coarse_factor_is_current(st, h, key, settings)) return false;
+  // A long solve says the kept matrix is far from the true one (with the coarse correction, its
+  // refresh above says the same): relinearise.
+  if (st.last_cg_iterations > settings.coarse_refresh_iterations) return false;
   const double d = settings.relinearize_fraction * sys.mean_spring_length;
   const double d2 = d * d;
   if (!(d2 > 0.0) || st.lag_position.rows() != sys.nnode || st.lag_spring_length2.rows() != sys.nspring)
@@ -311,14 +320,20 @@ bool keeps_linearization(const MassSpringSystem& sys, const MassSpringState& st,
   // A spring pulled from compression into tension gains a stiffness the kept matrix (c2 = h² kt)
   // lacks, which under large loads grows into a blow-up before the distance test fires
   // (runtime/README.md, "Lagged linearisation").
+  // The same loop bounds each spring's turn since (kKeptTurnCos2): (u·u0)² ≥ cos²θ |u|² |u0|² with
+  // u0 the spring at the kept positions, whose |u0|² store_spring_bounds() kept (−1 for a spring
+  // without stiffness, which never asks; 0 for a coincident one, which always does: its kept
+  // block is zero).
   const int32_t* ends = sys.spring_node.data();
   const double* bounds = st.lag_spring_length2.data();
   for (int32_t s = 0; s < sys.nspring; ++s) {
-    const double* xi = x + 3 * ends[2 * s];
-    const double* xj = x + 3 * ends[2 * s + 1];
-    const double d0 = xi[0] - xj[0], d1 = xi[1] - xj[1], dd2 = xi[2] - xj[2];
+    const int32_t i = 3 * ends[2 * s], j = 3 * ends[2 * s + 1];
+    const double d0 = x[i] - x[j], d1 = x[i + 1] - x[j + 1], dd2 = x[i + 2] - x[j + 2];
     const double l2 = d0 * d0 + d1 * d1 + dd2 * dd2;
-    if (!(l2 >= bounds[2 * s] && l2 <= bounds[2 * s + 1])) return false;
+    const double* b = bounds + 3 * s;
+    if (!(l2 >= b[0] && l2 <= b[1])) return false;
+    const double dot = d0 * (x0[i] - x0[j]) + d1 * (x0[i + 1] - x0[j + 1]) + dd2 * (x0[i + 2] - x0[j + 2]);
+    if (!((dot > 0.0 || b[2] < 0.0) && dot * dot >= kKeptTurnCos2 * l2 * b[2])) return false;
   }
   return true;
 }
@@ -332,12 +347,19 @@ void store_spring_bounds(const MassSpringSystem& sys, MassSpringState& st, doubl
   const double* k = sys.spring_stiffness.data();
   const double* c2 = st.spring_coef_id.data();
   double* bounds = st.lag_spring_length2.data();
+  const double* x = st.position.data();
+  const int32_t* ends = sys.spring_node.data();
   for (int32_t s = 0; s < sys.nspring; ++s) {
     const double r = k[s] > 0.0 ? c2[s] / (h2 * k[s]) : 0.0;
     const double lo = r > tau ? l0[s] / (1.0 - r + tau) : 0.0;
     const double hi = r + tau < 1.0 ? l0[s] / (1.0 - r - tau) : std::numeric_limits<double>::infinity();
-    bounds[2 * s] = k[s] > 0.0 ? lo * lo : 0.0;
-    bounds[2 * s + 1] = k[s] > 0.0 ? hi * hi : std::numeric_limits<double>::infinity();
+    const int32_t i = 3 * ends[2 * s], j = 3 * ends[2 * s + 1];
+    const double d0 = x[i] - x[j], d1 = x[i + 1] - x[j + 1], d2 = x[i + 2] - x[j + 2];
+    const double l2 = d0 * d0 + d1 * d1 + d2 * d2;
+    double* b = bounds + 3 * s;
+    b[0] = k[s] > 0.0 ? lo * lo : 0.0;
+    b[1] = k[s] > 0.0 ? hi * hi : std::numeric_limits<double>::infinity();
+    b[2] = k[s] > 0.0 ? (l2 > kernels::kDegenerateLengthMm * kernels::kDegenerateLengthMm ? l2 : 0.0) : -1.0;
   }
 }
 
@@ -461,7 +483,7 @@ void make_mass_spring_state(const MassSpringSystem& sys, MassSpringState& st, Cg
   else
     st.matrix_block.resize(0, 9);
   st.lag_position.setZero(n, 3);
-  st.lag_spring_length2.setZero(sys.nspring, 2);
+  st.lag_spring_length2.setZero(sys.nspring, 3);
   make_coarse_state(sys, st);
   reset_mass_spring_state(sys, st);
 }
@@ -506,6 +528,7 @@ double apply_assembled_system(const MassSpringSystem& sys, MassSpringState& st, 
                               MatrixX3d& out) {
   if (!has_system_matrix(sys) || st.matrix_block.rows() != system_matrix_value_rows(sys)) return apply_system(sys, st, h, p, out);
   fill_system_matrix(sys, st, h);
+  st.lag_h = 0.0;  // refilled from whatever the last evaluation stored: no longer a kept step's matrix
   return kernels::system_matrix_product(sys, st, p.data(), out.data());
 }
 

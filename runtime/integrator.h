@@ -17,16 +17,18 @@
 //   step's Δv instead; measured no better here (7.83e9 against 6.72e9 instructions for 400
 //   updates of GF(400) on the artificial vessel: Δv rings with the stiff modes from step to
 //   step). Rebuilding the preconditioner only every 8 steps saved 4.5% of the instructions but
-//   raised CG iterations from 10.5 to 16.8 per update, so it is rebuilt every step. CG applies
-//   A·p with the matrix assembled as 3x3 blocks (kernels/system_matrix.h, ModelOptions::cg_product),
-//   filled once per step from the linearisation stored in MassSpringState (spring n, c1, c2; term
+//   raised CG iterations from 10.5 to 16.8 per update, so it is rebuilt with every
+//   linearisation. CG applies A·p with the matrix assembled as 3x3 blocks (kernels/system_matrix.h,
+//   ModelOptions::cg_product), filled once per linearisation from the linearisation stored in MassSpringState (spring n, c1, c2; term
 //   gradient and coefficient), before the first iteration when the last step needed at least
 //   cg_assemble_from_iteration iterations, else when CG reaches that iteration (the iterations
 //   before run matrix-free, spring by spring and term by term, from the same stored numbers).
 //   Lagged linearisation (ModelOptions::relinearize_fraction, on by default): while every node
 //   is within that fraction of the mean rest spring length of where the last relinearising step
-//   evaluated it (and h, the held nodes and the coarse factor are the same), a step keeps that
-//   step's assembled matrix, block-Jacobi blocks and coarse factor and evaluates only the forces
+//   evaluated it, no spring has turned by more than 0.02 rad or changed its transverse stiffness
+//   by more than 1 % of k, the last step needed at most coarse_refresh_iterations CG iterations,
+//   and h, the held nodes and the coarse factor are the same, a step keeps that step's assembled
+//   matrix, block-Jacobi blocks and the coarse factor and evaluates only the forces
 //   and the right-hand side, exactly as above at today's positions; CG then applies the kept
 //   matrix from its first iteration. A held load's equilibrium is the same (the forces are
 //   exact); the transient moves within the CG tolerance's band (runtime/README.md, Integrator).
@@ -92,6 +94,8 @@ void compute_mass_spring_forces(const MassSpringSystem& system, MassSpringState&
 // out = A p, the implicit step's system matrix (M + h C + h² K of the last force evaluation with
 // this h, held rows zeroed) applied to p without assembling it; returns p·out. p is not changed.
 // For tests (the coarse correction's Galerkin product is checked against it).
+// After a step that kept the linearisation, the stored directions and gradients are that step's
+// and the coefficients the kept ones: call linearize_mass_spring first for a true linearisation.
 double apply_implicit_system(const MassSpringSystem& system, const MassSpringState& state, double h, MatrixX3d& p,
                              MatrixX3d& out);
 
@@ -101,7 +105,7 @@ int assemble_from_iteration(const MassSpringState& state, const IntegratorSettin
 
 // The same product with the assembled system matrix (kernels/system_matrix.h), filled here from
 // the stored linearisation; state.matrix_block must be sized (make_mass_spring_state with
-// CgProduct::assembled). For tests: the same matrix up to round-off.
+// CgProduct::assembled). For tests: the same matrix up to round-off. Drops a kept linearisation.
 double apply_assembled_system(const MassSpringSystem& system, MassSpringState& state, double h, MatrixX3d& p,
                               MatrixX3d& out);
 

@@ -63,7 +63,9 @@ struct ModelOptions {
   // implicit Euler: lag the linearisation (runtime/integrator.h, "Lagged linearisation"). A step
   // keeps the system matrix, its preconditioner and coarse factor of the last step that
   // relinearised while every node is within this fraction of the mean rest spring length of its
-  // position then (and h and the held nodes are the same, the product assembled, no warm start);
+  // position then (and no spring turned by more than 0.02 rad or changed its transverse stiffness
+  // by more than 1 % of k, the last step's CG needed at most cg_coarse_refresh_iterations, h and the
+  // held nodes are the same, the product assembled, no warm start);
   // it evaluates the forces and the right-hand side h f − h² K v exactly, at today's positions, and
   // solves with the kept matrix. 0: relinearise every step (the former step bit for bit).
   // 0.01 (14 µm on the artificial vessel's surface): chosen by measurement, runtime/README.md.

@@ -17,7 +17,6 @@ namespace vessel::runtime {
 using MatrixX9dRow = Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor>;
 using MatrixX12d = Eigen::Matrix<double, Eigen::Dynamic, 12, Eigen::RowMajor>;
 using MatrixX6dRow = Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor>;
-using MatrixX2dRow = Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>;
 
 // What step() counts. Never reset by step(); callers may zero it.
 struct StepStats {
@@ -78,7 +77,8 @@ struct MassSpringState {
   // positions, h and held nodes of the last full step that relinearised, and whether
   // matrix_block holds its matrix. lag_h = 0: none kept (the next step relinearises).
   MatrixX3d lag_position;         // (nnode x 3)
-  MatrixX2dRow lag_spring_length2;  // each spring's squared-length interval of a kept step (nspring x 2)
+  MatrixX3d lag_spring_length2;  // each spring's squared-length interval of a kept step, and its squared
+                                 // length then (−1: no stiffness) (nspring x 3)
   double lag_h = 0.0;
   int64_t lag_held_key = -1;
   bool lag_matrix_filled = false;

@@ -727,10 +727,47 @@ TEST(Integrator, LaggedStepsRelinearizeWhenANodeMovesFarOrTheStepChanges) {
   EXPECT_EQ(stats.lagged_steps, kept);
 }
 
+TEST(Integrator, LaggedStepsRelinearizeWhenASpringTurnsOrCgRunsLong) {
+  // The distance out of the way (fraction 1e3): a rigid turn of the whole tube keeps every length,
+  // so only the turn test can see it. 0.01 rad keeps the linearisation, 0.03 rad (beyond 0.02)
+  // does not.
+  LagRig rig(1e3);
+  const MassSpringSystem& sys = *rig.sys;
+  StepStats stats;
+  rig.load(3.0);
+  advance_mass_spring(sys, rig.st, rig.s, 1e-3, stats);
+  ASSERT_EQ(stats.relinearizations, 1);
+  const Eigen::RowVector3d centre = rig.st.lag_position.colwise().mean();
+  auto step_after_turning = [&](double angle) {
+    const Eigen::Matrix3d r = Eigen::AngleAxisd(angle, Eigen::Vector3d(0.3, 1.0, 0.2).normalized()).toRotationMatrix();
+    for (int32_t i = 0; i < sys.nnode; ++i)
+      rig.st.position.row(i) = centre + (rig.st.lag_position.row(i) - centre) * r.transpose();
+    rig.st.velocity.setZero();
+    advance_mass_spring(sys, rig.st, rig.s, 1e-3, stats);
+  };
+  step_after_turning(0.01);
+  EXPECT_EQ(stats.relinearizations, 1);
+  EXPECT_EQ(stats.lagged_steps, 1);
+  step_after_turning(0.03);
+  EXPECT_EQ(stats.relinearizations, 2);
+  step_after_turning(0.01);
+  EXPECT_EQ(stats.lagged_steps, 2);
+  // Without the coarse correction no factor refresh stands in for a long solve: a step after one
+  // with more than coarse_refresh_iterations CG iterations relinearises by itself.
+  rig.s.coarse_correction = false;
+  rig.st.position = rig.st.lag_position, rig.st.velocity.setZero();
+  advance_mass_spring(sys, rig.st, rig.s, 1e-3, stats);
+  ASSERT_EQ(stats.relinearizations, 2);
+  ASSERT_GT(stats.last_cg_iterations, 0);
+  rig.s.coarse_refresh_iterations = stats.last_cg_iterations - 1;
+  advance_mass_spring(sys, rig.st, rig.s, 1e-3, stats);
+  EXPECT_EQ(stats.relinearizations, 3);
+}
+
 TEST(Integrator, LaggedLinearizationReachesTheSameEquilibrium) {
   // Forces are exact every step, so a held load's equilibrium does not depend on the kept
   // matrix: with CG converged tightly, runs that relinearise every step, at the default distance
-  // and never for distance (fraction 1e3: only the coarse factor's refresh and the first step
+  // and never for distance (fraction 1e3: only the first step and the spring tests
   // relinearise) settle to the same positions. Surface and volume (tet terms).
   for (bool volume : {false, true}) {
     MatrixX3d settled[3];
