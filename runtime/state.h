@@ -43,8 +43,8 @@ struct MassSpringState {
   std::vector<uint8_t> held;   // 1 = fixed this step: pinned in the model or held by Inputs (nnode)
 
   // Implicit-Euler scratch (runtime/integrator.cpp), recomputed every step; a step that keeps the
-  // linearisation (lag_* below) keeps the coefficients, the blocks in precond and matrix_block,
-  // and overwrites the directions and gradients.
+  // linearisation (lag_* below) keeps the coefficients, the blocks in precond and matrix_block;
+  // the gather overwrites the directions and gradients (the lanes' scatter leaves them).
   MatrixX3d spring_direction;  // unit direction n of each spring (nspring x 3)
   VectorXd spring_coef_nn;     // c1 of the spring's system block c1 n nᵀ + c2 I (nspring)
   VectorXd spring_coef_id;     // c2 (nspring)

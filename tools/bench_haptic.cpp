@@ -244,13 +244,13 @@ int run_haptic(int argc, char** argv) {
   app.add_option("--assemble-from", overrides.assemble_from, "implicit Euler: fill the assembled matrix at this CG iteration");
   app.add_option("--relinearize", overrides.relinearize,
                  "implicit Euler: keep the linearisation while every node is within this fraction of the mean rest "
-                 "spring length of its position then (ModelOptions::relinearize_fraction; 0 = every step)");
+                 "spring length of its position then (ModelOptions::relinearize_fraction; 0 = every step)")->check(CLI::Range(0.0, 1e3));
   app.add_option("--patch-capacity", overrides.patch_capacity,
                  "MM local patch: largest awake fraction before the full step (default: MMOptions)")
       ->check(CLI::Range(0.0, 1.0));
   app.add_option("--patch-resync", overrides.patch_resync,
                  "MM local patch: load change that wakes every node, fraction (default: MMOptions)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0.0, 1e3));
   app.add_flag("--no-work-rule", overrides.no_work_rule,
                "MM local patch: a patch step whenever it fits the capacity, even where the full step is cheaper");
   try {

@@ -338,7 +338,7 @@ int run_table1(int argc, char** argv) {
   double relinearize = -1;
   app.add_option("--relinearize", relinearize,
                  "implicit Euler: keep the linearisation while every node is within this fraction of the mean rest "
-                 "spring length of its position then (ModelOptions::relinearize_fraction; 0 = every step)");
+                 "spring length of its position then (ModelOptions::relinearize_fraction; 0 = every step)")->check(CLI::Range(0.0, 1e3));
   app.add_option("--model", row_filter().model, "only this model (surface-ms, volume-ms, mm)");
   app.add_option("--load", row_filter().load, "only this load, e.g. GF(400)");
   app.add_option("--trace", trace_path, "write every timed update as CSV (load,model,update,wall_us,cpu_us,cg,mm_substeps)");

@@ -129,7 +129,7 @@ int main(int argc, char** argv) {
   double relinearize = -1;
   app.add_option("--relinearize", relinearize,
                  "implicit Euler, the run (not the reference, which relinearises every step): keep the linearisation "
-                 "while every node is within this fraction of the mean rest spring length (ModelOptions::relinearize_fraction; 0 = every step)");
+                 "while every node is within this fraction of the mean rest spring length (ModelOptions::relinearize_fraction; 0 = every step)")->check(CLI::Range(0.0, 1e3));
   app.add_option("--json", json_path, "write the figures as JSON");
   CLI11_PARSE(app, argc, argv);
 

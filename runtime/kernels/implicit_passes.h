@@ -68,8 +68,9 @@ constexpr double kGatherMaxElementBytes = 2.0 * 1024 * 1024;
 bool gather_force_evaluation(const MassSpringSystem& sys);
 // The whole force evaluation (spring_force_pass, term_force_pass, node_force_pass over
 // everything) as a scatter: each element adds into its nodes' rows, in element order.
-// `linearize` = false: st.force and st.rhs only (as above; the scatter then writes no element
-// output at all, and st.precond keeps its blocks).
+// `linearize` = false: st.force and st.rhs only (as above; st.precond keeps its blocks, and the
+// lanes' scatter writes no element output; the build without lanes runs the element passes, which
+// overwrite the directions and gradients as the gather does).
 void scatter_force_evaluation(const MassSpringSystem& sys, MassSpringState& st, double h, bool linearize = true);
 
 }  // namespace kernels
